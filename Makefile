@@ -1,0 +1,32 @@
+# fcp_walker: two commands on a fresh clone.
+#   make demo   set up .venv and run the default walk
+#   make test   set up .venv and run the whole test suite
+SHELL := /bin/bash
+VENV := .venv
+PYTHON311 ?= $(shell command -v python3.11 2>/dev/null || ls -1 $$HOME/.pyenv/versions/3.11*/bin/python3.11 2>/dev/null | tail -n1 || echo /usr/bin/python3.11)
+STAMP := $(VENV)/.installed
+PIP := $(VENV)/bin/pip --disable-pip-version-check
+DEMO_OUT ?= runs/demo
+
+.PHONY: demo test venv clean bench
+
+$(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml
+	@test -x "$(PYTHON311)" || { echo "make: Python 3.11 not found (set PYTHON311=/path/to/python3.11)" >&2; exit 1; }
+	@test -x $(VENV)/bin/python || "$(PYTHON311)" -m venv $(VENV)
+	$(PIP) install -q --only-binary=pybullet -r requirements.txt -r requirements-test.txt
+	$(PIP) install -q --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/fcp-walk --segments 10 --scenario flat_curve --out $(DEMO_OUT)
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest -q test
+
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/bench_physics.py --out runs/bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info runs

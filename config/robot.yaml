@@ -1,0 +1,71 @@
+# fcp_walker robot description: the one source of truth for the URDF (fcp_sim_bridge.urdf), the control core
+# (fcp_segment) and the planner. SI units, REP-103 body frames (x forward, y left, z up); the body frame
+# Sigma_{B_s} has its origin at the centre of body s.
+#
+# Table 1 of Takahashi & Inagaki: 10 segments, 30.5 kg a segment, joint max torque 500 N*m, position servo with
+# proportional gain 1.0 (pybullet POSITION_CONTROL positionGain), foot friction 2.0.
+#
+# Dimensions are not given in the paper; they are chosen here (see README, "What the paper left open"):
+#   segment pitch L = 0.40 m (body centre to body centre when straight); the 2-DoF intersegment joint sits
+#   half-way, L/2 behind the forward body's centre and L/2 ahead of the rear body's centre.
+#   Leg: hip at (0, +-0.10, 0); coxa 0.06 m (yaw about z), femur 0.25 m and tibia 0.30 m (two pitch joints).
+#   Nominal stance: body centre 0.22 m above the ground, foot 0.36 m to the side of the body axis.
+#
+# Reachable area (the set used by the FCP automaton's mode 2 -> 3 test and by the planner):
+#   |x_foot - x_hip| <= reach_x = 0.32 m in the body frame, lateral distance from the hip 0.18 .. 0.40 m,
+#   height -0.34 .. -0.02 m below the hip, and inside the leg's workspace with 2 % margin on the knee.
+# Overlap check (asserted in test/test_robot_model.py): a CP under the rear of one foot's area (x = -0.32 + m)
+# is inside the next segment's area (x = -0.32 + m + L <= 0.32), i.e. 2 reach_x = 0.64 m > L = 0.40 m:
+# every foot's area overlaps the areas of the feet before and after by 2 reach_x - L = 0.24 m.
+segments: 10
+segment_pitch: 0.40
+body:
+  length: 0.26
+  width: 0.20
+  height: 0.08
+  mass: 25.0            # body box; segment total = body + 2 legs + intersegment link = 30.5 kg
+intersegment:
+  link_mass: 0.5        # the small link between the yaw and pitch axes
+  yaw_limit: 0.9        # |gamma_s| [rad]
+  pitch_limit: 1.0      # |beta_s| [rad]
+leg:
+  hip_y: 0.10           # |y| of the hip (coxa yaw axis) in the body frame
+  coxa: 0.06
+  femur: 0.25
+  tibia: 0.30
+  link_masses: [0.6, 1.2, 0.7]   # coxa, femur, tibia (+ foot) [kg]; 2.5 kg a leg
+  foot_radius: 0.015    # the foot is a small sphere: the "foot point" is its centre
+  # joint limits [rad]: coxa yaw, femur pitch (+ lifts the leg), tibia pitch (knee, <= 0 keeps it above)
+  limits: [[-1.3, 1.3], [-1.2, 1.5], [-2.9, -0.05]]
+  knee: up              # IK branch: the knee above the line hip -> foot
+servo:
+  max_torque: 500.0     # N*m, every joint (Table 1)
+  position_gain: 1.0    # Table 1 "Proportional 1.0"
+  velocity_gain: 0.0    # Table 1 "Derivative 0"
+  max_velocity: 8.0     # rad/s, joint speed cap of the servo
+friction:
+  foot: 2.0             # Table 1
+  ground: 1.0           # pybullet multiplies the two coefficients
+stance:
+  body_height: 0.22     # body centre above the ground [m]
+  foot_lateral: 0.36    # foot centre from the body axis [m]
+reach:
+  reach_x: 0.32
+  lateral_min: 0.18
+  lateral_max: 0.40
+  z_min: -0.34
+  z_max: -0.02
+  knee_margin: 0.02
+gait:
+  p_up: [0.08, 0.33, -0.10]    # P_up in the body frame (left leg; y mirrored for the right) [m]
+  swing_speed: 0.8             # foot target speed in modes 1 and 3 [m/s]
+  clearance: 0.06              # mode 3 first moves over the CP at this height, then descends
+  p_up_tolerance: 0.015        # mode 1 -> 2 when the foot is this close to P_up [m]
+  touch_force: 15.0            # mode 3 -> 4 when the foot's normal force exceeds this [N]
+  press_depth: 0.03            # mode 3 target goes this far below the CP until touch-down [m]
+virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
+  distance: 0.03
+  stiffness: 30000.0
+  max_force: 300.0
+imu:
+  position: [0.0, 0.0, 0.045]  # on top of the head body

@@ -1,0 +1,85 @@
+"""Terrains of the scenarios, as height functions z = h(x, y) (pure numpy; the bridge builds them in pybullet).
+
+flat:   h = 0.
+stairs: a stairs-like obstacle across the world x axis (Fig. 9b): `steps_up` steps of height `rise` up, a
+        plateau, `steps_down` steps down. Each step face is an inclined plane at `face_angle_deg` (<= 60 deg,
+        the paper's maximum pi/3) from the horizontal; treads are flat and `tread` long.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from fcp_segment.robot import ConfigError
+
+
+@dataclass(frozen=True)
+class Terrain:
+    kind: str = "flat"
+    start_x: float = 0.0
+    rise: float = 0.0
+    tread: float = 0.3
+    steps_up: int = 0
+    plateau: float = 0.0
+    steps_down: int = 0
+    face_angle_deg: float = 60.0
+
+    @property
+    def face_run(self) -> float:
+        """Horizontal length of one inclined face [m]."""
+        return self.rise / np.tan(np.radians(self.face_angle_deg)) if self.rise > 0 else 0.0
+
+    @property
+    def end_x(self) -> float:
+        n = self.steps_up + self.steps_down
+        return self.start_x + n * (self.face_run + self.tread) + self.plateau
+
+    def height(self, x, y=0.0):
+        """Terrain height [m] at world (x, y); x, y scalars or arrays."""
+        x = np.asarray(x, dtype=float)
+        if self.kind == "flat":
+            return np.zeros_like(x)
+        h = np.zeros_like(x)
+        run = self.face_run
+        # Each step: a face of length `run` rising by `rise`, then a tread.
+        x0 = self.start_x
+        for _ in range(self.steps_up):
+            h = h + self.rise * np.clip((x - x0) / run, 0.0, 1.0)
+            x0 += run + self.tread
+        x0 += self.plateau - self.tread
+        for _ in range(self.steps_down):
+            h = h - self.rise * np.clip((x - x0) / run, 0.0, 1.0)
+            x0 += run + self.tread
+        return h
+
+    def slope_deg(self, x, dx: float = 1e-4):
+        """Inclination of the surface along x [deg] at x."""
+        x = np.asarray(x, dtype=float)
+        return np.degrees(np.arctan(np.abs(self.height(x + dx) - self.height(x - dx)) / (2 * dx)))
+
+    def on_face(self, x, margin: float = 0.0) -> bool:
+        """True when x lies on an inclined face (or within `margin` of one)."""
+        return bool(np.any(self.slope_deg(np.array([x - margin, x, x + margin])) > 1.0))
+
+
+def terrain_from_dict(d: dict) -> Terrain:
+    """Terrain from the `terrain:` block of a scenario file; names the bad key in its error."""
+    d = dict(d or {"type": "flat"})
+    kind = d.pop("type", "flat")
+    if kind == "flat":
+        if d:
+            raise ConfigError(f"terrain: flat takes no parameters, got {sorted(d)}")
+        return Terrain()
+    if kind != "stairs":
+        raise ConfigError(f"terrain.type = {kind!r}: allowed 'flat' or 'stairs'")
+    allowed = {"start_x", "rise", "tread", "steps_up", "plateau", "steps_down", "face_angle_deg"}
+    bad = set(d) - allowed
+    if bad:
+        raise ConfigError(f"terrain: unknown keys {sorted(bad)}; allowed {sorted(allowed)}")
+    t = Terrain(kind="stairs", **{k: (int(v) if k.startswith("steps") else float(v)) for k, v in d.items()})
+    if not (0.0 < t.face_angle_deg <= 60.0 + 1e-9):
+        raise ConfigError(f"terrain.face_angle_deg = {t.face_angle_deg}: allowed (0, 60]")
+    if not (0.0 < t.rise <= 0.12):
+        raise ConfigError(f"terrain.rise = {t.rise}: allowed (0, 0.12] m")
+    if t.tread <= 0 or t.steps_up < 0 or t.steps_down < 0:
+        raise ConfigError("terrain.tread must be > 0 and steps_up/steps_down >= 0")
+    return t

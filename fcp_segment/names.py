@@ -1,0 +1,101 @@
+"""Topic names, frame ids, joint names and message layouts: the contract of DESIGN.md section 3, in one place.
+
+Everything that crosses a process boundary is named here and nowhere else.
+"""
+
+WORLD_FRAME = "world"
+
+# Segment indices are 1-based, as in the paper: 1 = head, S = tail.
+MIN_SEGMENTS = 3
+MAX_SEGMENTS = 40
+
+CLOCK = "/clock"
+ROBOT_DESCRIPTION = "/robot_description"
+PLAN_CONTACT_POINTS = "/plan/contact_points"      # PoseArray, poses[i-1] = C_i in world, orientation = Sigma_{C_i}
+PLAN_TRAJECTORY = "/plan/trajectory"              # Path, f(u) sampled uniformly in u, 0 .. u_end (+ the lead-out)
+PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
+GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
+GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left
+GROUND_TRUTH_CONTACTS = "/ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
+BRIDGE_STATUS = "/bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
+
+
+def seg_ns(s: int) -> str:
+    return f"/seg{s}"
+
+
+def joint_states(s: int) -> str:
+    return f"/seg{s}/joint_states"
+
+
+def joint_commands(s: int) -> str:
+    return f"/seg{s}/joint_commands"
+
+
+def foot_contacts(s: int) -> str:
+    """sensor_msgs/JointState: name = foot_names(s), effort = normal force [N]."""
+    return f"/seg{s}/foot_contacts"
+
+
+def imu(s: int = 1) -> str:
+    return f"/seg{s}/imu"
+
+
+def perception(s: int) -> str:
+    return f"/seg{s}/perception"
+
+
+def frames(s: int) -> str:
+    return f"/seg{s}/frames"
+
+
+def gait(s: int) -> str:
+    return f"/seg{s}/gait"
+
+
+def body_frame(s: int) -> str:
+    return f"seg{s}_body"
+
+
+def node_name(s: int) -> str:
+    return f"seg{s}"
+
+
+# --- joints -------------------------------------------------------------------------------------------------
+LEGS = ("R", "L")                    # right leg first, everywhere
+LEG_JOINTS = ("coxa", "femur", "tibia")
+
+
+def leg_joint_names(s: int, side: str) -> list:
+    return [f"seg{s}_{side}_{j}" for j in LEG_JOINTS]
+
+
+def intersegment_joint_names(s: int) -> list:
+    """Segment s >= 2 owns the joint to its forward body: yaw gamma_s, then pitch beta_s."""
+    return [f"seg{s}_yaw", f"seg{s}_pitch"] if s >= 2 else []
+
+
+def segment_joint_names(s: int) -> list:
+    """The order of /segN/joint_states and /segN/joint_commands: [yaw, pitch,] R coxa/femur/tibia, L ..."""
+    return intersegment_joint_names(s) + leg_joint_names(s, "R") + leg_joint_names(s, "L")
+
+
+# --- message layouts ----------------------------------------------------------------------------------------
+# /segN/foot_contacts: one sensor_msgs/JointState (a standard message that carries named scalars and a stamp):
+# name = foot_names(N) (right, left), effort = the foot's total normal contact force [N] (0 in the air).
+
+
+def foot_names(s: int) -> list:
+    return [f"seg{s}_R_foot", f"seg{s}_L_foot"]
+
+# /segN/frames: PoseArray in Sigma_{B_N} (frame_id segN_body):
+FRAME_RIGHT_FOOT = 0
+FRAME_LEFT_FOOT = 1
+FRAME_FORWARD_BODY = 2    # ^{B_N}T_{B_{N-1}} from the segment's own joint angles; identity for the head
+
+# /segN/gait: Int32MultiArray, data = [mode_R, cp_R, mode_L, cp_L], cp = -1 when not in stance.
+# layout.dim[0] = MultiArrayDimension(label=GAIT_TICK_LABEL, size=tick, stride=0) carries the tick the message
+# answers, so that a lockstep receiver knows it holds the previous tick's state (Int32MultiArray has no header).
+GAIT_TICK_LABEL = "tick"
+
+# Lockstep: a tick's stamp is tick * control_dt of sim time; joint commands carry the same stamp.

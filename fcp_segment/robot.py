@@ -1,0 +1,161 @@
+"""The robot description: one dataclass loaded from config/robot.yaml, used by the core, the bridge and the planner."""
+from dataclasses import dataclass, field
+from typing import List, Tuple
+
+import numpy as np
+import yaml
+
+from . import names, paths
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing or out of its allowed range; the message names it."""
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    hip_y: float
+    coxa: float
+    femur: float
+    tibia: float
+    link_masses: Tuple[float, float, float]
+    foot_radius: float
+    limits: Tuple[Tuple[float, float], ...]
+    knee_up: bool = True
+
+
+@dataclass(frozen=True)
+class Reach:
+    reach_x: float
+    lateral_min: float
+    lateral_max: float
+    z_min: float
+    z_max: float
+    knee_margin: float
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    p_up: Tuple[float, float, float]
+    swing_speed: float
+    clearance: float
+    p_up_tolerance: float
+    touch_force: float
+    press_depth: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """Geometry, masses and servo parameters of the segmented robot (SI units)."""
+    segments: int
+    segment_pitch: float
+    body_size: Tuple[float, float, float]
+    body_mass: float
+    link_mass: float
+    yaw_limit: float
+    pitch_limit: float
+    leg: LegGeometry
+    max_torque: float
+    position_gain: float
+    velocity_gain: float
+    max_velocity: float
+    foot_friction: float
+    ground_friction: float
+    body_height: float
+    foot_lateral: float
+    reach: Reach
+    gait: GaitParams
+    spring_distance: float
+    spring_stiffness: float
+    spring_max_force: float
+    imu_position: Tuple[float, float, float]
+    source: str = field(default="", compare=False)
+
+    # -- derived quantities -------------------------------------------------------------------------------
+    def hip(self, side: str) -> np.ndarray:
+        """(3,) hip (coxa yaw axis) position of leg `side` in Sigma_{B_s}."""
+        return np.array([0.0, self.leg.hip_y * side_sign(side), 0.0])
+
+    def p_up(self, side: str) -> np.ndarray:
+        """(3,) P_up of leg `side` in Sigma_{B_s} (mode 1/2 target of the FCP automaton)."""
+        x, y, z = self.gait.p_up
+        return np.array([x, abs(y) * side_sign(side), z])
+
+    def segment_mass(self, s: int) -> float:
+        """Total mass of segment s: body + legs + intersegment link (the head has no link; its body carries it)."""
+        return self.body_mass + self.link_mass + 2 * sum(self.leg.link_masses)
+
+    def with_segments(self, n: int) -> "Robot":
+        check_segments(n)
+        return Robot(**{**self.__dict__, "segments": n})
+
+
+def side_sign(side: str) -> float:
+    """+1 for the left leg (y > 0), -1 for the right leg."""
+    if side == "L":
+        return 1.0
+    if side == "R":
+        return -1.0
+    raise ValueError(f"leg side must be 'R' or 'L', got {side!r}")
+
+
+def check_segments(n: int) -> None:
+    if not (names.MIN_SEGMENTS <= int(n) <= names.MAX_SEGMENTS):
+        raise ConfigError(f"segments (num_segments) = {n} is out of range: allowed "
+                          f"{names.MIN_SEGMENTS} .. {names.MAX_SEGMENTS}")
+
+
+def _positive(d: dict, key: str, where: str) -> float:
+    try:
+        v = float(d[key])
+    except KeyError:
+        raise ConfigError(f"{where}.{key} is missing") from None
+    if not v > 0:
+        raise ConfigError(f"{where}.{key} = {v} must be > 0")
+    return v
+
+
+def load_robot(path: str = None, segments: int = None) -> Robot:
+    """Load the robot description from YAML (default config/robot.yaml); `segments` overrides the file."""
+    path = path or paths.robot_yaml()
+    with open(path) as f:
+        y = yaml.safe_load(f)
+    try:
+        leg = y["leg"]
+        lim = tuple(tuple(float(a) for a in pair) for pair in leg["limits"])
+        robot = Robot(
+            segments=int(segments if segments is not None else y["segments"]),
+            segment_pitch=_positive(y, "segment_pitch", "robot"),
+            body_size=(float(y["body"]["length"]), float(y["body"]["width"]), float(y["body"]["height"])),
+            body_mass=_positive(y["body"], "mass", "body"),
+            link_mass=_positive(y["intersegment"], "link_mass", "intersegment"),
+            yaw_limit=_positive(y["intersegment"], "yaw_limit", "intersegment"),
+            pitch_limit=_positive(y["intersegment"], "pitch_limit", "intersegment"),
+            leg=LegGeometry(hip_y=float(leg["hip_y"]), coxa=_positive(leg, "coxa", "leg"),
+                            femur=_positive(leg, "femur", "leg"), tibia=_positive(leg, "tibia", "leg"),
+                            link_masses=tuple(float(m) for m in leg["link_masses"]),
+                            foot_radius=_positive(leg, "foot_radius", "leg"), limits=lim,
+                            knee_up=(leg.get("knee", "up") == "up")),
+            max_torque=_positive(y["servo"], "max_torque", "servo"),
+            position_gain=_positive(y["servo"], "position_gain", "servo"),
+            velocity_gain=float(y["servo"]["velocity_gain"]),
+            max_velocity=_positive(y["servo"], "max_velocity", "servo"),
+            foot_friction=_positive(y["friction"], "foot", "friction"),
+            ground_friction=_positive(y["friction"], "ground", "friction"),
+            body_height=_positive(y["stance"], "body_height", "stance"),
+            foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
+            reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
+            gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
+                            **{k: float(v) for k, v in y["gait"].items() if k != "p_up"}),
+            spring_distance=_positive(y["virtual_spring"], "distance", "virtual_spring"),
+            spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),
+            spring_max_force=_positive(y["virtual_spring"], "max_force", "virtual_spring"),
+            imu_position=tuple(float(a) for a in y["imu"]["position"]),
+            source=path,
+        )
+    except KeyError as e:
+        raise ConfigError(f"{path}: missing key {e}") from None
+    check_segments(robot.segments)
+    if len(robot.leg.limits) != 3 or any(lo >= hi for lo, hi in robot.leg.limits):
+        raise ConfigError("leg.limits must be three [low, high] pairs with low < high")
+    return robot
