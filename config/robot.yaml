@@ -8,15 +8,16 @@
 # Dimensions are not given in the paper; they are chosen here (see README, "What the paper left open"):
 #   segment pitch L = 0.40 m (body centre to body centre when straight); the 2-DoF intersegment joint sits
 #   half-way, L/2 behind the forward body's centre and L/2 ahead of the rear body's centre.
-#   Leg: hip at (0, +-0.10, 0); coxa 0.06 m (yaw about z), femur 0.25 m and tibia 0.30 m (two pitch joints).
+#   Leg: hip at (0, +-0.10, 0); coxa 0.06 m (yaw about z), femur 0.28 m and tibia 0.32 m (two pitch joints).
 #   Nominal stance: body centre 0.22 m above the ground, foot 0.36 m to the side of the body axis.
 #
 # Reachable area (the set used by the FCP automaton's mode 2 -> 3 test and by the planner):
-#   |x_foot - x_hip| <= reach_x = 0.32 m in the body frame, lateral distance from the hip 0.18 .. 0.40 m,
+#   |x_foot - x_hip| <= reach_x = 0.36 m in the body frame, lateral distance from the hip 0.18 .. 0.42 m,
 #   height -0.34 .. -0.02 m below the hip, and inside the leg's workspace with 2 % margin on the knee.
-# Overlap check (asserted in test/test_robot_model.py): a CP under the rear of one foot's area (x = -0.32 + m)
-# is inside the next segment's area (x = -0.32 + m + L <= 0.32), i.e. 2 reach_x = 0.64 m > L = 0.40 m:
-# every foot's area overlaps the areas of the feet before and after by 2 reach_x - L = 0.24 m.
+# Overlap check (asserted in test/test_robot_model.py): a CP under the rear of one foot's area (x = -0.36 + m)
+# is inside the next segment's area (x = -0.36 + m + L <= 0.36), i.e. 2 reach_x = 0.72 m > L = 0.40 m:
+# every foot's area overlaps the areas of the feet before and after by 2 reach_x - L = 0.32 m. On the outer side
+# of a bend of radius R the CPs are (1 + foot_lateral / R) L apart (0.52 m at R = 1.2 m), still inside 0.72 m.
 segments: 10
 segment_pitch: 0.40
 body:
@@ -31,8 +32,8 @@ intersegment:
 leg:
   hip_y: 0.10           # |y| of the hip (coxa yaw axis) in the body frame
   coxa: 0.06
-  femur: 0.25
-  tibia: 0.30
+  femur: 0.28
+  tibia: 0.32
   link_masses: [0.6, 1.2, 0.7]   # coxa, femur, tibia (+ foot) [kg]; 2.5 kg a leg
   foot_radius: 0.015    # the foot is a small sphere: the "foot point" is its centre
   # joint limits [rad]: coxa yaw, femur pitch (+ lifts the leg), tibia pitch (knee, <= 0 keeps it above)
@@ -50,9 +51,9 @@ stance:
   body_height: 0.22     # body centre above the ground [m]
   foot_lateral: 0.36    # foot centre from the body axis [m]
 reach:
-  reach_x: 0.32
+  reach_x: 0.36
   lateral_min: 0.18
-  lateral_max: 0.40
+  lateral_max: 0.42
   z_min: -0.34
   z_max: -0.02
   knee_margin: 0.02

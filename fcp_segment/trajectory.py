@@ -1,0 +1,178 @@
+"""The desired body trajectory f(u) (eq. 14-17, 19) and the walking schedule u(s, t) (eq. 15-16).
+
+u is the horizontal arc length along f [m]. f is stored as samples on a uniform grid u_k = k * du_grid,
+0 <= u <= u_end, with positions (3,) and unit tangents (3,) in the world frame; in between it is a cubic Hermite
+curve, beyond [0, u_end] it continues straight along the end tangents (the robot starts with its rear part on
+the lead-in and ends with its front part on the lead-out). The same samples are published on /plan/trajectory,
+so every segment evaluates exactly the planner's f.
+"""
+import numpy as np
+
+from .transforms import apply, invert
+
+
+class Trajectory:
+    """^G f(u) (eq. 14) from uniform samples.
+
+    u_end: float, positions: (n, 3) world, tangents: (n, 3) world unit vectors d f / du normalised.
+    """
+
+    def __init__(self, u_end: float, positions, tangents):
+        self.positions = np.asarray(positions, dtype=float)
+        t = np.asarray(tangents, dtype=float)
+        self.tangents = t / np.linalg.norm(t, axis=1, keepdims=True)
+        n = len(self.positions)
+        if n < 2 or self.tangents.shape != self.positions.shape:
+            raise ValueError("trajectory needs >= 2 samples of positions and tangents of equal shape")
+        self.u_end = float(u_end)
+        self.du_grid = self.u_end / (n - 1)
+        self.u_grid = np.linspace(0.0, self.u_end, n)
+        # Hermite derivative scale: |d f/du| = sqrt(1 + (dz/du)^2) because u is horizontal arc length.
+        horiz = np.linalg.norm(self.tangents[:, :2], axis=1)
+        self._deriv = self.tangents / np.maximum(horiz, 1e-9)[:, None]
+
+    # -- eq. 14 ----------------------------------------------------------------------------------------
+    def position(self, u) -> np.ndarray:
+        """eq. 14: ^G f(u), (3,) for a scalar u or (n, 3) for an array."""
+        u = np.asarray(u, dtype=float)
+        scalar = u.ndim == 0
+        u = np.atleast_1d(u)
+        out = np.empty((len(u), 3))
+        lo = u < 0.0
+        hi = u > self.u_end
+        mid = ~(lo | hi)
+        out[lo] = self.positions[0] + np.outer(u[lo], self._deriv[0])
+        out[hi] = self.positions[-1] + np.outer(u[hi] - self.u_end, self._deriv[-1])
+        if np.any(mid):
+            k = np.minimum((u[mid] / self.du_grid).astype(int), len(self.u_grid) - 2)
+            s = (u[mid] - self.u_grid[k]) / self.du_grid
+            h = self.du_grid
+            p0, p1 = self.positions[k], self.positions[k + 1]
+            m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
+            s2, s3 = s * s, s * s * s
+            out[mid] = ((2 * s3 - 3 * s2 + 1)[:, None] * p0 + (s3 - 2 * s2 + s)[:, None] * m0
+                        + (-2 * s3 + 3 * s2)[:, None] * p1 + (s3 - s2)[:, None] * m1)
+        return out[0] if scalar else out
+
+    def derivative(self, u) -> np.ndarray:
+        """d ^G f / du at u, (3,) (eq. 19 before normalisation)."""
+        u = float(u)
+        if u <= 0.0:
+            return self._deriv[0].copy()
+        if u >= self.u_end:
+            return self._deriv[-1].copy()
+        h = self.du_grid
+        k = min(int(u / h), len(self.u_grid) - 2)
+        s = (u - self.u_grid[k]) / h
+        p0, p1 = self.positions[k], self.positions[k + 1]
+        m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
+        d = ((6 * s * s - 6 * s) * p0 + (3 * s * s - 4 * s + 1) * m0
+             + (-6 * s * s + 6 * s) * p1 + (3 * s * s - 2 * s) * m1) / h
+        return d
+
+    def tangent(self, u) -> np.ndarray:
+        """eq. 19 in the world frame: unit tangent ^G e of f at u, (3,)."""
+        d = self.derivative(u)
+        return d / np.linalg.norm(d)
+
+    # -- eq. 17 and eq. 19 in a CP frame ---------------------------------------------------------------
+    def position_in(self, T_world_cp: np.ndarray, u: float) -> np.ndarray:
+        """eq. 17: ^{C_i}P_{B_s*} = ^{C_i}T_G ^G f(u), (3,), with T_world_cp = ^G T_{C_i} (4, 4)."""
+        return apply(invert(T_world_cp), self.position(u))
+
+    def tangent_in(self, T_world_cp: np.ndarray, u: float) -> np.ndarray:
+        """eq. 19: ^{C_i}e_{B_s* x}, the unit tangent of f at u in Sigma_{C_i}, (3,)."""
+        return T_world_cp[:3, :3].T @ self.tangent(u)
+
+    # -- metrics helpers -------------------------------------------------------------------------------
+    def nearest(self, p, u_guess: float = None, window: float = None):
+        """Nearest point of f (lead-in and lead-out included) to a world point p (3,).
+
+        Returns (u, point (3,), unit tangent (3,), distance). With u_guess and window the search is local.
+        """
+        p = np.asarray(p, dtype=float)
+        if u_guess is None:
+            lo, hi = -self.u_end - 50.0, 2 * self.u_end + 50.0
+            grid = np.concatenate([np.linspace(lo, 0.0, 400, endpoint=False), self.u_grid,
+                                   np.linspace(self.u_end, hi, 400)[1:]])
+        else:
+            w = window if window is not None else 1.0
+            grid = np.linspace(u_guess - w, u_guess + w, 201)
+        pts = self.position(grid)
+        k = int(np.argmin(np.sum((pts - p) ** 2, axis=1)))
+        a = grid[max(k - 1, 0)]
+        b = grid[min(k + 1, len(grid) - 1)]
+        # golden-section refinement on [a, b]
+        g = (np.sqrt(5.0) - 1.0) / 2.0
+        c, d = b - g * (b - a), a + g * (b - a)
+        fc = np.sum((self.position(c) - p) ** 2)
+        fd = np.sum((self.position(d) - p) ** 2)
+        for _ in range(60):
+            if fc < fd:
+                b, d, fd = d, c, fc
+                c = b - g * (b - a)
+                fc = np.sum((self.position(c) - p) ** 2)
+            else:
+                a, c, fc = c, d, fd
+                d = a + g * (b - a)
+                fd = np.sum((self.position(d) - p) ** 2)
+        u = 0.5 * (a + b)
+        q = self.position(u)
+        return u, q, self.tangent(u), float(np.linalg.norm(q - p))
+
+    @classmethod
+    def from_samples(cls, u_end, positions, tangents) -> "Trajectory":
+        return cls(u_end, positions, tangents)
+
+
+def u_of(u0: float, du: float, t: float) -> float:
+    """eq. 16: u(s, t) = u(s, 0) + t * delta_u (delta_u in m of u per second of sim time)."""
+    return u0 + t * du
+
+
+# --- building f from a scenario -----------------------------------------------------------------------------
+def curvature_profile(pieces, spacing: float):
+    """Curvature kappa(u) [1/m] on a uniform grid from a list of path pieces.
+
+    pieces: dicts {straight: length} or {arc: {radius, angle_deg, transition}}; an arc of signed angle (left
+    positive) is entered and left through linear-curvature transitions (clothoids) of length `transition`, so
+    that kappa, and with it f, is continuous (f is C^2). Returns (u_end, kappa (n,)).
+    """
+    ks = [0.0]
+    for piece in pieces:
+        if "straight" in piece:
+            n = max(int(round(float(piece["straight"]) / spacing)), 1)
+            ks.extend([0.0] * n)
+        elif "arc" in piece:
+            a = piece["arc"]
+            radius = float(a["radius"])
+            ang = np.radians(float(a["angle_deg"]))
+            tr = float(a.get("transition", 0.0))
+            k_arc = np.sign(ang) / radius
+            # the transitions turn by tr * k / 2 each; the constant part makes up the rest
+            const_len = abs(ang) * radius - tr
+            if const_len < 0:
+                raise ValueError(f"arc of radius {radius} and angle {a['angle_deg']} deg is shorter than its "
+                                 f"transitions ({tr} m)")
+            nt = int(round(tr / spacing))
+            for j in range(1, nt + 1):
+                ks.append(k_arc * j / nt)
+            ks.extend([k_arc] * max(int(round(const_len / spacing)), 0))
+            for j in range(nt - 1, -1, -1):
+                ks.append(k_arc * j / nt)
+        else:
+            raise ValueError(f"unknown path piece {piece!r}: use 'straight' or 'arc'")
+    kappa = np.array(ks)
+    return spacing * (len(kappa) - 1), kappa
+
+
+def planar_path(kappa, spacing: float, start=(0.0, 0.0), heading: float = 0.0):
+    """Integrate heading and position of a planar curve from its curvature samples (trapezoid rule on the
+    heading, Simpson's rule on the position). Returns xy (n, 2), heading (n,)."""
+    theta = heading + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * spacing)])
+    th_m = 0.5 * (theta[:-1] + theta[1:])
+    dx = spacing * (np.cos(theta[:-1]) + 4 * np.cos(th_m) + np.cos(theta[1:])) / 6.0
+    dy = spacing * (np.sin(theta[:-1]) + 4 * np.sin(th_m) + np.sin(theta[1:])) / 6.0
+    xy = np.column_stack([np.concatenate([[start[0]], start[0] + np.cumsum(dx)]),
+                          np.concatenate([[start[1]], start[1] + np.cumsum(dy)])])
+    return xy, theta
