@@ -20,7 +20,7 @@ from fcp_segment import names
 from fcp_segment.cp_frames import CollinearCPError, cp_axes
 from fcp_segment.kinematics import forward_to_rear, in_reachable_area, leg_ik
 from fcp_segment.robot import ConfigError, Robot, side_sign
-from fcp_segment.trajectory import Trajectory, curvature_profile, planar_path
+from fcp_segment.trajectory import Trajectory, body_rotation, curvature_profile, planar_path
 from fcp_segment.transforms import homogeneous, invert
 
 from .scenario import Scenario
@@ -32,18 +32,9 @@ class PlanError(ConfigError):
     """The plan breaks an assumption of the paper; the message names the CPs and the assumption."""
 
 
-def body_rotation(tangent) -> np.ndarray:
-    """(3, 3) ^G_B R of a body whose x axis is the tangent (3,) and whose y axis is horizontal (no roll)."""
-    ex = np.asarray(tangent, dtype=float) / np.linalg.norm(tangent)
-    ey = np.cross([0.0, 0.0, 1.0], ex)
-    ey /= np.linalg.norm(ey)
-    ez = np.cross(ex, ey)
-    return np.column_stack([ex, ey, ez])
-
-
 def desired_body_pose(traj: Trajectory, u: float) -> np.ndarray:
     """(4, 4) ^G T_{B*} of a body on f at u: centre f(u), x along the tangent, y horizontal."""
-    return homogeneous(body_rotation(traj.tangent(u)), traj.position(u))
+    return traj.body_pose(u)
 
 
 def build_trajectory(robot: Robot, scn: Scenario) -> Trajectory:

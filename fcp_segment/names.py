@@ -57,6 +57,9 @@ def body_frame(s: int) -> str:
     return f"seg{s}_body"
 
 
+IMU_FRAME = "seg1_imu"      # frame_id of /seg1/imu: the head's IMU link (axes parallel to Sigma_{B_1})
+
+
 def node_name(s: int) -> str:
     return f"seg{s}"
 

@@ -8,7 +8,7 @@ so every segment evaluates exactly the planner's f.
 """
 import numpy as np
 
-from .transforms import apply, invert
+from .transforms import apply, homogeneous, invert
 
 
 class Trajectory:
@@ -84,6 +84,16 @@ class Trajectory:
         """eq. 19: ^{C_i}e_{B_s* x}, the unit tangent of f at u in Sigma_{C_i}, (3,)."""
         return T_world_cp[:3, :3].T @ self.tangent(u)
 
+    # -- desired body poses ----------------------------------------------------------------------------
+    def body_pose(self, u: float) -> np.ndarray:
+        """(4, 4) ^G T of a body placed on f at u: centre f(u), x along the tangent, y horizontal (no roll)."""
+        return homogeneous(body_rotation(self.tangent(u)), self.position(u))
+
+    def body_motion(self, u_from: float, u_to: float) -> np.ndarray:
+        """(4, 4) ^{B(u_to)}T_{B(u_from)}: how a body moving along f from u_from to u_to sees its old frame;
+        maps a world-fixed point's coordinates in the old body frame to the new one."""
+        return invert(self.body_pose(u_to)) @ self.body_pose(u_from)
+
     # -- metrics helpers -------------------------------------------------------------------------------
     def nearest(self, p, u_guess: float = None, window: float = None):
         """Nearest point of f (lead-in and lead-out included) to a world point p (3,).
@@ -123,6 +133,15 @@ class Trajectory:
     @classmethod
     def from_samples(cls, u_end, positions, tangents) -> "Trajectory":
         return cls(u_end, positions, tangents)
+
+
+def body_rotation(tangent) -> np.ndarray:
+    """(3, 3) ^G_B R of a body whose x axis is the tangent (3,) and whose y axis is horizontal (no roll)."""
+    ex = np.asarray(tangent, dtype=float) / np.linalg.norm(tangent)
+    ey = np.cross([0.0, 0.0, 1.0], ex)
+    ey /= np.linalg.norm(ey)
+    ez = np.cross(ex, ey)
+    return np.column_stack([ex, ey, ez])
 
 
 def u_of(u0: float, du: float, t: float) -> float:

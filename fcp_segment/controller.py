@@ -1,0 +1,286 @@
+"""SegmentController: the whole per-segment control law (Sec. 2.2 and 3), one object per segment.
+
+`step(inputs) -> outputs` uses exactly what DESIGN.md section 2 allows: the segment's own joint angles and foot
+contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_i}, f(u), u(s, 0), delta_u), the
+perception stand-in for segments 1 and 2, and the previous tick's messages of the neighbours s-2 .. s+1
+(their feet and forward body in their own frames, and their gait states).
+"""
+from dataclasses import dataclass, field
+from typing import Dict, Optional
+
+import numpy as np
+
+from . import names
+from .cp_frames import CollinearCPError, cp_frame
+from .gait import (DESCEND, STANCE, SWING_UP, WAIT, LegEvents, LegState, descend_path, point_along,
+                   step_automaton, swing_up_path)
+from .kinematics import in_reachable_area, leg_fk, leg_ik, rear_to_forward
+from .posture import (head_desired_posture, intersegment_targets, rear_desired_posture, solve_intersegment_head,
+                      stance_foot_target, vertical_in_body)
+from .robot import Robot
+from .trajectory import Trajectory, u_of
+from .transforms import apply, homogeneous, invert, quat_to_matrix
+
+SIDES = names.LEGS                 # ("R", "L")
+GAIT_COL = {"R": (0, 1), "L": (2, 3)}    # (mode, cp) columns of /segN/gait
+FRAME_ROW = {"R": names.FRAME_RIGHT_FOOT, "L": names.FRAME_LEFT_FOOT}
+
+
+@dataclass
+class NeighbourMsg:
+    """What a neighbour n published at the previous tick: its sim time t [s], frames (3, 4, 4) [right foot,
+    left foot, forward body] in Sigma_{B_n}, and gait (4,) [mode_R, cp_R, mode_L, cp_L]."""
+    t: float
+    frames: np.ndarray
+    gait: np.ndarray
+
+
+@dataclass
+class SegmentInputs:
+    t: float                                   # sim time [s] of this tick
+    q: np.ndarray                              # own joint positions, names.segment_joint_names order
+    foot_force: np.ndarray                     # (2,) normal contact force [N], [right, left]
+    imu_orientation: Optional[np.ndarray] = None    # head only: ^G_{B_1} quaternion (x, y, z, w)
+    perception: Optional[np.ndarray] = None         # segments 1, 2: (N, 3) C_i in Sigma_{B_s}, row i-1
+    neighbours: Dict[int, NeighbourMsg] = field(default_factory=dict)
+
+
+@dataclass
+class SegmentOutputs:
+    q_target: np.ndarray                       # joint targets, names.segment_joint_names order
+    frames: np.ndarray                         # (3, 4, 4) for /segN/frames
+    gait: np.ndarray                           # (4,) int for /segN/gait
+    info: dict                                 # diagnostics (targets, reachability, desired pose)
+
+
+class SegmentController:
+    """The controller of segment s (1 = head .. S = tail)."""
+
+    def __init__(self, robot: Robot, s: int, trajectory: Trajectory, cp_frames_world: np.ndarray, u0: float,
+                 du: float, initial_cp, intersegment: str = "active", u0_all=None, latency_compensation=True):
+        if not (1 <= s <= robot.segments):
+            raise ValueError(f"segment_index = {s} is out of range 1 .. {robot.segments}")
+        if intersegment not in ("active", "passive"):
+            raise ValueError(f"intersegment = {intersegment!r}: allowed 'active' or 'passive'")
+        self.robot, self.s, self.S = robot, s, robot.segments
+        self.traj = trajectory
+        self.cp_frames = np.asarray(cp_frames_world, dtype=float)
+        self.cp_frames_inv = np.array([invert(T) for T in self.cp_frames])
+        self.u0, self.du = float(u0), float(du)
+        # u(n, 0) of every segment (plan data): the head's for eq. 31, the neighbours' for latency compensation
+        if u0_all is None:
+            u0_all = [float(u0) + (s - n) * robot.segment_pitch for n in range(1, robot.segments + 1)]
+        self.u0_all = np.asarray(u0_all, dtype=float)
+        self.u0_head = float(self.u0_all[0])
+        self.latency_compensation = bool(latency_compensation)
+        self.intersegment = intersegment
+        self.legs = {side: LegState(mode=STANCE, cp=int(c), last_cp=int(c))
+                     for side, c in zip(SIDES, initial_cp)}
+        self.n_joints = len(names.segment_joint_names(s))
+        self._last_targets: Optional[np.ndarray] = None
+        self._last_x4 = {side: None for side in SIDES}
+        self._last_cp_pos = {side: None for side in SIDES}
+        self._last_joint = None
+        self.missing_cp_lookups = 0
+
+    # -- helpers -------------------------------------------------------------------------------------------
+    def _split(self, q):
+        q = np.asarray(q, dtype=float)
+        if self.s >= 2:
+            return float(q[1]), float(q[0]), {"R": q[2:5], "L": q[5:8]}    # beta (pitch), gamma (yaw)
+        return 0.0, 0.0, {"R": q[0:3], "L": q[3:6]}
+
+    def _moved(self, n: int, t_from: float, t_to: float) -> np.ndarray:
+        """^{B_n(t_to)}T_{B_n(t_from)}: the desired motion of body n along f between two ticks (plan only)."""
+        if not self.latency_compensation or t_to == t_from:
+            return np.eye(4)
+        u = self.u0_all[n - 1]
+        return self.traj.body_motion(u_of(u, self.du, t_from), u_of(u, self.du, t_to))
+
+    def _neighbour_transforms(self, T_self_fwd, nb: Dict[int, NeighbourMsg], t: float):
+        """^{B_s}T_{B_n} for the neighbours reached through the chain of transforms (Sec. 3.1), applied to
+        what they published at the previous tick. The published frames are one tick old: with latency
+        compensation the stale chain is carried from B_{s-1}(t_prev) to B_{s-1}(t) (resp. B_s for the rear
+        neighbour) by the desired motion along f, so that world-fixed stance feet land where they are now."""
+        T = {self.s: np.eye(4)}
+        if self.s >= 2:
+            T[self.s - 1] = T_self_fwd
+            fwd = nb.get(self.s - 1)
+            if fwd is not None:
+                D = self._moved(self.s - 1, fwd.t, t)
+                T[self.s - 1] = T_self_fwd @ D
+                if self.s >= 3:
+                    T[self.s - 2] = T_self_fwd @ D @ fwd.frames[names.FRAME_FORWARD_BODY]
+        rear = nb.get(self.s + 1)
+        if rear is not None:
+            T[self.s + 1] = self._moved(self.s, rear.t, t) @ invert(rear.frames[names.FRAME_FORWARD_BODY])
+        return T
+
+    def _cp_position(self, j, feet, T_nb, inp: SegmentInputs):
+        """^{B_s}P_{C_j} (3,) or None: from the own stance foot on C_j, else (s = 1, 2) the perception, else the
+        stance foot of a neighbour standing on C_j through the chain of transforms."""
+        for side in SIDES:
+            leg = self.legs[side]
+            if leg.mode == STANCE and leg.cp == j:
+                return feet[side]
+        if inp.perception is not None:
+            if 1 <= j <= len(inp.perception):
+                return np.asarray(inp.perception[j - 1], dtype=float)
+            return None
+        for n in (self.s - 1, self.s - 2, self.s + 1):
+            msg = inp.neighbours.get(n)
+            if msg is None or n not in T_nb:
+                continue
+            for side in SIDES:
+                mc, cc = GAIT_COL[side]
+                if int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j:
+                    return apply(T_nb[n], msg.frames[FRAME_ROW[side]][:3, 3])
+        return None
+
+    # -- the control law -----------------------------------------------------------------------------------
+    def step(self, inp: SegmentInputs) -> SegmentOutputs:
+        r = self.robot
+        g = r.gait
+        beta, gamma, q_legs = self._split(inp.q)
+        feet = {side: leg_fk(r, side, q_legs[side]) for side in SIDES}
+        T_self_fwd = rear_to_forward(r, beta, gamma) if self.s >= 2 else np.eye(4)
+        T_nb = self._neighbour_transforms(T_self_fwd, inp.neighbours, inp.t)
+        u = u_of(self.u0, self.du, inp.t)                              # eq. 16
+        e_G = None
+        if self.s == 1:
+            if inp.imu_orientation is None:
+                raise ValueError("segment 1 needs the head gyro (imu_orientation)")
+            e_G = vertical_in_body(quat_to_matrix(inp.imu_orientation))   # eq. 20
+        info = {"u": u, "x_target": {}, "reachable": {}, "transitions": [], "stance_frames": {}}
+        stance = {}          # side -> dict(cp, R_b_c, R_bstar_c, p_c_bstar, angles)
+        targets_leg = {}
+        for side in SIDES:
+            leg = self.legs[side]
+            other = self.legs["L" if side == "R" else "R"]
+            ev = LegEvents(contralateral_stance=other.mode == STANCE)
+            foot = feet[side]
+            if leg.mode == SWING_UP:
+                ev.reached_p_up = np.linalg.norm(foot - r.p_up(side)) < g.p_up_tolerance
+            elif leg.mode == WAIT:
+                j = leg.last_cp + 2
+                if self.s >= 2:
+                    msg = inp.neighbours.get(self.s - 1)
+                    mc, cc = GAIT_COL[side]
+                    ready = msg is not None and int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j
+                else:
+                    ready = j <= len(self.cp_frames)
+                if ready:
+                    p = self._cp_position(j, feet, T_nb, inp)
+                    if p is not None and in_reachable_area(r, side, p):
+                        ev.new_cp = j
+            elif leg.mode == DESCEND:
+                ev.touched = float(inp.foot_force[SIDES.index(side)]) > g.touch_force
+            elif leg.mode == STANCE:
+                if self.s < self.S:
+                    msg = inp.neighbours.get(self.s + 1)
+                    mc, cc = GAIT_COL[side]
+                    ev.rear_on_my_cp = (msg is not None and int(msg.gait[mc]) == STANCE
+                                        and int(msg.gait[cc]) == leg.cp)
+                else:
+                    # the tail: a virtual rear foot one pitch behind would now reach this CP
+                    ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
+            tr = step_automaton(leg, ev, inp.t, foot)
+            if tr is not None:
+                info["transitions"].append((side, tr[0], tr[1], leg.cp if leg.mode == STANCE else leg.last_cp))
+        # stance legs first: their CP frames give the desired body B_s* that every leg target refers to
+        x_t = {}
+        for side in SIDES:
+            if self.legs[side].mode == STANCE:
+                x4, st = self._stance_target(side, self.legs[side].cp, feet, T_nb, inp, u, beta, gamma, e_G)
+                if st is not None:
+                    stance[side] = st
+                if x4 is None:
+                    x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
+                self._last_x4[side] = x4
+                x_t[side] = x4
+        # ^{B_s*}T_{B_s}: the swing targets below are points fixed in the present body frame; commanded
+        # relative to B_s* (where the stance legs carry the body this tick) they stay fixed in the world
+        T_bstar_b = np.eye(4)
+        if stance:
+            st = stance[max(stance, key=lambda k: stance[k]["cp"])]
+            T_bstar_b = homogeneous(st["R_bstar_c"], st["x4"]) @ invert(homogeneous(st["R_b_c"], st["p_i"]))
+        for side in SIDES:
+            leg = self.legs[side]
+            if leg.mode == SWING_UP:
+                path = swing_up_path(leg.start, r.p_up(side), g.clearance)
+                x_t[side] = point_along(path, g.swing_speed * (inp.t - leg.t_mode))
+            elif leg.mode == WAIT:
+                x_t[side] = r.p_up(side)
+            elif leg.mode == DESCEND:
+                p = self._cp_position(leg.cp, feet, T_nb, inp)
+                if p is None:
+                    p = self._last_cp_pos[side]
+                    self.missing_cp_lookups += 1
+                self._last_cp_pos[side] = p
+                path = descend_path(leg.start, p, g.clearance, g.press_depth)
+                x = point_along(path, g.swing_speed * (inp.t - leg.t_mode))
+                x_t[side] = apply(T_bstar_b, x)
+        for side in SIDES:
+            ik = leg_ik(r, side, x_t[side])
+            targets_leg[side] = ik.q
+            info["x_target"][side] = x_t[side]
+            info["reachable"][side] = ik.reachable
+        info["stance_frames"] = stance
+        joint = self._intersegment_command(stance, inp, beta, gamma, feet, T_nb, u)
+        if joint is not None:
+            self._last_joint = joint
+        joint = self._last_joint if self._last_joint is not None else (beta, gamma)
+        if self.s >= 2:
+            b_t = float(np.clip(joint[0], -r.pitch_limit, r.pitch_limit))
+            g_t = float(np.clip(joint[1], -r.yaw_limit, r.yaw_limit))
+            q_t = np.concatenate([[g_t, b_t], targets_leg["R"], targets_leg["L"]])
+            info["intersegment_target"] = (b_t, g_t)
+        else:
+            q_t = np.concatenate([targets_leg["R"], targets_leg["L"]])
+        frames = np.array([homogeneous(np.eye(3), feet["R"]), homogeneous(np.eye(3), feet["L"]), T_self_fwd])
+        gait = np.array([self.legs["R"].mode, self.legs["R"].published_cp(),
+                         self.legs["L"].mode, self.legs["L"].published_cp()], dtype=np.int32)
+        return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, info=info)
+
+    def _stance_target(self, side, i, feet, T_nb, inp, u, beta, gamma, e_G):
+        """Mode 4 target x_4* (eq. 18) for the leg standing on C_i, or (None, None) when C_{i+1}, C_{i+2} are
+        not known this tick."""
+        p1 = self._cp_position(i + 1, feet, T_nb, inp)
+        p2 = self._cp_position(i + 2, feet, T_nb, inp)
+        if p1 is None or p2 is None or not (1 <= i <= len(self.cp_frames)):
+            self.missing_cp_lookups += 1
+            return None, None
+        try:
+            T_b_c = cp_frame(feet[side], p1, p2, index=i)                 # ^{B_s}T_{C_i}, eq. 8-13
+        except CollinearCPError:
+            self.missing_cp_lookups += 1
+            return None, None
+        R_b_c = T_b_c[:3, :3]                                             # ^{B_s}_{C_i}R
+        T_c_g = self.cp_frames_inv[i - 1]                                 # ^{C_i}T_G (plan)
+        p_c_bstar = T_c_g[:3, :3] @ self.traj.position(u) + T_c_g[:3, 3]  # eq. 17
+        d_c = T_c_g[:3, :3] @ self.traj.tangent(u)                        # eq. 19
+        if self.s == 1:
+            R_bstar_c, angles = head_desired_posture(R_b_c, d_c, e_G)     # eq. 20-25
+        else:
+            bt, gt = intersegment_targets(R_b_c.T, d_c, beta, gamma)      # eq. 27-28
+            R_bstar_c = rear_desired_posture(R_b_c, beta, gamma, bt, gt)  # eq. 29
+            angles = (0.0, bt, gt)
+        x4 = stance_foot_target(R_bstar_c, p_c_bstar)                     # eq. 18
+        return x4, {"cp": i, "p_i": feet[side], "R_b_c": R_b_c, "R_bstar_c": R_bstar_c, "p_c_bstar": p_c_bstar, "angles": angles,
+                    "x4": x4}
+
+    def _intersegment_command(self, stance, inp, beta, gamma, feet, T_nb, u):
+        """(beta_s*, gamma_s*) of the own intersegment joint, or None to hold the previous target.
+        s >= 3: eq. 27-28 on the stance leg with the foremost CP. s = 2: eq. 30-31, the head's desired forward
+        direction (the tangent of f at u(1, t)) brought into Sigma_{B_2} through a CP frame of segment 2."""
+        if self.s == 1 or not stance:
+            return None
+        side = max(stance, key=lambda k: stance[k]["cp"])
+        st = stance[side]
+        if self.s >= 3:
+            _, bt, gt = st["angles"]
+            return bt, gt
+        u1 = u_of(self.u0_head, self.du, inp.t)
+        R_c_g = self.cp_frames_inv[st["cp"] - 1][:3, :3]                  # ^{C_i}_G R
+        w = st["R_b_c"] @ (R_c_g @ self.traj.tangent(u1))                  # ^{B_2} e_{B_1* x}
+        return solve_intersegment_head(w)                                  # eq. 30-31
