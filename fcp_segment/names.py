@@ -102,3 +102,14 @@ FRAME_FORWARD_BODY = 2    # ^{B_N}T_{B_{N-1}} from the segment's own joint angle
 GAIT_TICK_LABEL = "tick"
 
 # Lockstep: a tick's stamp is tick * control_dt of sim time; joint commands carry the same stamp.
+
+
+# --- recording (fcp_bringup) ---------------------------------------------------------------------------------
+def metrics_errors(s: int) -> str:
+    """std_msgs/Float64MultiArray the recorder derives from ground truth for viewers (Foxglove plots):
+    one message per /ground_truth/bodies sample, same log time, data laid out as METRICS_ERRORS_FIELDS."""
+    return f"/metrics/seg{s}/errors"
+
+
+# u [m] of the nearest point of f, position error [m], orientation error [deg], tilt [deg], 1.0 when on f else 0.0
+METRICS_ERRORS_FIELDS = ("u", "position_error_m", "orientation_error_deg", "tilt_deg", "on_f")

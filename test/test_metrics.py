@@ -1,0 +1,283 @@
+"""Metrics (DESIGN.md section 6) as pure functions, against hand-computed numbers. No ROS graph."""
+import json
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped
+from nav_msgs.msg import Path
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Int32MultiArray, MultiArrayDimension, String
+
+from fcp_bringup import synthetic
+from fcp_bringup.markers import plan_markers
+from fcp_bringup.metrics import (Polyline, SeriesBuilder, compute_metrics, foot_events, metrics_json,
+                                 pose_errors, quat_axes, resolve_control_dt, write_outputs)
+from fcp_segment import names
+
+CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
+                 "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet"]
+SEGMENT_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
+                "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg"}
+FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}
+
+
+def q_yaw_roll(yaw_deg, roll_deg):
+    """Quaternion (x, y, z, w) of Rz(yaw) Rx(roll)."""
+    y, r = math.radians(yaw_deg) / 2, math.radians(roll_deg) / 2
+    return (math.cos(y) * math.sin(r), math.sin(y) * math.sin(r), math.sin(y) * math.cos(r),
+            math.cos(y) * math.cos(r))
+
+
+# --- geometry ------------------------------------------------------------------------------------------------
+def test_polyline_nearest_straight_and_beyond_the_ends():
+    f = Polyline([[x, 0.0, 0.2] for x in np.linspace(0.0, 2.0, 101)], 2.0)
+    u, d, t = f.nearest([[0.5, 0.01, 0.2], [1.234, -0.03, 0.24], [-0.3, 0.0, 0.2], [2.5, 0.02, 0.2]])
+    assert u == pytest.approx([0.5, 1.234, -0.3, 2.5], abs=1e-12)
+    assert d == pytest.approx([0.01, 0.05, 0.0, 0.02], abs=1e-12)
+    assert np.allclose(t, [[1, 0, 0]] * 4)
+
+
+def test_polyline_on_an_arc():
+    """Samples of a circle of radius 1.2 m; a body 0.01 m outside it is 0.01 m from f, the tangent is the
+    circle's (the chord's error of half an angular step does not enter)."""
+    R, u_end, n = 1.2, 1.2 * math.pi / 2, 80
+    phi = np.linspace(0.0, math.pi / 2, n)
+    f = Polyline(np.column_stack([R * np.sin(phi), R - R * np.cos(phi), np.zeros(n)]), u_end)
+    a = 0.6 + 0.37 * (math.pi / 2) / (n - 1)           # between two samples
+    p = [(R + 0.01) * math.sin(a), R - (R + 0.01) * math.cos(a), 0.0]
+    u, d, t = f.nearest([p])
+    chord_sag = R * (1 - math.cos((math.pi / 2) / (n - 1) / 2))
+    assert d[0] == pytest.approx(0.01, abs=chord_sag + 1e-9)
+    assert u[0] == pytest.approx(R * a, abs=1e-3)
+    tangent = np.array([math.cos(a), math.sin(a), 0.0])
+    assert math.degrees(math.acos(min(1.0, float(t[0] @ tangent)))) < 0.05
+
+
+def test_quat_axes_and_pose_errors_by_hand():
+    f = Polyline([[x, 0.0, 0.22] for x in np.linspace(0.0, 2.0, 101)], 2.0)
+    pos = np.array([[1.0, 0.01, 0.22], [1.0, 0.0, 0.25], [3.0, 0.0, 0.22]])
+    quat = np.array([q_yaw_roll(2.0, 0.0), q_yaw_roll(0.0, 3.0), q_yaw_roll(-4.0, 1.5)])
+    ex, ey = quat_axes(quat)
+    assert ex[0] == pytest.approx([math.cos(math.radians(2)), math.sin(math.radians(2)), 0.0])
+    assert ey[1] == pytest.approx([0.0, math.cos(math.radians(3)), math.sin(math.radians(3))])
+    u, dist, ori, tilt, on = pose_errors(f, pos, quat)
+    assert dist == pytest.approx([0.01, 0.03, 0.0], abs=1e-12)
+    assert ori == pytest.approx([2.0, 0.0, 4.0], abs=1e-9)
+    assert tilt == pytest.approx([0.0, 3.0, 1.5], abs=1e-9)
+    assert list(on) == [True, True, False]            # u = 3 > u_end
+    assert u[2] == pytest.approx(3.0)
+
+
+def test_polyline_rejects_bad_input():
+    with pytest.raises(ValueError, match="u_end"):
+        Polyline([[0, 0, 0], [1, 0, 0]], 0.0)
+    with pytest.raises(ValueError, match=">= 2 samples"):
+        Polyline([[0, 0, 0]], 1.0)
+
+
+# --- a series built from messages ----------------------------------------------------------------------------
+def synthetic_messages(ticks):
+    """(topic, message) of the synthetic walk (fcp_bringup.synthetic), in publication order."""
+    out = []
+    path = Path()
+    path.header.frame_id = names.WORLD_FRAME
+    for j in range(int(round(synthetic.U_END / synthetic.DU)) + 1):
+        ps = PoseStamped()
+        ps.pose.position.x, ps.pose.position.z = j * synthetic.DU, synthetic.BODY_Z
+        path.poses.append(ps)
+    out.append((names.PLAN_TRAJECTORY, path))
+    cps = PoseArray()
+    for i in range(1, synthetic.N_CP + 1):
+        p = Pose()
+        p.position.x, p.position.y, p.position.z = synthetic.cp_position(i)
+        cps.poses.append(p)
+    out.append((names.PLAN_CONTACT_POINTS, cps))
+    for k in range(ticks):
+        ns = int(round(k * synthetic.DT * 1e9))
+        bodies, feet = PoseArray(), PoseArray()
+        for m in (bodies, feet):
+            m.header.stamp.sec, m.header.stamp.nanosec = ns // 10**9, ns % 10**9
+        for s in range(1, synthetic.S + 1):
+            (x, y, z), q = synthetic.body_pose(s, k)
+            p = Pose()
+            p.position.x, p.position.y, p.position.z = x, y, z
+            p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = q
+            bodies.poses.append(p)
+            for side in ("R", "L"):
+                p = Pose()
+                p.position.x, p.position.y, p.position.z = synthetic.foot_position(s, side, k)
+                feet.poses.append(p)
+        out += [(names.GROUND_TRUTH_BODIES, bodies), (names.GROUND_TRUTH_FEET, feet)]
+        for s in range(1, synthetic.S + 1):
+            g = Int32MultiArray()
+            g.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=k)]
+            mr, ml = synthetic.leg_mode("R", k), synthetic.leg_mode("L", k)
+            g.data = [mr, synthetic.leg_cp(s, "R", k) if mr == 4 else -1, ml,
+                      synthetic.leg_cp(s, "L", k) if ml == 4 else -1]
+            out.append((names.gait(s), g))
+        if k % synthetic.STATUS_EVERY == 0:
+            out.append((names.BRIDGE_STATUS, String(data=json.dumps(
+                {"tick": k, "sim_time": k * synthetic.DT, "falls": 1 if k >= synthetic.FALL_TICK else 0}))))
+    return out
+
+
+def build(messages, raw=False):
+    b = SeriesBuilder()
+    for t, m in messages:
+        if raw:
+            b.add_raw(t, serialize_message(m))
+        else:
+            b.add(t, m)
+    return b.build()
+
+
+META = {"scenario": "synthetic", "segments": 3, "intersegment": "active", "mode": "lockstep", "completed": True,
+        "reason": "completed", "u_end": synthetic.U_END, "sim_time_s": 2.99, "wall_time_s": 3.25,
+        "segment_pitch_m": synthetic.PITCH}
+
+
+def assert_matches_expected(m, ticks):
+    exp = synthetic.expected_metrics(ticks)
+    for s, e in exp["per_segment"].items():
+        for k, v in e.items():
+            assert m["per_segment"][s][k] == pytest.approx(v, abs=2e-6), (s, k)
+    for k, v in exp["feet"].items():
+        assert m["feet"][k] == pytest.approx(v, abs=2e-6), k
+    assert m["falls"] == exp["falls"]
+    assert m["u_reached"]["head"] == pytest.approx(exp["u_reached"]["head"], abs=2e-6)
+    assert m["u_reached"]["tail"] == pytest.approx(exp["u_reached"]["tail"], abs=2e-6)
+
+
+def test_metrics_of_the_synthetic_walk_equal_the_hand_computed_numbers():
+    ticks = 300
+    m = compute_metrics(build(synthetic_messages(ticks)), META)
+    assert list(m) == CONTRACT_KEYS
+    assert m["u_end"] == 2.0 and m["segments"] == 3 and m["completed"] is True
+    assert m["real_time_factor"] == pytest.approx(2.99 / 3.25, abs=1e-6)
+    assert set(m["per_segment"]) == {"1", "2", "3"}
+    assert all(set(v) == SEGMENT_KEYS for v in m["per_segment"].values())
+    assert set(m["feet"]) == FEET_KEYS
+    assert_matches_expected(m, ticks)
+    # the by-hand numbers themselves (S = 3): |y| = 0.01 s (1 + k mod 2), yaw = s deg, roll = 0.5 s deg
+    assert m["per_segment"]["1"]["position_error_max_m"] == pytest.approx(0.02)
+    assert m["per_segment"]["3"]["orientation_error_mean_deg"] == pytest.approx(3.0)
+    assert m["per_segment"]["2"]["tilt_max_deg"] == pytest.approx(1.0)
+    assert m["feet"]["cp_landing_error_max_m"] == pytest.approx(0.012)        # 0.004 m * s, s = 3
+    assert m["feet"]["stance_slip_max_m"] == pytest.approx(0.0069)            # 23 ticks * 0.0001 m * 3
+
+
+def test_interleaving_and_serialization_do_not_change_the_result():
+    msgs = synthetic_messages(120)
+    a = metrics_json(compute_metrics(build(msgs), META))
+    rng = np.random.default_rng(1)
+    # another interleaving of the topics (each topic's own order kept, as DDS does)
+    by_topic = {}
+    for t, m in msgs:
+        by_topic.setdefault(t, []).append(m)
+    shuffled = []
+    idx = {t: 0 for t in by_topic}
+    while idx:
+        t = list(idx)[rng.integers(len(idx))]
+        shuffled.append((t, by_topic[t][idx[t]]))
+        idx[t] += 1
+        if idx[t] == len(by_topic[t]):
+            del idx[t]
+    b = metrics_json(compute_metrics(build(shuffled, raw=True), META))
+    assert a == b
+
+
+def test_only_samples_on_f_count():
+    """The tail starts behind u = 0 and the head ends beyond u_end: those samples are left out; a segment that
+    is never on f has nulls."""
+    msgs = synthetic_messages(40)         # tail x = -0.1975 + 0.005 k < 0 for every k < 40
+    m = compute_metrics(build(msgs), META)
+    assert m["per_segment"]["3"] == {k: None for k in SEGMENT_KEYS}
+    assert m["per_segment"]["1"]["position_error_mean_m"] == pytest.approx(0.015, abs=1e-6)
+    assert m["u_reached"]["tail"] < 0
+
+
+def test_control_dt_from_meta_status_or_stamps():
+    s = build(synthetic_messages(60))
+    assert resolve_control_dt(s, {"control_dt": 0.02}) == 0.02
+    assert resolve_control_dt(s, {}) == pytest.approx(synthetic.DT)          # /bridge/status tick and sim_time
+    s.status_ticks = []
+    assert resolve_control_dt(s, None) == pytest.approx(synthetic.DT)        # ground-truth stamp spacing
+
+
+def test_foot_events_by_hand():
+    """One leg: stance (initial), swing 1-2-3, touch-down on C_2 at tick 5 with a foot 3 cm off, 1 cm slip."""
+    b = SeriesBuilder()
+    cps = PoseArray()
+    for x in (0.0, 1.0):
+        p = Pose()
+        p.position.x = x
+        cps.poses.append(p)
+    b.add(names.PLAN_CONTACT_POINTS, cps)
+    modes = [4, 1, 2, 3, 3, 4, 4, 4]
+    feet_x = [0.0, 0.2, 0.5, 0.9, 1.0, 1.03, 1.035, 1.04]
+    for k, (mode, x) in enumerate(zip(modes, feet_x)):
+        g = Int32MultiArray()
+        g.layout.dim = [MultiArrayDimension(label="tick", size=k)]
+        g.data = [mode, 2 if mode == 4 and k >= 5 else (1 if mode == 4 else -1), 4, 1]
+        b.add(names.gait(1), g)
+        feet = PoseArray()
+        feet.header.stamp.nanosec = k * 10_000_000
+        for xx in (x, 0.0):
+            p = Pose()
+            p.position.x = xx
+            feet.poses.append(p)
+        b.add(names.GROUND_TRUTH_FEET, feet)
+    s = b.build()
+    ev = foot_events(s, 0.01)
+    assert [(e["side"], e["tick"], e["cp"]) for e in ev.touchdowns] == [("R", 5, 2)]
+    assert ev.touchdowns[0]["error_m"] == pytest.approx(0.03)
+    slips = {(e["side"], e["tick"]): e["slip_m"] for e in ev.stances}
+    assert slips[("R", 0)] == pytest.approx(0.0)
+    assert slips[("R", 5)] == pytest.approx(0.01)
+    assert slips[("L", 0)] == pytest.approx(0.0)
+    m = compute_metrics(s, {"control_dt": 0.01, "segments": 1})
+    assert m["feet"] == {"steps": 1, "cp_landing_error_mean_m": 0.03, "cp_landing_error_max_m": 0.03,
+                         "stance_slip_max_m": 0.01}
+
+
+def test_falls_and_recorder_from_status_and_meta():
+    s = build(synthetic_messages(200))
+    m = compute_metrics(s, dict(META, recorder={"dropped": 0, "received": 10}))
+    assert m["falls"] == 1
+    assert m["recorder"] == {"dropped": 0, "received": 10}
+    s.falls = 0
+    assert compute_metrics(s, META)["falls"] == 0
+    assert "recorder" not in compute_metrics(s, META)
+
+
+def test_empty_series_gives_nulls_not_errors(tmp_path):
+    m = write_outputs(SeriesBuilder().build(), {"segments": 3}, str(tmp_path))
+    assert list(m) == CONTRACT_KEYS
+    assert m["per_segment"]["2"] == {k: None for k in SEGMENT_KEYS}
+    assert m["feet"]["steps"] == 0 and m["falls"] == 0
+    assert json.loads((tmp_path / "metrics.json").read_text()) == m
+    assert (tmp_path / "errors.png").stat().st_size > 0 and (tmp_path / "path.png").stat().st_size > 0
+
+
+def test_plots_are_written(tmp_path):
+    write_outputs(build(synthetic_messages(100)), META, str(tmp_path))
+    for name in ("metrics.json", "errors.png", "path.png"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    with open(tmp_path / "errors.png", "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_markers():
+    msgs = dict(synthetic_messages(1))
+    ma = plan_markers(msgs[names.PLAN_CONTACT_POINTS], msgs[names.PLAN_TRAJECTORY])
+    kinds = [(m.ns, m.type, m.action) for m in ma.markers]
+    assert kinds[0][2] == 3                                           # DELETEALL first
+    spheres = [m for m in ma.markers if m.ns == "contact_points"]
+    assert len(spheres) == 1 and len(spheres[0].points) == synthetic.N_CP
+    assert spheres[0].points[4].x == pytest.approx(synthetic.cp_position(5)[0])
+    line = [m for m in ma.markers if m.ns == "trajectory"][0]
+    assert line.type == 4 and len(line.points) == 101                 # LINE_STRIP through every sample of f
+    labels = [m.text for m in ma.markers if m.ns == "contact_point_labels"]
+    assert labels[:3] == ["C1", "C2", "C3"]
+    assert all(m.header.frame_id == names.WORLD_FRAME for m in ma.markers)
