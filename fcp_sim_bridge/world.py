@@ -197,17 +197,20 @@ class World:
     (fcp_sim_bridge.urdf); terrain: Terrain (default flat); ground_tilt: (roll, pitch) [rad] of the flat ground;
     physics_dt [s]; substeps: physics steps per control tick; solver_iterations; intersegment: 'active' |
     'passive'; virtual_spring: enable the Sec. 4.1 spring (anchors from set_spring_anchor); constraint_solver:
-    'mlcp_pgs' (default) | 'si' | 'dantzig' (module docstring).
+    'mlcp_pgs' (default) | 'si' | 'dantzig' (module docstring); command_interpolation: first-order hold of the
+    servo targets over a tick (step_control_tick), else zero-order.
     """
 
     def __init__(self, robot: Robot, segments: int = None, model: str = "per_segment", terrain: Terrain = None,
                  ground_tilt: Tuple[float, float] = (0.0, 0.0), physics_dt: float = DEFAULT_PHYSICS_DT,
                  substeps: int = DEFAULT_SUBSTEPS, solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
-                 intersegment: str = "active", virtual_spring: bool = False, constraint_solver: str = "mlcp_pgs"):
+                 intersegment: str = "active", virtual_spring: bool = False, constraint_solver: str = "mlcp_pgs",
+                 command_interpolation: bool = True):
         urdf.check_model(model)
         if constraint_solver not in CONSTRAINT_SOLVERS:
             raise ValueError(f"constraint_solver = {constraint_solver!r}: allowed {' | '.join(CONSTRAINT_SOLVERS)}")
         self.constraint_solver = constraint_solver
+        self.command_interpolation = bool(command_interpolation)
         if intersegment not in INTERSEGMENT_MODES:
             raise ValueError(f"intersegment = {intersegment!r}: allowed {' | '.join(INTERSEGMENT_MODES)}")
         self.robot = robot.with_segments(segments) if segments else robot
@@ -306,6 +309,7 @@ class World:
         self._tibia = {(s, side): self._link[urdf.leg_link(s, side, "tibia")]
                        for s in range(1, self.S + 1) for side in names.LEGS}
         self._foot_offset = {side: urdf.foot_offset(r, side) for side in names.LEGS}
+        self._foot_of = {key: (s - 1, names.LEGS.index(side)) for (s, side), key in self._tibia.items()}
         self._imu = self._link[urdf.imu_link()]
         self._seg_joints = [[self._joint[n] for n in names.segment_joint_names(s)] for s in range(1, self.S + 1)]
         for s in range(1, self.S + 1):
@@ -326,6 +330,12 @@ class World:
                 p.changeConstraint(cid, maxForce=CONSTRAINT_MAX_FORCE)
                 self.constraints.append(cid)
         self._intersegment = {n for s in range(2, self.S + 1) for n in names.intersegment_joint_names(s)}
+        self._limits = {}
+        for name, (uid, j) in self._joint.items():
+            info = p.getJointInfo(uid, j)
+            self._limits[name] = (float(info[8]), float(info[9]))
+        # joints with a servo, grouped by multibody (for setJointMotorControlArray)
+        self._servoed = [n for n in self._joint if not (self.intersegment == "passive" and n in self._intersegment)]
 
     def close(self) -> None:
         """Disconnect the physics server."""
@@ -367,11 +377,15 @@ class World:
         for name, (uid, j) in self._joint.items():
             p.resetJointState(uid, j, float(joint_positions[name]), 0.0)
         self._targets = {n: float(joint_positions[n]) for n in self._joint}
+        self._held = dict(self._targets)
         self.initial_joint_positions = dict(self._targets)
         for name in self._joint:
             self._drive(name)
         self._anchors.clear()
         self._spring_forces.clear()
+        self._foot_forces = np.zeros((self.S, 2))
+        self._force_sum = np.zeros((self.S, 2))
+        self._force_steps = 0
         self.tick = 0
         self._imu_velocity = np.zeros(3)
         self._imu_accel = np.array([0.0, 0.0, GRAVITY])
@@ -389,8 +403,8 @@ class World:
                                       velocityGain=kd, maxVelocity=r.max_velocity)
 
     def joint_limits(self, name: str) -> Tuple[float, float]:
-        info = self._p.getJointInfo(*self._joint[name])
-        return float(info[8]), float(info[9])
+        """(lower, upper) [rad] of joint `name` (from the URDF)."""
+        return self._limits[name]
 
     def apply_commands(self, targets: Dict[str, float]) -> None:
         """Set servo target positions {joint name: rad}; joints not named keep their target. A target is clipped to
@@ -402,11 +416,12 @@ class World:
             if not np.isfinite(q):
                 self.rejected_commands += 1
                 continue
-            lo, hi = self.joint_limits(name)
+            lo, hi = self._limits[name]
             q = min(max(q, lo), hi)
             if q != self._targets[name]:
                 self._targets[name] = q
-                self._drive(name)
+                if not self.command_interpolation:
+                    self._drive(name)
 
     def targets(self) -> Dict[str, float]:
         return dict(self._targets)
@@ -441,15 +456,58 @@ class World:
                 self._p.applyExternalForce(uid, j, f.tolist(), foot.tolist(), pybullet.WORLD_FRAME)
 
     def step_physics(self) -> None:
-        """One physics step of physics_dt (virtual springs applied first: pybullet clears external forces)."""
+        """One physics step of physics_dt (virtual springs applied first: pybullet clears external forces); the
+        feet's normal forces of the step are added to the tick's sums."""
         if self.virtual_spring and self._anchors:
             self._apply_springs()
         self._p.stepSimulation()
+        acc = self._force_sum
+        for uid in self.uids:
+            for c in self._p.getContactPoints(bodyA=uid):
+                key = self._foot_of.get((uid, c[3]))
+                if key is not None:
+                    acc[key] += c[9]
+        self._force_steps += 1
+
+    def _interpolated_targets(self):
+        """[(uid, joint indices, start targets (m,), end targets (m,))] of the servoed joints whose target changed
+        since the last tick."""
+        groups: Dict[int, Tuple[list, list, list]] = {}
+        for n in self._servoed:
+            if self._targets[n] != self._held[n]:
+                uid, j = self._joint[n]
+                g = groups.setdefault(uid, ([], [], []))
+                g[0].append(j)
+                g[1].append(self._held[n])
+                g[2].append(self._targets[n])
+        return [(uid, g[0], np.array(g[1]), np.array(g[2])) for uid, g in sorted(groups.items())]
 
     def step_control_tick(self) -> None:
-        """Advance one control tick: `substeps` physics steps; tick += 1."""
-        for _ in range(self.substeps):
+        """Advance one control tick: `substeps` physics steps; tick += 1.
+
+        With command_interpolation (default) the servo targets follow a first-order hold of the commands over
+        the tick: in physics step i = 1 .. n of the tick, q*_i = q*_{k-1} + (i / n) (q*_k - q*_{k-1}), where
+        q*_k is the target commanded for this tick. A zero-order hold (the target jumping once a tick) makes
+        the one-step servo (servo_gains) jerk the legs at the tick rate: contact forces then swing between 0 and
+        twice the load and planted feet slip (measured at S = 5 under a scripted motion: 4 .. 30 mm with a
+        zero-order hold, < 1 mm with the first-order hold)."""
+        self._force_sum = np.zeros((self.S, 2))
+        self._force_steps = 0
+        groups = self._interpolated_targets() if self.command_interpolation else []
+        if groups:
+            kp, kd = servo_gains(self.robot)
+        n = self.substeps
+        for i in range(1, n + 1):
+            # (setJointMotorControlArray keeps the maxVelocity that _drive set: measured, 1 rad/s cap held)
+            for uid, idx, q0, q1 in groups:
+                q = q0 + (q1 - q0) * (i / n) if i < n else q1
+                m = len(idx)
+                self._p.setJointMotorControlArray(uid, idx, pybullet.POSITION_CONTROL, targetPositions=q.tolist(),
+                                                  forces=[self.robot.max_torque] * m, positionGains=[kp] * m,
+                                                  velocityGains=[kd] * m)
             self.step_physics()
+        self._held = dict(self._targets)
+        self._foot_forces = self._force_sum / max(1, self._force_steps)
         v = self._imu_link_velocity()
         # proper acceleration of the IMU over the tick: (v_k - v_{k-1}) / dt - g (world)
         self._imu_accel = (v - self._imu_velocity) / self.control_dt + np.array([0.0, 0.0, GRAVITY])
@@ -481,7 +539,15 @@ class World:
         return {n: float(self._p.getJointState(uid, j)[0]) for n, (uid, j) in self._joint.items()}
 
     def foot_contact_forces(self, s: int) -> Tuple[float, float]:
-        """(F_R, F_L) [N]: total normal contact force on the right and left foot spheres of segment s."""
+        """(F_R, F_L) [N]: the normal contact force on the right and left foot spheres of segment s, averaged
+        over the physics steps of the last control tick (the impulse over the tick / control_dt: a force sensor
+        sampled at the tick; single steps swing between 0 and twice the load as the stiff servos correct).
+        Zero before the first tick."""
+        f = self._foot_forces[s - 1]
+        return float(f[0]), float(f[1])
+
+    def foot_contact_forces_now(self, s: int) -> Tuple[float, float]:
+        """(F_R, F_L) [N]: the normal contact forces of the last physics step only."""
         out = {side: 0.0 for side in names.LEGS}
         for side in names.LEGS:
             uid, j = self._tibia[(s, side)]

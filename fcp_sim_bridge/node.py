@@ -1,0 +1,548 @@
+"""`fcp-sim-bridge`: the pybullet bridge node (DESIGN.md sections 3 and 4).
+
+Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fcp_segment.names):
+  /clock                       rosgraph_msgs/Clock
+  /robot_description           std_msgs/String, transient_local (latched): the URDF (urdf.description_urdf)
+  /segN/joint_states           sensor_msgs/JointState, names.segment_joint_names(N), effort = motor torque [N m]
+  /segN/foot_contacts          sensor_msgs/JointState, name = names.foot_names(N), effort = normal force [N]
+  /seg1/imu                    sensor_msgs/Imu, frame names.IMU_FRAME: orientation in world, angular velocity and
+                               proper acceleration in the head body frame
+  /seg1/perception, /seg2/perception  geometry_msgs/PoseArray in segN_body: poses[i-1] = ^{B_N}T_{C_i} of every
+                               planned CP (the perception stand-in of assumption 5); empty without a plan
+  /ground_truth/bodies, /ground_truth/feet, /ground_truth/contacts   geometry_msgs/PoseArray (world)
+  /bridge/status               std_msgs/String (JSON), transient_local: state, tick, sim_time, falls, error ...
+Subscribes:
+  /segN/joint_commands         sensor_msgs/JointState: target positions by name; stamp = the tick it answers
+  /segN/gait                   std_msgs/Int32MultiArray [mode_R, cp_R, mode_L, cp_L], tick in layout.dim[0].size:
+                               used only to anchor the virtual springs (Sec. 4.1) and to log where C_i was taken.
+
+Within a tick the sensors are published in this order: /clock, ground truth, foot contacts, IMU, perception,
+joint states (last: a segment that waits for joint_states of tick k has been sent everything else of tick k).
+
+Lockstep (default): publish the sensors of tick k, wait until every segment's command stamped k has arrived,
+apply, step the physics `substeps` times, advance. A segment silent for `timeout` s of wall time stops the run
+with an error naming it and the tick (exit code 3). Before tick 0 the bridge waits until every segment's command
+publisher and joint-state subscriber are matched (`wait_for_segments`; within `startup_timeout`).
+Real time (lockstep:=false): step on the wall clock, with the latest command of each segment.
+Until a segment's first command, its joints hold the initial posture. Exit codes: 0 done / stopped by SIGINT or
+SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything else.
+"""
+import json
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Pose, PoseArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Int32MultiArray, String
+
+from fcp_segment import names
+from fcp_segment.robot import ConfigError, load_robot
+from fcp_segment.transforms import matrix_to_quat
+
+from . import urdf
+from .anchors import GaitAnchors
+from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_configuration
+
+EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
+
+SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                        durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    kind: type
+    default: object
+    description: str
+    range: Optional[Tuple] = None        # (lo, hi) for numbers
+    choices: Optional[Tuple] = None      # allowed strings
+
+
+PARAMS = (
+    Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
+    Param("scenario", str, "", "scenario name (config/scenarios/NAME.yaml) or path; '' = the robot standing on "
+          "flat ground (no plan, empty perception)"),
+    Param("robot_file", str, "", "robot description YAML; '' = config/robot.yaml"),
+    Param("model", str, "per_segment", "physics model: one multibody per segment, or one for the whole robot "
+          "(S <= 16)", choices=urdf.MODELS),
+    Param("physics_dt", float, 1.0 / 240.0, "physics step [s]", (1e-4, 0.02)),
+    Param("control_dt", float, 5.0 / 240.0, "control tick [s]: sensors out, commands in; an integer multiple of "
+          "physics_dt", (1e-3, 0.2)),
+    Param("substeps", int, 0, "physics steps per control tick; 0 = control_dt / physics_dt, otherwise it must "
+          "equal that", (0, 1000)),
+    Param("solver_iterations", int, 100, "pybullet constraint solver iterations (>= 50 for the glued "
+          "per_segment model)", (1, 10000)),
+    Param("constraint_solver", str, "mlcp_pgs", "pybullet constraint solver (see fcp_sim_bridge.world)",
+          choices=tuple(CONSTRAINT_SOLVERS)),
+    Param("lockstep", bool, True, "true: wait for every segment's command of each tick; false: real time on "
+          "the wall clock with the latest commands"),
+    Param("wait_for_segments", bool, True, "wait for the segment nodes (their command publishers) before tick 0 "
+          "and, in lockstep, for their commands each tick; false: run alone (the robot stands)"),
+    Param("timeout", float, 10.0, "a segment silent for this long [s, wall] stops the run (exit 3)", (0.01, 3600.0)),
+    Param("startup_timeout", float, 120.0, "longest wait for the segments before tick 0 [s, wall]", (0.1, 3600.0)),
+    Param("duration", float, 0.0, "stop (exit 0) after this much sim time [s]; 0 = run until stopped",
+          (0.0, 1e7)),
+    Param("virtual_spring", bool, True, "the anti-slip virtual spring of Sec. 4.1 on stance feet"),
+    Param("intersegment", str, "active", "intersegment joints servoed ('active') or free ('passive', motors off)",
+          choices=INTERSEGMENT_MODES),
+)
+
+
+def _descriptor(p: Param) -> ParameterDescriptor:
+    kinds = {int: ParameterType.PARAMETER_INTEGER, float: ParameterType.PARAMETER_DOUBLE,
+             str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL}
+    d = ParameterDescriptor(type=kinds[p.kind], description=p.description)
+    if p.range and p.kind is int:
+        d.integer_range = [IntegerRange(from_value=int(p.range[0]), to_value=int(p.range[1]), step=1)]
+    elif p.range and p.kind is float:
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.range[0]), to_value=float(p.range[1]),
+                                                     step=0.0)]
+    if p.choices:
+        d.additional_constraints = "one of: " + ", ".join(p.choices)
+    return d
+
+
+def _allowed(p: Param) -> str:
+    if p.range:
+        return f"{p.range[0]} .. {p.range[1]}"
+    if p.choices:
+        return " | ".join(p.choices)
+    return {int: "an integer", float: "a number", str: "a string", bool: "true | false"}[p.kind]
+
+
+def usage() -> str:
+    lines = ["usage: fcp-sim-bridge [--ros-args -p NAME:=VALUE ...]", "",
+             "The pybullet bridge of fcp_walker (see DESIGN.md). Parameters:"]
+    for p in PARAMS:
+        lines.append(f"  {p.name:<18} {p.kind.__name__:<5} default {p.default!r:<14} allowed {_allowed(p)}")
+        lines.append(f"  {'':<18} {p.description}")
+    lines.append("  use_sim_time       must stay false: the bridge publishes /clock")
+    lines.append("Exit codes: 0 done or stopped, 2 bad parameter/configuration, 3 a segment timed out.")
+    return "\n".join(lines)
+
+
+def _stamp(t_ns: int):
+    """(sec, nanosec) of a sim time in integer nanoseconds."""
+    return divmod(int(t_ns), 10 ** 9)
+
+
+def _pose_msg(T: np.ndarray) -> Pose:
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
+    q = matrix_to_quat(T[:3, :3])
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(v) for v in q)
+    return p
+
+
+class SegmentTimeout(RuntimeError):
+    pass
+
+
+class SimBridge(Node):
+    """The bridge: owns a fcp_sim_bridge.world.World and the topics of DESIGN.md section 3.
+    Raises ConfigError (the message names the parameter) for a bad parameter or configuration."""
+
+    def __init__(self, **kwargs):
+        super().__init__("sim_bridge", **kwargs)
+        self.params = self._declare_all()
+        pv = self.params
+        if self.get_parameter("use_sim_time").value:
+            raise ConfigError("use_sim_time = true is not allowed for the bridge: it publishes /clock itself")
+        self.S = pv["num_segments"]
+        self.physics_dt = pv["physics_dt"]
+        ratio = pv["control_dt"] / self.physics_dt
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ConfigError(f"control_dt = {pv['control_dt']} must be an integer multiple of physics_dt = "
+                              f"{self.physics_dt} (ratio {ratio:.6f})")
+        self.substeps = int(round(ratio))
+        if pv["substeps"] not in (0, self.substeps):
+            raise ConfigError(f"substeps = {pv['substeps']} disagrees with control_dt / physics_dt = {self.substeps}"
+                              f"; allowed 0 (derived) or {self.substeps}")
+        self.control_dt = self.substeps * self.physics_dt
+        self.control_dt_ns = int(round(self.control_dt * 1e9))
+        robot = load_robot(pv["robot_file"] or None, segments=self.S)
+        self.robot = robot
+        self.plan = None
+        terrain = None
+        if pv["scenario"]:
+            from fcp_planner.plan import make_plan
+            from fcp_planner.scenario import load_scenario
+            scn = load_scenario(pv["scenario"])
+            terrain = scn.terrain
+            self.plan = make_plan(robot, scn)
+        try:
+            self.world = World(robot, self.S, model=pv["model"], terrain=terrain, physics_dt=self.physics_dt,
+                               substeps=self.substeps, solver_iterations=pv["solver_iterations"],
+                               intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
+                               constraint_solver=pv["constraint_solver"])
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        if self.plan is not None:
+            self.world.set_initial_configuration(self.plan.initial_body_poses(), self.plan.initial_joint_positions())
+            self.cp_frames = np.asarray(self.plan.cp_frames, dtype=float)
+        else:
+            self.world.set_initial_configuration(*standing_configuration(robot, self.S, terrain))
+            self.cp_frames = np.zeros((0, 4, 4))
+        self.anchors = GaitAnchors(self.world, len(self.cp_frames))
+        self._make_topics()
+        self.lockstep = pv["lockstep"]
+        self.wait = pv["wait_for_segments"]
+        self.timeout = pv["timeout"]
+        self.state = "init"
+        self.error: Optional[str] = None
+        self.falls = 0
+        self._touching: set = set()
+        self._stop_signal: Optional[int] = None
+        self._wall0 = None
+        self._pending: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
+        self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
+        self._last_heard: Dict[int, float] = {}
+        self._warned: set = set()
+        self.get_logger().info(
+            f"S = {self.S}, model {pv['model']}, terrain {self.world.terrain.kind}, scenario "
+            f"{pv['scenario'] or '(standing)'}, physics_dt {self.physics_dt:.6g} s x {self.substeps} = control_dt "
+            f"{self.control_dt:.6g} s, {pv['constraint_solver']} x {pv['solver_iterations']} iterations, "
+            f"{'lockstep' if self.lockstep else 'real time'}, intersegment {pv['intersegment']}, virtual spring "
+            f"{'on' if pv['virtual_spring'] else 'off'}, {len(self.cp_frames)} planned CPs")
+
+    # -- parameters ------------------------------------------------------------------------------------------
+    def _declare_all(self) -> dict:
+        out = {}
+        for p in PARAMS:
+            try:
+                self.declare_parameter(p.name, p.default, _descriptor(p))
+            except InvalidParameterValueException:
+                bad = self._parameter_overrides.get(p.name)
+                raise ConfigError(f"parameter {p.name} = {bad.value if bad else '?'} is out of range: allowed "
+                                  f"{_allowed(p)}") from None
+            except InvalidParameterTypeException:
+                bad = self._parameter_overrides.get(p.name)
+                raise ConfigError(f"parameter {p.name} = {bad.value if bad else '?'!r} has the wrong type: "
+                                  f"expected {_allowed(p)} ({p.kind.__name__})") from None
+            v = self.get_parameter(p.name).value
+            if p.choices and v not in p.choices:
+                raise ConfigError(f"parameter {p.name} = {v!r} is not allowed: allowed {_allowed(p)}")
+            out[p.name] = v
+        known = set(self._parameters)
+        unknown = sorted(set(self._parameter_overrides) - known)
+        if unknown:
+            raise ConfigError(f"unknown parameter(s) {', '.join(unknown)}; known: "
+                              f"{', '.join(p.name for p in PARAMS)}")
+        return out
+
+    # -- topics ----------------------------------------------------------------------------------------------
+    def _make_topics(self) -> None:
+        S = self.S
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, SENSOR_QOS)
+        self.pub_description = self.create_publisher(String, names.ROBOT_DESCRIPTION, LATCHED_QOS)
+        self.pub_status = self.create_publisher(String, names.BRIDGE_STATUS, LATCHED_QOS)
+        self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, SENSOR_QOS)
+        self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
+        self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
+        self.pub_imu = self.create_publisher(Imu, names.imu(1), SENSOR_QOS)
+        self.pub_perception = {s: self.create_publisher(PoseArray, names.perception(s), SENSOR_QOS) for s in (1, 2)}
+        self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), SENSOR_QOS)
+                           for s in range(1, S + 1)}
+        self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), SENSOR_QOS)
+                             for s in range(1, S + 1)}
+        self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
+                                                         lambda m, s=s: self._on_command(s, m), SENSOR_QOS)
+                             for s in range(1, S + 1)}
+        self.sub_gait = {s: self.create_subscription(Int32MultiArray, names.gait(s),
+                                                     lambda m, s=s: self._on_gait(s, m), SENSOR_QOS)
+                         for s in range(1, S + 1)}
+        self._seg_names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
+        self._seg_name_set = {s: set(v) for s, v in self._seg_names.items()}
+        self._foot_names = {s: names.foot_names(s) for s in range(1, S + 1)}
+        self.pub_description.publish(String(data=urdf.description_urdf(self.robot, S)))
+        self._publish_taken()
+
+    def _warn_once(self, key, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def _on_command(self, s: int, msg: JointState) -> None:
+        t_ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        tick = int(round(t_ns / self.control_dt_ns))
+        if len(msg.position) != len(msg.name):
+            self._warn_once(("len", s), f"/seg{s}/joint_commands: {len(msg.name)} names but {len(msg.position)} "
+                                        f"positions; message ignored")
+            return
+        targets = {}
+        for n, q in zip(msg.name, msg.position):
+            if n in self._seg_name_set[s]:
+                targets[n] = float(q)
+            else:
+                self._warn_once(("name", s, n), f"/seg{s}/joint_commands: joint {n!r} is not one of segment {s}'s "
+                                                f"{self._seg_names[s]}; ignored")
+        self._last_heard[s] = time.monotonic()
+        if self.lockstep and self.wait:
+            if tick >= self.world.tick:
+                self._pending[s][tick] = targets
+        self._latest[s] = (tick, targets)
+
+    def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
+        dims = msg.layout.dim
+        tick = int(dims[0].size) if len(dims) and dims[0].label == names.GAIT_TICK_LABEL else self.world.tick
+        data = list(msg.data)
+        if len(data) != 4:
+            self._warn_once(("gait", s), f"/seg{s}/gait: expected [mode_R, cp_R, mode_L, cp_L], got {data}")
+            return
+        self.anchors.push(tick, s, data)
+
+    def _apply_gait(self, before_tick: Optional[int]) -> None:
+        if self.anchors.apply(before_tick):
+            self._publish_taken()
+
+    def _publish_taken(self) -> None:
+        msg = PoseArray()
+        msg.header.frame_id = names.WORLD_FRAME
+        msg.header.stamp.sec, msg.header.stamp.nanosec = _stamp(self.world.tick * self.control_dt_ns)
+        for p in self.anchors.taken:
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
+            pose.orientation.w = 1.0
+            msg.poses.append(pose)
+        self.pub_taken.publish(msg)
+
+    # -- publishing ------------------------------------------------------------------------------------------
+    def publish_sensors(self) -> None:
+        """Everything of the current tick, joint states last."""
+        w = self.world
+        sec, nsec = _stamp(w.tick * self.control_dt_ns)
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = sec, nsec
+        self.pub_clock.publish(clock)
+
+        def header(msg, frame):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
+            msg.header.frame_id = frame
+            return msg
+
+        bodies = header(PoseArray(), names.WORLD_FRAME)
+        poses = w.body_poses()
+        bodies.poses = [_pose_msg(T) for T in poses]
+        self.pub_bodies.publish(bodies)
+        feet = header(PoseArray(), names.WORLD_FRAME)
+        feet.poses = [_pose_msg(T) for pair in w.foot_poses() for T in pair]
+        self.pub_feet.publish(feet)
+        for s in range(1, self.S + 1):
+            c = header(JointState(), names.body_frame(s))
+            c.name = self._foot_names[s]
+            c.effort = [float(f) for f in w.foot_contact_forces(s)]
+            self.pub_contacts[s].publish(c)
+        q, omega = w.imu()
+        imu = header(Imu(), names.IMU_FRAME)
+        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = (float(v) for v in q)
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = (float(v) for v in omega)
+        acc = w.imu_linear_acceleration()
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = (float(v) for v in acc)
+        self.pub_imu.publish(imu)
+        for s in (1, 2):
+            msg = header(PoseArray(), names.body_frame(s))
+            if len(self.cp_frames):
+                msg.poses = [_pose_msg(T) for T in w.perceive(s, self.cp_frames)]
+            self.pub_perception[s].publish(msg)
+        for s in range(1, self.S + 1):
+            jn, pos, vel, eff = w.read_joint_states(s)
+            js = header(JointState(), names.body_frame(s))
+            js.name = jn
+            js.position, js.velocity, js.effort = pos.tolist(), vel.tolist(), eff.tolist()
+            self.pub_joints[s].publish(js)
+
+    def publish_status(self, **extra) -> None:
+        w = self.world
+        wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
+        d = {"state": self.state, "tick": w.tick, "sim_time": w.tick * self.control_dt, "wall_time": wall,
+             "real_time_factor": (w.tick * self.control_dt / wall) if wall > 0 else 0.0, "segments": self.S,
+             "model": w.model, "mode": "lockstep" if self.lockstep else "realtime", "control_dt": self.control_dt,
+             "falls": self.falls, "bodies_touching": sorted(self._touching), "error": self.error}
+        d.update(extra)
+        self.pub_status.publish(String(data=json.dumps(d)))
+
+    # -- the loop --------------------------------------------------------------------------------------------
+    def request_stop(self, signum: int) -> None:
+        self._stop_signal = signum
+
+    def _spin(self, executor, timeout: float) -> None:
+        executor.spin_once(timeout_sec=max(0.0, timeout))
+
+    def _missing_peers(self) -> List[int]:
+        return [s for s in range(1, self.S + 1)
+                if self.sub_commands[s].get_publisher_count() < 1 or self.pub_joints[s].get_subscription_count() < 1]
+
+    def _wait_for_segments(self, executor) -> bool:
+        """Before tick 0: every /segN/joint_commands publisher and /segN/joint_states subscriber matched."""
+        deadline = time.monotonic() + self.params["startup_timeout"]
+        next_status = 0.0
+        while self._stop_signal is None:
+            missing = self._missing_peers()
+            if not missing:
+                return True
+            now = time.monotonic()
+            if now > deadline:
+                seg = missing[0]
+                raise SegmentTimeout(f"segment {seg} ({names.joint_commands(seg)}) did not connect within "
+                                     f"startup_timeout = {self.params['startup_timeout']} s before tick 0 "
+                                     f"(missing: {', '.join(f'seg{m}' for m in missing)})")
+            if now >= next_status:
+                self.publish_status(missing=missing)
+                next_status = now + 1.0
+            self._spin(executor, 0.05)
+        return False
+
+    def _wait_for_commands(self, executor) -> bool:
+        """Lockstep: until every segment's command of the current tick is in; SegmentTimeout when one is silent."""
+        k = self.world.tick
+        start = time.monotonic()
+        while self._stop_signal is None:
+            missing = [s for s in range(1, self.S + 1) if k not in self._pending[s]]
+            if not missing:
+                return True
+            now = time.monotonic()
+            for s in missing:
+                heard = max(self._last_heard.get(s, start), start)
+                if now - heard > self.timeout:
+                    raise SegmentTimeout(f"segment {s} ({names.joint_commands(s)}) sent no command for tick {k} "
+                                         f"within timeout = {self.timeout} s")
+            self._spin(executor, 0.1)
+        return False
+
+    def _step(self) -> None:
+        w = self.world
+        w.step_control_tick()
+        touching = set(w.body_ground_contacts())
+        self.falls += len(touching - self._touching)
+        self._touching = touching
+
+    def run(self, executor) -> int:
+        """The main loop; returns the exit code."""
+        pv = self.params
+        w = self.world
+        duration_ticks = int(math.floor(pv["duration"] / self.control_dt + 1e-9)) if pv["duration"] > 0 else None
+        try:
+            if self.wait:
+                self.state = "waiting"
+                self.get_logger().info(f"waiting for {self.S} segment(s) to connect")
+                if not self._wait_for_segments(executor):
+                    return self._finish("stopped", EXIT_OK)
+            self.state = "running"
+            self._wall0 = time.monotonic()
+            while self._stop_signal is None:
+                if duration_ticks is not None and w.tick >= duration_ticks:
+                    return self._finish("done", EXIT_OK)
+                self.publish_sensors()
+                self.publish_status()
+                k = w.tick
+                if self.lockstep and self.wait:
+                    if not self._wait_for_commands(executor):
+                        break
+                    for s in range(1, self.S + 1):
+                        w.apply_commands(self._pending[s].pop(k))
+                        for old in [t for t in self._pending[s] if t <= k]:
+                            del self._pending[s][old]
+                    self._apply_gait(before_tick=k)
+                else:
+                    self._spin(executor, 0.0)
+                    for s, (_, targets) in sorted(self._latest.items()):
+                        w.apply_commands(targets)
+                    self._latest.clear()
+                    self._apply_gait(before_tick=None)
+                    if self.wait:
+                        now = time.monotonic()
+                        for s in range(1, self.S + 1):
+                            if now - self._last_heard.get(s, self._wall0) > self.timeout:
+                                raise SegmentTimeout(f"segment {s} ({names.joint_commands(s)}) sent no command "
+                                                     f"for {self.timeout} s (tick {k})")
+                self._step()
+                if not self.lockstep:
+                    delay = self._wall0 + w.tick * self.control_dt - time.monotonic()
+                    if delay > 0:
+                        t_end = time.monotonic() + delay
+                        while self._stop_signal is None and time.monotonic() < t_end:
+                            self._spin(executor, t_end - time.monotonic())
+            return self._finish("stopped", EXIT_OK)
+        except SegmentTimeout as e:
+            self.error = str(e)
+            self.get_logger().error(self.error)
+            return self._finish("error", EXIT_TIMEOUT)
+
+    def _finish(self, state: str, code: int) -> int:
+        self.state = state
+        w = self.world
+        wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
+        self.publish_status()
+        how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"
+                                                                    if self._stop_signal else ""),
+               "error": "error"}[state]
+        self.get_logger().info(
+            f"{how}: {w.tick} ticks, sim time {w.tick * self.control_dt:.3f} s, wall {wall:.2f} s, real-time factor "
+            f"{(w.tick * self.control_dt / wall) if wall > 0 else 0.0:.2f}, falls {self.falls}, "
+            f"bodies touching now {sorted(self._touching)}")
+        return code
+
+    def close(self) -> None:
+        self.world.close()
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    from rclpy.utilities import remove_ros_args
+    rest = remove_ros_args(args=argv)[1:]
+    if any(a in ("-h", "--help") for a in rest):
+        print(usage())
+        return EXIT_OK
+    if rest:
+        print(f"fcp-sim-bridge: unknown argument(s) {' '.join(rest)}; parameters are given as "
+              f"--ros-args -p NAME:=VALUE\n\n{usage()}", file=sys.stderr)
+        return EXIT_CONFIG
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = EXIT_ERROR
+    try:
+        try:
+            node = SimBridge()
+        except ConfigError as e:
+            print(f"fcp-sim-bridge: {e}", file=sys.stderr)
+            return EXIT_CONFIG
+        saved = {sg: signal.getsignal(sg) for sg in (signal.SIGINT, signal.SIGTERM)}
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        for sg in saved:     # the EventsExecutor may install its own handlers; the loop handles signals
+            signal.signal(sg, lambda signum, frame: node.request_stop(signum))
+        executor.add_node(node)
+        code = node.run(executor)
+        executor.remove_node(node)
+        executor.shutdown()
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

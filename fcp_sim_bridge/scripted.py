@@ -1,0 +1,111 @@
+"""`python -m fcp_sim_bridge.scripted`: a scripted stand-in for segment nodes, for tests and benchmarks.
+
+One process answers the bridge for the segments it is given: for every /segN/joint_states of tick k it publishes
+/segN/joint_commands stamped k (the same stamp) with the joint targets of the script:
+    q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
+where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
+at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
+(floats in repr form: bit-exact). It exits when /bridge/status reports a final state (done, error, stopped), or
+on SIGINT/SIGTERM.
+"""
+import argparse
+import json
+import math
+import signal
+import sys
+from typing import Dict
+
+import rclpy
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from fcp_segment import names
+
+from .node import LATCHED_QOS, SENSOR_QOS
+
+FINAL_STATES = ("done", "error", "stopped")
+
+
+class ScriptedSegments(Node):
+    def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0):
+        super().__init__("scripted_segments")
+        self.segments = list(segments)
+        self.wave_joint, self.amplitude, self.period = wave_joint, amplitude, period
+        self.q0: Dict[int, Dict[str, float]] = {}
+        self.log: Dict[int, dict] = {s: {"stamp_ns": [], "position": [], "velocity": [], "effort": []}
+                                     for s in self.segments}
+        self.final = None
+        self.pub = {s: self.create_publisher(JointState, names.joint_commands(s), SENSOR_QOS) for s in self.segments}
+        self.subs = [self.create_subscription(JointState, names.joint_states(s),
+                                              lambda m, s=s: self._on_state(s, m), SENSOR_QOS) for s in self.segments]
+        self.sub_status = self.create_subscription(String, names.BRIDGE_STATUS, self._on_status, LATCHED_QOS)
+
+    def _on_status(self, msg: String) -> None:
+        try:
+            d = json.loads(msg.data)
+        except ValueError:
+            return
+        if d.get("state") in FINAL_STATES:
+            self.final = d
+
+    def _on_state(self, s: int, msg: JointState) -> None:
+        t_ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        if s not in self.q0:
+            self.q0[s] = dict(zip(msg.name, msg.position))
+        lg = self.log[s]
+        lg["stamp_ns"].append(t_ns)
+        lg["position"].append(list(msg.position))
+        lg["velocity"].append(list(msg.velocity))
+        lg["effort"].append(list(msg.effort))
+        t = t_ns * 1e-9
+        cmd = JointState()
+        cmd.header.stamp = msg.header.stamp
+        cmd.header.frame_id = msg.header.frame_id
+        cmd.name = list(msg.name)
+        q = []
+        for n in msg.name:
+            v = self.q0[s][n]
+            if n == self.wave_joint:
+                v += self.amplitude * math.sin(2.0 * math.pi * t / self.period)
+            q.append(v)
+        cmd.position = q
+        self.pub[s].publish(cmd)
+
+
+def main(argv=None) -> int:
+    from rclpy.utilities import remove_ros_args
+    argv = list(sys.argv if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="python -m fcp_sim_bridge.scripted", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--segments", required=True, help="comma-separated segment indices to answer for, e.g. 1,2,3")
+    ap.add_argument("--wave-joint", default="", help="joint name to move by A sin(2 pi t / T)")
+    ap.add_argument("--amplitude", type=float, default=0.0, help="A [rad]")
+    ap.add_argument("--period", type=float, default=1.0, help="T [s]")
+    ap.add_argument("--log", default="", help="write the received joint states to this JSON file at exit")
+    args = ap.parse_args(remove_ros_args(args=argv)[1:])
+    segs = [int(a) for a in args.segments.split(",") if a.strip()]
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period)
+    from rclpy.experimental import EventsExecutor
+    ex = EventsExecutor()
+    for sg in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sg, lambda signum, frame: stop.append(signum))
+    ex.add_node(node)
+    try:
+        while not stop and node.final is None:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        if args.log:
+            with open(args.log, "w") as f:
+                json.dump({"final": node.final, "segments": {str(s): v for s, v in node.log.items()}}, f)
+        ex.shutdown()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,292 @@
+"""The bridge node as a real process (fcp-sim-bridge), driven by real command publishers
+(python -m fcp_sim_bridge.scripted), each test on its own ROS domain with localhost discovery (conftest.ros_env).
+"""
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+from collections import defaultdict
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseArray
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+
+from fcp_planner.plan import make_plan
+from fcp_planner.scenario import load_scenario
+from fcp_segment import names
+from fcp_segment.robot import load_robot
+from fcp_segment.transforms import invert, quat_to_matrix
+from fcp_sim_bridge.node import LATCHED_QOS, SENSOR_QOS
+
+CONTROL_DT = 5.0 / 240.0
+CONTROL_DT_NS = round(CONTROL_DT * 1e9)
+
+
+def bridge_cmd(python, **params):
+    args = [python, "-m", "fcp_sim_bridge", "--ros-args"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
+    return args
+
+
+def commander_cmd(python, segments, log=None, **kw):
+    args = [python, "-m", "fcp_sim_bridge.scripted", "--segments", ",".join(str(s) for s in segments)]
+    for k, v in kw.items():
+        args += [f"--{k.replace('_', '-')}", str(v)]
+    if log:
+        args += ["--log", str(log)]
+    return args
+
+
+def finish(p, timeout=60.0):
+    """Wait for a process; (returncode, stdout, stderr)."""
+    out, err = p.communicate(timeout=timeout)
+    return p.returncode, out, err
+
+
+class Probe:
+    """An in-test rclpy node (own context, the test's domain) recording messages of some topics."""
+
+    def __init__(self, env, topics):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = rclpy.create_node("probe", context=self.ctx)
+        self.msgs = defaultdict(list)
+        self.lock = threading.Lock()
+        for topic, (kind, qos) in topics.items():
+            self.node.create_subscription(kind, topic, lambda m, t=topic: self._add(t, m), qos)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _add(self, topic, msg):
+        with self.lock:
+            self.msgs[topic].append(msg)
+
+    def _spin(self):
+        while not self.stop:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def get(self, topic):
+        with self.lock:
+            return list(self.msgs[topic])
+
+    def close(self):
+        self.stop = True
+        self.thread.join()
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def probe(ros_env, monkeypatch):
+    """probe(topics) -> Probe on the test's domain (closed at teardown)."""
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    made = []
+
+    def _make(topics):
+        p = Probe(ros_env, topics)
+        made.append(p)
+        return p
+
+    yield _make
+    for p in made:
+        p.close()
+
+
+def _wait_discovery(probe_obj, topic, n=1, timeout=10.0):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end and probe_obj.node.count_publishers(topic) < n:
+        time.sleep(0.05)
+
+
+def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
+    """Lockstep, S = 3: the bridge publishes joint states for every tick 0 .. 47 (stamp = k control_dt), waits
+    for each segment's command of that tick, and ends after `duration`; the sensors carry what DESIGN.md says."""
+    pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
+                names.foot_contacts(2): (JointState, SENSOR_QOS), names.imu(1): (Imu, SENSOR_QOS),
+                names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS), names.perception(1): (PoseArray, SENSOR_QOS)})
+    log = tmp_path / "cmd.json"
+    b = spawn(bridge_cmd(python, num_segments=3, duration=1.0, timeout=5.0), env=ros_env)
+    _wait_discovery(pr, names.BRIDGE_STATUS)
+    c = spawn(commander_cmd(python, [1, 2, 3], log), env=ros_env)
+    rc, _, err = finish(b)
+    assert rc == 0, err
+    assert "duration reached: 48 ticks" in err
+    assert finish(c)[0] == 0
+    d = json.loads(log.read_text())
+    assert d["final"]["state"] == "done" and d["final"]["tick"] == 48
+    for s in (1, 2, 3):
+        lg = d["segments"][str(s)]
+        assert lg["stamp_ns"] == [k * CONTROL_DT_NS for k in range(48)]
+        assert len(lg["position"][0]) == len(names.segment_joint_names(s))
+    time.sleep(0.3)
+    desc = pr.get(names.ROBOT_DESCRIPTION)
+    assert desc and desc[-1].data.startswith("<?xml") and "seg3_yaw" in desc[-1].data
+    status = json.loads(pr.get(names.BRIDGE_STATUS)[-1].data)
+    assert status["state"] == "done" and status["falls"] == 0 and status["mode"] == "lockstep"
+    contacts = [m for m in pr.get(names.foot_contacts(2)) if m.header.stamp.sec or m.header.stamp.nanosec]
+    assert contacts and contacts[-1].name == names.foot_names(2)
+    assert min(contacts[-1].effort) > 50.0                        # each foot carries ~147 N
+    imu = pr.get(names.imu(1))
+    assert imu and imu[-1].header.frame_id == names.IMU_FRAME and abs(imu[-1].orientation.w) > 0.9999
+    bodies = pr.get(names.GROUND_TRUTH_BODIES)
+    assert bodies and len(bodies[-1].poses) == 3 and bodies[-1].header.frame_id == names.WORLD_FRAME
+    per = pr.get(names.perception(1))
+    assert per and len(per[-1].poses) == 0                        # no plan: nothing perceived
+
+
+def test_two_lockstep_runs_are_bit_identical(ros_env, spawn, python, tmp_path):
+    """Same parameters, same scripted commands (a foot lifted and put down: contacts change) -> the same joint
+    trajectories to the last bit, whatever the timing of the processes."""
+    logs = []
+    for run in range(2):
+        log = tmp_path / f"run{run}.json"
+        b = spawn(bridge_cmd(python, num_segments=3, duration=1.5, timeout=5.0), env=ros_env)
+        c = spawn(commander_cmd(python, [1, 2, 3], log, wave_joint="seg3_R_femur", amplitude=0.4, period=1.0),
+                  env=ros_env)
+        rc, _, err = finish(b)
+        assert rc == 0, err
+        assert finish(c)[0] == 0
+        logs.append(json.loads(log.read_text())["segments"])
+    for s in ("1", "2", "3"):
+        assert len(logs[0][s]["stamp_ns"]) == 72
+        for key in ("stamp_ns", "position", "velocity", "effort"):
+            assert logs[0][s][key] == logs[1][s][key], (s, key)
+    q = np.array(logs[0]["3"]["position"])
+    assert np.ptp(q[:, names.segment_joint_names(3).index("seg3_R_femur")]) > 0.5       # it did move
+
+
+def test_killed_segment_stops_the_bridge(ros_env, spawn, python, tmp_path):
+    """Segments 1 and 3 in one process, segment 2 in another; killing the second stops the bridge within the
+    timeout with an error naming segment 2 and the tick, exit code 3; the status says so too."""
+    log = tmp_path / "a.json"
+    b = spawn(bridge_cmd(python, num_segments=3, timeout=1.0), env=ros_env)
+    a = spawn(commander_cmd(python, [1, 3], log), env=ros_env)
+    k = spawn(commander_cmd(python, [2]), env=ros_env)
+    time.sleep(4.0)
+    assert b.poll() is None, finish(b)[2]
+    k.send_signal(signal.SIGKILL)
+    t_kill = time.monotonic()
+    rc, _, err = finish(b, timeout=20.0)
+    took = time.monotonic() - t_kill
+    assert rc == 3, err
+    assert took < 1.0 + 3.0
+    m = re.search(r"segment 2 \(/seg2/joint_commands\) sent no command for tick (\d+) within timeout = 1.0 s", err)
+    assert m and int(m.group(1)) > 10, err
+    assert finish(a)[0] == 0
+    final = json.loads(log.read_text())["final"]
+    assert final["state"] == "error" and "segment 2" in final["error"]
+
+
+def test_startup_timeout_names_the_missing_segment(ros_env, spawn, python):
+    b = spawn(bridge_cmd(python, num_segments=3, startup_timeout=1.0), env=ros_env)
+    rc, _, err = finish(b)
+    assert rc == 3
+    assert "segment 1 (/seg1/joint_commands) did not connect" in err and "seg1, seg2, seg3" in err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_stops_cleanly(ros_env, spawn, python, sig):
+    """Alone (no segments), the bridge just steps the standing robot; SIGTERM / SIGINT end it with exit 0."""
+    b = spawn(bridge_cmd(python, num_segments=3, wait_for_segments=False), env=ros_env)
+    time.sleep(2.5)
+    assert b.poll() is None
+    b.send_signal(sig)
+    rc, _, err = finish(b, timeout=10.0)
+    assert rc == 0, err
+    assert f"stopped by signal {int(sig)}" in err and "falls 0" in err
+
+
+def test_bridge_alone_with_plan_perceives_cps(ros_env, spawn, python, probe):
+    """With a scenario the robot starts from the plan's configuration and /seg1|2/perception carry every planned
+    CP in the body's frame: the CPs under the head's feet are where its feet are (within 2 mm)."""
+    pr = probe({names.perception(1): (PoseArray, SENSOR_QOS), names.perception(2): (PoseArray, SENSOR_QOS),
+                names.GROUND_TRUTH_FEET: (PoseArray, SENSOR_QOS), names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS)})
+    b = spawn(bridge_cmd(python, num_segments=4, scenario="straight", wait_for_segments=False), env=ros_env)
+    t_end = time.monotonic() + 30.0
+    while time.monotonic() < t_end and len(pr.get(names.perception(2))) < 20:
+        time.sleep(0.1)
+    b.send_signal(signal.SIGTERM)
+    assert finish(b)[0] == 0
+    robot = load_robot(segments=4)
+    plan = make_plan(robot, load_scenario("straight"))
+    for s in (1, 2):
+        msg = pr.get(names.perception(s))[-1]
+        assert msg.header.frame_id == names.body_frame(s) and len(msg.poses) == len(plan.cps)
+    # the same tick of perception, feet and bodies (the robot stands still, but be exact anyway)
+    stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
+    feet = {stamp(m): m for m in pr.get(names.GROUND_TRUTH_FEET)}
+    bodies = {stamp(m): m for m in pr.get(names.GROUND_TRUTH_BODIES)}
+    per = [m for m in pr.get(names.perception(1)) if stamp(m) in feet and stamp(m) in bodies]
+    assert per
+    msg = per[-1]
+    bp = bodies[stamp(msg)].poses[0]
+    T = np.eye(4)
+    T[:3, :3] = quat_to_matrix([bp.orientation.x, bp.orientation.y, bp.orientation.z, bp.orientation.w])
+    T[:3, 3] = [bp.position.x, bp.position.y, bp.position.z]
+    Ti = invert(T)
+    for col in (0, 1):
+        i = int(plan.initial_cp[0, col])
+        p = msg.poses[i - 1].position
+        f = feet[stamp(msg)].poses[col].position
+        foot_in_body = Ti[:3, :3] @ np.array([f.x, f.y, f.z]) + Ti[:3, 3]
+        assert np.linalg.norm(np.array([p.x, p.y, p.z]) - foot_in_body) < 2e-3
+
+
+def test_realtime_mode_follows_the_wall_clock(ros_env, spawn, python, tmp_path):
+    log = tmp_path / "rt.json"
+    b = spawn(bridge_cmd(python, num_segments=3, lockstep=False, duration=1.5, timeout=5.0), env=ros_env)
+    c = spawn(commander_cmd(python, [1, 2, 3], log), env=ros_env)
+    rc, _, err = finish(b)
+    assert rc == 0, err
+    assert finish(c)[0] == 0
+    final = json.loads(log.read_text())["final"]
+    assert final["mode"] == "realtime" and final["tick"] == 72
+    assert 1.4 < final["wall_time"] < 3.0                  # stepped on the wall clock (1.5 s of sim time)
+    assert len(json.loads(log.read_text())["segments"]["2"]["stamp_ns"]) > 36
+
+
+BAD = [
+    (["-p", "num_segments:=50"], "parameter num_segments = 50 is out of range: allowed 3 .. 40"),
+    (["-p", "num_segments:=2"], "parameter num_segments = 2 is out of range: allowed 3 .. 40"),
+    (["-p", "num_segments:=ten"], "parameter num_segments = 'ten' has the wrong type"),
+    (["-p", "model:=rigid"], "parameter model = 'rigid' is not allowed: allowed per_segment | single"),
+    (["-p", "intersegment:=floppy"], "parameter intersegment = 'floppy' is not allowed: allowed active | passive"),
+    (["-p", "physics_dt:=0.5"], "parameter physics_dt = 0.5 is out of range"),
+    (["-p", "control_dt:=0.02"], "control_dt = 0.02 must be an integer multiple of physics_dt"),
+    (["-p", "substeps:=4"], "substeps = 4 disagrees with control_dt / physics_dt = 5"),
+    (["-p", "timeout:=-1.0"], "parameter timeout = -1.0 is out of range"),
+    (["-p", "use_sim_time:=true"], "use_sim_time = true is not allowed"),
+    (["-p", "num_segment:=5"], "unknown parameter(s) num_segment"),
+    (["-p", "scenario:=no_such_place"], "scenario 'no_such_place': no file"),
+    (["-p", "model:=single", "-p", "num_segments:=20"], "model 'single' at S = 20"),
+]
+
+
+def test_bad_parameters_exit_2_with_a_clear_message(ros_env, python):
+    procs = [(subprocess.Popen([python, "-m", "fcp_sim_bridge", "--ros-args"] + args, env=ros_env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True), want)
+             for args, want in BAD]
+    procs.append((subprocess.Popen([python, "-m", "fcp_sim_bridge", "--segments", "3"], env=ros_env,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
+                  "unknown argument(s) --segments 3; parameters are given as --ros-args -p NAME:=VALUE"))
+    for p, want in procs:
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 2, (want, err)
+        assert want in err, err
+    h = subprocess.run([python, "-m", "fcp_sim_bridge", "--help"], env=ros_env, capture_output=True, text=True,
+                       timeout=60)
+    assert h.returncode == 0 and "num_segments" in h.stdout and "allowed 3 .. 40" in h.stdout
