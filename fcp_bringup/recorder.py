@@ -1,0 +1,425 @@
+"""The recorder: every topic of the live graph (or the ones given) into an MCAP file that is a rosbag2 bag.
+
+In-process (the launcher)::
+
+    rec = Recorder(out_dir, context=ctx)      # topics=None: all topics, new ones as they appear
+    rec.start()                               # own node + EventsExecutor on a daemon thread
+    rec.wait_for_topics([...], timeout=10)    # subscribed and matched before the walk starts
+    ...
+    stored_meta = rec.close(meta)             # meta + {"recorder": drop report} is stored in the bag
+
+Standalone: ``fcp-record --out DIR [topics ...]``; SIGINT/SIGTERM finish and index the file, ``--meta FILE``
+stores a run description (JSON) read at close, ``--report FILE`` writes what was stored (incl. the drop report),
+``--reindex BAG`` repairs a file whose recorder was killed.
+
+What is written (see fcp_bringup.bag): DIR/walk.mcap (profile ros2, zstd chunks, summary, indexes, log time =
+receive time, publish time = send time) and DIR/metadata.yaml. The recorder also writes, for viewers,
+``names.PLAN_MARKERS`` (the plan as a MarkerArray, whenever the plan arrives) and, at close,
+``names.metrics_errors(s)`` (per-sample errors from ground truth, Float64MultiArray, see names.py).
+
+Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
+the gaps between the first and the last message it got. ``drop_report(published)`` compares instead with the
+counts a caller knows were published ({topic: n}).
+"""
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Dict, Iterable, List, Optional
+
+import rclpy
+from rclpy.serialization import serialize_message
+
+from fcp_segment import names
+
+from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, reindex
+from .rosutil import SpinThread, TopicFollower, make_executor, topic_regex, wait_until
+
+MARKER_TYPE = "visualization_msgs/msg/MarkerArray"
+ERRORS_TYPE = "std_msgs/msg/Float64MultiArray"
+_LATCHED_QOS = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local",
+                "deadline": {"sec": 9223372036, "nsec": 854775807},
+                "lifespan": {"sec": 9223372036, "nsec": 854775807}, "liveliness": "automatic",
+                "liveliness_lease_duration": {"sec": 9223372036, "nsec": 854775807},
+                "avoid_ros_namespace_conventions": False}
+_STREAM_QOS = dict(_LATCHED_QOS, depth=10, durability="volatile")
+
+
+class _SeqTrack:
+    """Publisher sequence numbers seen on one topic."""
+    __slots__ = ("first", "last", "n", "consistent")
+
+    def __init__(self):
+        self.first = None
+        self.last = None
+        self.n = 0
+        self.consistent = True
+
+    def add(self, seq) -> None:
+        if seq is None or seq <= 0:
+            self.consistent = False
+            return
+        if self.first is None:
+            self.first = self.last = seq
+        elif seq > self.last:
+            self.last = seq
+        else:
+            self.consistent = False          # a second publisher, or a reordering: gaps unknown
+        self.n += 1
+
+    def gaps(self) -> Optional[int]:
+        if not self.consistent or self.first is None:
+            return None
+        return (self.last - self.first + 1) - self.n
+
+
+class Recorder:
+    """Records the ROS graph into out_dir (a rosbag2 bag: walk.mcap + metadata.yaml).
+
+    Parameters: out_dir; topics (names or regular expressions; None = every topic); exclude (regular
+    expressions); context (rclpy Context; default the global one, which must be initialised); node_name;
+    file_name (.mcap); depth (subscription history, >= 1); discovery_period [s] (> 0); markers (write the plan
+    as names.PLAN_MARKERS); derived_errors (write names.metrics_errors(s) at close); chunk_size [bytes];
+    flush_period [s] (a SIGKILL loses at most this much); overwrite (an existing bag in out_dir).
+    """
+
+    def __init__(self, out_dir: str, topics: Optional[Iterable[str]] = None, *, exclude: Iterable[str] = (),
+                 context=None, node_name: str = "fcp_recorder", file_name: str = DEFAULT_MCAP_FILE,
+                 depth: int = 1000, discovery_period: float = 0.5, markers: bool = True,
+                 derived_errors: bool = True, chunk_size: int = 1 << 20, flush_period: float = 1.0,
+                 overwrite: bool = False):
+        self.out_dir = out_dir
+        self._include = topic_regex(topics) if topics is not None else None
+        excl = list(exclude)
+        if markers:
+            excl.append(names.PLAN_MARKERS)          # the recorder writes this one itself
+        self._exclude = topic_regex(excl)
+        self.context = context
+        self.node_name = node_name
+        self.depth = depth
+        self.discovery_period = discovery_period
+        self.markers = markers
+        self.derived_errors = derived_errors
+        self.writer = BagWriter(out_dir, file_name, chunk_size=chunk_size, flush_period=flush_period,
+                                overwrite=overwrite)
+        self.path = self.writer.path
+        self.node = None
+        self.follower: Optional[TopicFollower] = None
+        self._spin: Optional[SpinThread] = None
+        self._executor = None
+        self._lock = threading.Lock()
+        self._counts: Dict[str, int] = {}
+        self._seq: Dict[str, _SeqTrack] = {}
+        self._plan: Dict[str, bytes] = {}
+        self._bodies: List = []                     # (log_time, data) for the derived errors
+        self._closed = False
+        self._stored_meta = None
+        self.wall_start_ns = time.time_ns()
+        self.wall_end_ns = None
+
+    # -- life cycle --------------------------------------------------------------------------------------------
+    def start(self, spin: bool = True, executor: str = "events") -> "Recorder":
+        """Create the node and its subscriptions; with spin, spin it on a daemon thread."""
+        if self.node is not None:
+            return self
+        self.node = rclpy.create_node(self.node_name, context=self.context,
+                                      start_parameter_services=False)
+        self.follower = TopicFollower(self.node, self._select, self._on_message, self._on_topic,
+                                      depth=self.depth, period=self.discovery_period)
+        self.node.create_timer(0.25, self.writer.maybe_flush)
+        if spin:
+            self._spin = SpinThread(self.node, executor, context=self.context, name="fcp_recorder")
+        else:
+            self._executor = make_executor(executor, context=self.context)
+            self._executor.add_node(self.node)
+        self.node.get_logger().info(f"recording to {self.path}")
+        return self
+
+    def spin_once(self, timeout_sec: float = 0.1) -> None:
+        """One executor step (when started with spin=False)."""
+        self._executor.spin_once(timeout_sec=timeout_sec)
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- selection and callbacks --------------------------------------------------------------------------------
+    def _select(self, topic: str, type_name: str) -> bool:
+        if self._exclude is not None and self._exclude.match(topic):
+            return False
+        if self._include is not None:
+            return bool(self._include.match(topic))
+        return True
+
+    def _on_topic(self, topic, type_name, offered, type_hash) -> None:
+        self.writer.add_topic(topic, type_name, offered, type_hash)
+        with self._lock:
+            self._counts.setdefault(topic, 0)
+            self._seq.setdefault(topic, _SeqTrack())
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        if self._closed:
+            return
+        recv = int(info.get("received_timestamp") or 0) or time.time_ns()
+        sent = int(info.get("source_timestamp") or 0) or recv
+        seq = info.get("publication_sequence_number")
+        try:
+            self.writer.write(topic, data, recv, sent, seq or 0)
+        except BagError:
+            return                                   # closed meanwhile
+        with self._lock:
+            self._counts[topic] = self._counts.get(topic, 0) + 1
+            self._seq.setdefault(topic, _SeqTrack()).add(seq)
+        if topic in (names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY):
+            self._plan[topic] = bytes(data)
+            if self.markers:
+                self._write_markers(recv)
+        elif topic == names.GROUND_TRUTH_BODIES and self.derived_errors:
+            self._bodies.append((recv, bytes(data)))
+
+    def _write_markers(self, log_time: int) -> None:
+        from .markers import plan_markers_from_bytes
+        try:
+            ma = plan_markers_from_bytes(self._plan.get(names.PLAN_CONTACT_POINTS),
+                                         self._plan.get(names.PLAN_TRAJECTORY))
+        except Exception as exc:  # noqa: BLE001 - a bad plan message must not stop the recording
+            self.node.get_logger().warning(f"could not build {names.PLAN_MARKERS}: {exc}")
+            return
+        self.writer.add_topic(names.PLAN_MARKERS, MARKER_TYPE, [_LATCHED_QOS])
+        self.writer.write(names.PLAN_MARKERS, dds_padded(serialize_message(ma)), log_time, log_time)
+
+    # -- status ---------------------------------------------------------------------------------------------
+    def wait_for_topics(self, topics: Iterable[str], timeout: float = 10.0) -> bool:
+        """Wait until every topic in `topics` is subscribed and matched to a publisher; False on timeout."""
+        topics = list(topics)
+        ok = wait_until(lambda: self.follower.matched(topics), timeout)
+        if not ok:
+            missing = [t for t in topics if t not in self.follower.subscriptions]
+            self.node.get_logger().warning(f"after {timeout} s not subscribed to: {missing}")
+        return ok
+
+    def counts(self) -> Dict[str, int]:
+        """Messages received (and written) per topic so far."""
+        with self._lock:
+            return dict(self._counts)
+
+    def drop_report(self, published: Optional[Dict[str, int]] = None) -> dict:
+        """What the recorder missed. With `published` ({topic: messages published}), dropped = sum over those
+        topics of max(0, published - received); without it, the gaps in the publishers' sequence numbers
+        (topics with more than one publisher cannot be checked that way and are listed as unverified)."""
+        with self._lock:
+            counts = dict(self._counts)
+            seqs = {t: (s.gaps(), s.consistent) for t, s in self._seq.items()}
+        dropped, per = 0, {}
+        unverified = []
+        if published is not None:
+            method = "published_counts"
+            for t, n in sorted(published.items()):
+                d = max(0, int(n) - counts.get(t, 0))
+                if d:
+                    per[t] = d
+                dropped += d
+        else:
+            method = "sequence_numbers"
+            for t in sorted(counts):
+                g, ok = seqs.get(t, (None, False))
+                if g is None:
+                    if counts[t] > 1 or not ok:
+                        unverified.append(t)
+                    continue
+                if g:
+                    per[t] = g
+                dropped += g
+        return {"dropped": int(dropped), "received": int(sum(counts.values())), "topics": len(counts),
+                "method": method, "dropped_per_topic": per, "unverified_topics": unverified}
+
+    def dropped(self, published: Optional[Dict[str, int]] = None) -> int:
+        """recorder.dropped of metrics.json (see drop_report)."""
+        return self.drop_report(published)["dropped"]
+
+    # -- closing --------------------------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Stop receiving (the subscriptions stay, messages are ignored); the file stays open."""
+        if self._spin is not None:
+            self._spin.stop()
+            self._spin = None
+        self._closed = True
+        if self.wall_end_ns is None:
+            self.wall_end_ns = time.time_ns()
+
+    def close(self, meta: Optional[dict] = None, published: Optional[Dict[str, int]] = None) -> dict:
+        """Stop, write the derived viewer topics, the run description (meta + "recorder" drop report, as the MCAP
+        metadata record "fcp_walker"), the rosbag2 record, summary and metadata.yaml. Returns the stored meta
+        (use it for the live metrics so that fcp-metrics on the bag gives the same JSON). Idempotent."""
+        if self._stored_meta is not None:
+            return self._stored_meta
+        self.stop()
+        report = self.drop_report(published)
+        report["wall_time_s"] = round((self.wall_end_ns - self.wall_start_ns) * 1e-9, 6)
+        stored = dict(meta or {})
+        stored.setdefault("recorder", {k: report[k] for k in ("dropped", "received", "topics", "method",
+                                                              "dropped_per_topic", "unverified_topics")})
+        if self.derived_errors:
+            try:
+                self._write_derived_errors(stored)
+            except Exception as exc:  # noqa: BLE001 - viewer extras must never cost the recording
+                if self.node is not None:
+                    self.node.get_logger().warning(f"derived error topics not written: {exc}")
+        self.writer.add_metadata(FCP_META_RECORD, {"meta": json.dumps(stored, sort_keys=True),
+                                                   "recording": json.dumps(report, sort_keys=True)})
+        bag_meta = self.writer.close()
+        if self.node is not None:
+            self.node.get_logger().info(
+                f"closed {self.path}: {bag_meta['message_count']} messages on "
+                f"{len(bag_meta['topics_with_message_count'])} topics, dropped {report['dropped']} "
+                f"({report['method']})")
+            if self._executor is not None:
+                try:
+                    self._executor.remove_node(self.node)
+                    self._executor.shutdown()
+                except Exception:  # noqa: BLE001
+                    pass
+            self.node.destroy_node()
+            self.node = None
+        self._stored_meta = stored
+        return stored
+
+    def _write_derived_errors(self, meta: dict) -> None:
+        from geometry_msgs.msg import PoseArray
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+        from .metrics import Polyline, SeriesBuilder, pose_errors, resolve_u_end
+        import numpy as np
+        traj = self._plan.get(names.PLAN_TRAJECTORY)
+        if not traj or not self._bodies:
+            return
+        b = SeriesBuilder()
+        b.add_raw(names.PLAN_TRAJECTORY, traj)
+        series = b.build()
+        u_end = resolve_u_end(series, meta)
+        if u_end is None or len(series.traj) < 2:
+            return
+        f = Polyline(series.traj, u_end)
+        msgs = [(lt, deserialize_message(d, PoseArray)) for lt, d in self._bodies]
+        S = max(len(m.poses) for _, m in msgs)
+        msgs = [(lt, m) for lt, m in msgs if len(m.poses) == S]
+        pos = np.array([[[p.position.x, p.position.y, p.position.z] for p in m.poses] for _, m in msgs])
+        quat = np.array([[[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+                          for p in m.poses] for _, m in msgs])
+        u, dist, ori, tilt, on = pose_errors(f, pos, quat)
+        dim = [MultiArrayDimension(label="field", size=len(names.METRICS_ERRORS_FIELDS),
+                                   stride=len(names.METRICS_ERRORS_FIELDS))]
+        for s in range(1, S + 1):
+            self.writer.add_topic(names.metrics_errors(s), ERRORS_TYPE, [_STREAM_QOS])
+        for i, (lt, _) in enumerate(msgs):
+            for s in range(1, S + 1):
+                j = s - 1
+                out = Float64MultiArray()
+                out.layout.dim = dim
+                out.data = [float(u[i, j]), float(dist[i, j]), float(ori[i, j]), float(tilt[i, j]),
+                            1.0 if on[i, j] else 0.0]
+                self.writer.write(names.metrics_errors(s), dds_padded(serialize_message(out)), lt, lt)
+
+
+# --- command line ----------------------------------------------------------------------------------------------
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fcp-record",
+        description="Record ROS 2 topics into DIR/walk.mcap + DIR/metadata.yaml (a rosbag2 MCAP bag). "
+                    "Ctrl-C or SIGTERM finishes and indexes the file.")
+    p.add_argument("topics", nargs="*", help="topics (names or regular expressions); default: all topics, "
+                                              "including ones that appear later")
+    p.add_argument("--out", help="bag directory to create (required unless --reindex)")
+    p.add_argument("--exclude", action="append", default=[], metavar="REGEX", help="topics not to record")
+    p.add_argument("--meta", metavar="FILE", help="JSON run description, read at close and stored in the bag")
+    p.add_argument("--report", metavar="FILE", help="write the stored run description (with the recorder's "
+                                                    "drop report) to this JSON file at close")
+    p.add_argument("--duration", type=float, metavar="SECONDS", help="stop after this many wall seconds (> 0)")
+    p.add_argument("--depth", type=int, default=1000, help="subscription history depth (>= 1, default 1000)")
+    p.add_argument("--flush-period", type=float, default=1.0, metavar="SECONDS",
+                   help="close a chunk at least this often (> 0, default 1.0): what a SIGKILL can lose")
+    p.add_argument("--executor", choices=("events", "single"), default="events")
+    p.add_argument("--no-markers", action="store_true", help=f"do not write {names.PLAN_MARKERS}")
+    p.add_argument("--no-derived", action="store_true", help="do not write /metrics/segN/errors at close")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing bag in --out")
+    p.add_argument("--reindex", metavar="BAG", help="rewrite a truncated bag (recorder killed) into a complete "
+                                                    "one (the original is kept as *.mcap.truncated) and exit")
+    return p
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.reindex:
+        try:
+            meta = reindex(args.reindex)
+        except BagError as exc:
+            print(f"fcp-record: {exc}", file=sys.stderr)
+            return 1
+        print(f"fcp-record: reindexed {args.reindex}: {meta['message_count']} messages on "
+              f"{len(meta['topics_with_message_count'])} topics", file=sys.stderr)
+        return 0
+    if not args.out:
+        parser.error("--out DIR is required (the bag directory to create)")
+    if args.duration is not None and not args.duration > 0:
+        parser.error(f"--duration {args.duration}: must be > 0 seconds")
+    if args.depth < 1:
+        parser.error(f"--depth {args.depth}: must be >= 1")
+    if not args.flush_period > 0:
+        parser.error(f"--flush-period {args.flush_period}: must be > 0 seconds")
+
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=["fcp-record"] + ros_args,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        try:
+            rec = Recorder(args.out, args.topics or None, exclude=args.exclude, depth=args.depth,
+                           markers=not args.no_markers, derived_errors=not args.no_derived,
+                           flush_period=args.flush_period, overwrite=args.overwrite)
+        except (BagError, ValueError, OSError) as exc:
+            print(f"fcp-record: {exc}", file=sys.stderr)
+            return 2
+        rec.start(spin=False, executor=args.executor)
+        end = time.monotonic() + args.duration if args.duration else None
+        while not stop.is_set() and rclpy.ok():
+            rec.spin_once(0.1)
+            if end is not None and time.monotonic() >= end:
+                break
+        meta = None
+        if args.meta:
+            try:
+                with open(args.meta, encoding="utf-8") as f:
+                    meta = json.load(f)
+            except (OSError, ValueError) as exc:
+                rec.node.get_logger().error(f"--meta {args.meta}: {exc}; storing no run description")
+        stored = rec.close(meta)
+        if args.report:
+            tmp = args.report + ".tmp"
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(stored, f, indent=2, sort_keys=True)
+            os.replace(tmp, args.report)
+        return 0
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

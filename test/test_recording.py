@@ -1,0 +1,442 @@
+"""Recording, replay and offline metrics on a synthetic graph (fcp_bringup.synthetic) run as real processes.
+
+One synthetic walk is recorded by a real ``fcp-record`` process while an in-process LiveCollector listens;
+then (a) the ``rosbags`` library (an independent reader) reads the bag, (b) ``fcp-replay`` republishes it into a
+fresh graph and a probe process checks order and timing, (c) ``fcp-metrics`` on the bag equals the live
+metrics and the hand-computed numbers, (d) SIGINT / SIGTERM leave complete files, SIGKILL and truncation are
+reported clearly and recovered.
+"""
+import collections
+import errno
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+
+from fcp_bringup import bag as bagmod
+from fcp_bringup import synthetic
+from fcp_bringup.bag import BagReader, TruncatedBagError, message_definition
+from fcp_bringup.collector import LiveCollector
+from fcp_bringup.metrics import compute_metrics, metrics_json
+from fcp_segment import names
+
+PY = sys.executable
+BIN = os.path.dirname(PY)
+TICKS = 300
+RATE = 100.0                      # ticks per wall second
+EXPECTED_TYPES = {
+    names.PLAN_TRAJECTORY: "nav_msgs/msg/Path", names.PLAN_CONTACT_POINTS: "geometry_msgs/msg/PoseArray",
+    names.CLOCK: "rosgraph_msgs/msg/Clock", names.GROUND_TRUTH_BODIES: "geometry_msgs/msg/PoseArray",
+    names.GROUND_TRUTH_FEET: "geometry_msgs/msg/PoseArray", names.BRIDGE_STATUS: "std_msgs/msg/String",
+    names.imu(1): "sensor_msgs/msg/Imu", synthetic.LATE_TOPIC: "std_msgs/msg/String",
+    **{names.gait(s): "std_msgs/msg/Int32MultiArray" for s in range(1, synthetic.S + 1)}}
+META = {"scenario": "synthetic", "segments": synthetic.S, "intersegment": "active", "mode": "lockstep",
+        "completed": True, "reason": "completed", "u_end": synthetic.U_END, "sim_time_s": (TICKS - 1) * synthetic.DT,
+        "wall_time_s": TICKS / RATE, "segment_pitch_m": synthetic.PITCH}
+
+
+# --- environment: a reserved ROS domain (the same lock-file protocol as conftest.ros_env) ---------------------
+_LOCK_DIR = os.path.join(tempfile.gettempdir(), "fcp_walker_ros_domains")
+
+
+def _reserve_domain():
+    os.makedirs(_LOCK_DIR, exist_ok=True)
+    for k in range(100):
+        dom = 1 + (os.getpid() * 13 + 37 + k) % 100
+        f = open(os.path.join(_LOCK_DIR, f"{dom}.lock"), "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            f.close()
+            if e.errno in (errno.EAGAIN, errno.EACCES):
+                continue
+            raise
+        return dom, f
+    raise RuntimeError("no free ROS domain in 1 .. 100")
+
+
+def _env(dom):
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(dom)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Procs:
+    """Child processes in their own sessions; killed (group) at the end."""
+
+    def __init__(self):
+        self.procs = []
+
+    def start(self, args, env, **kw):
+        kw.setdefault("stdout", subprocess.PIPE)
+        kw.setdefault("stderr", subprocess.PIPE)
+        kw.setdefault("text", True)
+        p = subprocess.Popen(args, env=env, start_new_session=True, **kw)
+        self.procs.append(p)
+        return p
+
+    def cleanup(self):
+        for p in self.procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait(10)
+
+
+def _record_cmd(out, *extra):
+    return [os.path.join(BIN, "fcp-record"), "--out", str(out), *extra]
+
+
+def _publish_cmd(report, ticks=TICKS, subscribers=1):
+    return [PY, "-m", "fcp_bringup.synthetic", "publish", "--report", str(report), "--ticks", str(ticks),
+            "--rate", str(RATE), "--subscribers", str(subscribers)]
+
+
+def _wait(p, timeout, what):
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        out, err = p.communicate()
+        pytest.fail(f"{what} did not finish within {timeout} s\nstdout:\n{out}\nstderr:\n{err}")
+    return p.returncode, out, err
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    """Record one synthetic walk with fcp-record (SIGINT at the end) and a live collector."""
+    dom, lock = _reserve_domain()
+    env = _env(dom)
+    procs = Procs()
+    d = tmp_path_factory.mktemp("walk")
+    bag_dir, meta_file, report_file, pub_report = d / "bag", d / "meta.json", d / "stored.json", d / "pub.json"
+    saved_env = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=dom, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        rec = procs.start(_record_cmd(bag_dir, "--meta", str(meta_file), "--report", str(report_file)), env)
+        col = LiveCollector(context=ctx).start()
+        pub = procs.start(_publish_cmd(pub_report, subscribers=2), env)
+        rc, out, err = _wait(pub, 90, "the synthetic publisher")
+        assert rc == 0, err
+        meta_file.write_text(json.dumps(META))
+        time.sleep(0.3)
+        os.killpg(rec.pid, signal.SIGINT)
+        rc_rec, rec_out, rec_err = _wait(rec, 30, "fcp-record after SIGINT")
+        col.stop()
+        live = col.series()
+        col.close()
+        yield {"dir": d, "bag": bag_dir, "published": json.loads(pub_report.read_text())["published"],
+               "stored": json.loads(report_file.read_text()), "live": live, "rec_rc": rc_rec,
+               "rec_err": rec_err, "dom": dom, "env": env}
+    finally:
+        procs.cleanup()
+        rclpy.shutdown(context=ctx)
+        for k, v in saved_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
+
+
+# --- (a) the bag is a rosbag2 bag that an independent reader opens --------------------------------------------
+def test_sigint_finishes_the_file_with_summary(walk):
+    assert walk["rec_rc"] == 0, walk["rec_err"]
+    r = BagReader(str(walk["bag"]))                   # no recovery needed: summary and footer present
+    assert not r.truncated
+    assert (walk["bag"] / "metadata.yaml").is_file()
+
+
+def test_rosbags_reads_every_topic_type_and_count(walk):
+    from rosbags.highlevel import AnyReader
+    published = walk["published"]
+    assert set(published) == set(EXPECTED_TYPES)
+    assert published[synthetic.LATE_TOPIC] == TICKS - TICKS // 2      # a topic that appeared half-way
+    seen = collections.Counter()
+    with AnyReader([Path(walk["bag"])]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        for topic, n in published.items():
+            assert topic in conns, f"{topic} missing in the bag"
+            assert conns[topic].msgtype == EXPECTED_TYPES[topic]
+            assert conns[topic].msgcount == n, topic
+        for con, _t, raw in reader.messages():
+            reader.deserialize(raw, con.msgtype)       # every message deserialises
+            seen[con.topic] += 1
+        qos_imu = conns[names.imu(1)].ext.offered_qos_profiles[0]
+        qos_plan = conns[names.PLAN_TRAJECTORY].ext.offered_qos_profiles[0]
+        assert qos_imu.reliability.name == "BEST_EFFORT"
+        assert qos_plan.durability.name == "TRANSIENT_LOCAL"
+        assert conns[names.CLOCK].digest.startswith("RIHS01_")
+    for topic, n in published.items():
+        assert seen[topic] == n, topic
+    # what the recorder adds for viewers
+    bodies = published[names.GROUND_TRUTH_BODIES]
+    assert seen[names.PLAN_MARKERS] >= 1
+    for s in range(1, synthetic.S + 1):
+        assert seen[names.metrics_errors(s)] == bodies
+
+
+def test_mcap_layout_is_what_rosbag2_writes(walk):
+    from mcap.reader import make_reader
+    with open(walk["bag"] / "walk.mcap", "rb") as f:
+        r = make_reader(f)
+        assert r.get_header().profile == "ros2"
+        summary = r.get_summary()
+        assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
+        assert all(c.message_index_offsets for c in summary.chunk_indexes)
+        for ch in summary.channels.values():
+            schema = summary.schemas[ch.schema_id]
+            assert ch.message_encoding == "cdr"
+            assert schema.encoding == "ros2msg"
+            assert "/msg/" in schema.name
+            assert schema.data.decode() == message_definition(schema.name)
+            assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert isinstance(yaml.safe_load(ch.metadata["offered_qos_profiles"]), list)
+        md = {m.name: m.metadata for m in r.iter_metadata()}
+        rosbag2 = yaml.safe_load(md["rosbag2"]["serialized_metadata"])
+        assert rosbag2["version"] == 9 and rosbag2["storage_identifier"] == "mcap"
+        stats = summary.statistics
+        pub_after_log = 0
+        distinct = 0
+        n = 0
+        total = 0
+        for _schema, ch, msg in r.iter_messages():
+            total += 1
+            if ch.topic not in walk["published"]:
+                continue                                # written by the recorder itself (markers, errors)
+            n += 1
+            pub_after_log += msg.publish_time > msg.log_time
+            distinct += msg.publish_time != msg.log_time
+    assert total == stats.message_count
+    assert n == sum(walk["published"].values())
+    assert pub_after_log == 0                           # sent before received
+    assert distinct == n                                # publish time is the send time, not a copy
+    info = yaml.safe_load((walk["bag"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["message_count"] == stats.message_count
+    assert info["relative_file_paths"] == ["walk.mcap"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    for topic, k in walk["published"].items():
+        assert counts[topic] == k
+    assert info["duration"]["nanoseconds"] == stats.message_end_time - stats.message_start_time
+
+
+def test_nothing_dropped_and_the_report_says_so(walk):
+    rec = walk["stored"]["recorder"]
+    assert rec["method"] == "sequence_numbers"
+    assert rec["dropped"] == 0 and rec["dropped_per_topic"] == {}
+    # the topics with one publisher are all verified
+    assert not set(rec["unverified_topics"]) & set(walk["published"])
+
+
+# --- (c) offline metrics == live metrics == the hand-computed numbers ----------------------------------------
+def test_fcp_metrics_on_the_bag_equals_live_and_expected(walk, tmp_path):
+    out = tmp_path / "offline"
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(walk["bag"]), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    offline = (out / "metrics.json").read_text()
+    live = metrics_json(compute_metrics(walk["live"], walk["stored"]))
+    assert offline == live
+    m = json.loads(offline)
+    exp = synthetic.expected_metrics(TICKS)
+    for s, e in exp["per_segment"].items():
+        for k, v in e.items():
+            assert m["per_segment"][s][k] == pytest.approx(v, abs=2e-6), (s, k)
+    for k, v in exp["feet"].items():
+        assert m["feet"][k] == pytest.approx(v, abs=2e-6), k
+    assert m["falls"] == 1 and m["recorder"]["dropped"] == 0
+    assert m["scenario"] == "synthetic" and m["completed"] is True
+    for name in ("errors.png", "path.png"):
+        assert (out / name).stat().st_size > 1000
+
+
+# --- (b) replay into a fresh graph ----------------------------------------------------------------------------
+def test_replay_delivers_every_message_in_order_on_time(walk, tmp_path):
+    dom, lock = _reserve_domain()
+    procs = Procs()
+    try:
+        env = _env(dom)
+        probe_out = tmp_path / "probe.jsonl"
+        probe = procs.start([PY, "-m", "fcp_bringup.synthetic", "probe", "--bag", str(walk["bag"]),
+                             "--out", str(probe_out), "--timeout", "60", "--realtime-priority", "10"], env)
+        assert probe.stdout.readline().strip() == "probe ready"
+        play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--rate", "1",
+                            "--wait-for-subscribers", "15", "--realtime-priority", "20"], env)
+        rc, _out, err = _wait(play, 60, "fcp-replay")
+        assert rc == 0, err
+        assert "published" in err                          # the progress report on stderr
+        play_err = err
+        rc, _out, perr = _wait(probe, 60, "the probe")
+        assert rc == 0, perr
+    finally:
+        procs.cleanup()
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
+    recorded = collections.defaultdict(list)
+    for m in BagReader(str(walk["bag"])).messages():
+        recorded[m.topic].append((m.log_time, hashlib.sha1(m.data).hexdigest()))
+    got = collections.defaultdict(list)
+    for line in probe_out.read_text().splitlines():
+        g = json.loads(line)
+        got[g["topic"]].append((g["recv"], g["sha1"]))
+    assert names.CLOCK in got
+    for topic, msgs in recorded.items():
+        assert [h for _, h in got[topic]] == [h for _, h in msgs], f"{topic}: not every message, or not in order"
+    # timing: receive time - recorded log time is the same for every message (a constant latency is no error)
+    delay = np.array([(rv - lt) * 1e-9 for t in recorded for (lt, _), (rv, _) in zip(recorded[t], got[t])])
+    err = np.abs(delay - np.median(delay))
+    assert err.max() < 0.005, (f"timing error up to {1e3 * err.max():.2f} ms (99 %: "
+                               f"{1e3 * np.percentile(err, 99):.2f}); replay: {play_err.splitlines()[-1]}")
+
+
+def test_replay_ctrl_c_exits_cleanly(walk):
+    dom, lock = _reserve_domain()
+    procs = Procs()
+    try:
+        play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--loop", "--rate", "2"],
+                           _env(dom))
+        time.sleep(2.0)
+        assert play.poll() is None
+        os.killpg(play.pid, signal.SIGINT)
+        rc, _out, err = _wait(play, 10, "fcp-replay after SIGINT")
+        assert rc == 0, err
+    finally:
+        procs.cleanup()
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
+
+
+def test_replay_rejects_bad_arguments(walk):
+    p = subprocess.run([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--rate", "0"],
+                       capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2 and "--rate" in p.stderr and "> 0" in p.stderr
+    p = subprocess.run([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--topics", "/nope"],
+                       capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2 and "/nope" in p.stderr
+
+
+# --- (d) killed recorders and truncated files -----------------------------------------------------------------
+def test_sigterm_and_sigkill_during_recording(tmp_path):
+    """Two recorders on one walk: SIGTERM to one finishes its file; SIGKILL to the other leaves the chunks
+    written so far readable (flush period 0.2 s), reported as truncated, recovered and reindexed."""
+    dom, lock = _reserve_domain()
+    procs = Procs()
+    env = _env(dom)
+    try:
+        term = procs.start(_record_cmd(tmp_path / "term", "--no-derived"), env)
+        kill = procs.start(_record_cmd(tmp_path / "kill", "--flush-period", "0.2"), env)
+        pub = procs.start(_publish_cmd(tmp_path / "pub.json", ticks=400, subscribers=2), env)
+        # wait until the walk runs (the plan is published once both recorders are subscribed)
+        end = time.monotonic() + 30
+        while time.monotonic() < end and BagReader_count(tmp_path / "kill") < 50:
+            time.sleep(0.2)
+        time.sleep(1.5)
+        t_kill = time.time_ns()
+        os.killpg(kill.pid, signal.SIGKILL)
+        os.killpg(term.pid, signal.SIGTERM)
+        rc_term, _o, err_term = _wait(term, 30, "fcp-record after SIGTERM")
+        kill.wait(10)
+        _wait(pub, 60, "the synthetic publisher")
+    finally:
+        procs.cleanup()
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
+    assert rc_term == 0, err_term
+    complete = BagReader(str(tmp_path / "term"))
+    assert not complete.truncated and complete.topics[names.CLOCK].count > 50
+
+    killed = tmp_path / "kill"
+    assert not (killed / "metadata.yaml").exists()
+    with pytest.raises(TruncatedBagError) as exc:
+        BagReader(str(killed))
+    msg = str(exc.value)
+    assert "truncated" in msg and "--recover" in msg and "--reindex" in msg
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(killed), "--out", str(tmp_path / "m")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 3 and "truncated" in p.stderr
+
+    rec = BagReader(str(killed), recover=True)
+    assert rec.truncated and "recovered" in rec.note
+    clocks = [m for m in rec.messages([names.CLOCK])]
+    ticks = [round(_clock_s(m.data) / synthetic.DT) for m in clocks]
+    assert ticks == list(range(len(ticks)))             # every tick up to the last chunk, none missing
+    assert clocks[-1].log_time > t_kill - int(0.2e9) - int(0.3e9)   # at most ~a flush period lost
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(killed), "--recover", "--out", str(tmp_path / "m"),
+                        "--quiet"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "no run description" in p.stderr
+    assert json.loads((tmp_path / "m" / "metrics.json").read_text())["feet"]["steps"] > 0
+
+    p = subprocess.run([os.path.join(BIN, "fcp-record"), "--reindex", str(killed)], capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert (killed / "walk.mcap.truncated").exists()
+    from rosbags.highlevel import AnyReader
+    with AnyReader([killed]) as reader:
+        n = sum(1 for _ in reader.messages())
+    assert n == sum(t.count for t in rec.topics.values())
+
+
+def BagReader_count(d):
+    """Messages readable so far in the (still open) bag in d."""
+    try:
+        return BagReader(str(d), recover=True).message_count
+    except Exception:  # noqa: BLE001 - not created yet
+        return 0
+
+
+def _clock_s(data):
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+    c = deserialize_message(data, Clock).clock
+    return c.sec + c.nanosec * 1e-9
+
+
+def test_a_cut_file_is_reported_and_recovered(walk, tmp_path):
+    d = tmp_path / "cut"
+    d.mkdir()
+    src = walk["bag"] / "walk.mcap"
+    data = src.read_bytes()
+    (d / "walk.mcap").write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(TruncatedBagError, match="truncated"):
+        BagReader(str(d))
+    r = BagReader(str(d), recover=True)
+    n = r.message_count
+    assert 0 < n < BagReader(str(walk["bag"])).message_count
+    assert "lost" in r.note or "recovered" in r.note
+    # garbage is not an MCAP file at all
+    (d / "walk.mcap").write_bytes(b"not an mcap file")
+    with pytest.raises(bagmod.BagError, match="not an MCAP file"):
+        BagReader(str(d))
+
+
+def test_recorder_refuses_an_existing_bag_and_bad_arguments(walk):
+    p = subprocess.run(_record_cmd(walk["bag"]), capture_output=True, text=True, timeout=30, env=walk["env"])
+    assert p.returncode == 2 and "exists already" in p.stderr
+    p = subprocess.run(_record_cmd("/tmp/unused_bag_dir", "--depth", "0"), capture_output=True, text=True,
+                       timeout=30)
+    assert p.returncode == 2 and "--depth" in p.stderr and ">= 1" in p.stderr
+    p = subprocess.run([os.path.join(BIN, "fcp-record")], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2 and "--out" in p.stderr
