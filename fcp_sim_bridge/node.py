@@ -41,6 +41,7 @@ import rclpy
 from geometry_msgs.msg import Pose, PoseArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -57,6 +58,7 @@ from .anchors import GaitAnchors
 from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_configuration
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
+FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final /bridge/status to be acknowledged by its readers
 
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.VOLATILE)
@@ -143,10 +145,16 @@ def _stamp(t_ns: int):
 
 
 def _pose_msg(T: np.ndarray) -> Pose:
+    """geometry_msgs/Pose of a (4, 4) transform."""
+    return _pq_msg(T[:3, 3], matrix_to_quat(T[:3, :3]))
+
+
+def _pq_msg(pos, quat) -> Pose:
+    """geometry_msgs/Pose of a position (3,) and quaternion (x, y, z, w)."""
     p = Pose()
-    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
-    q = matrix_to_quat(T[:3, :3])
-    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(v) for v in q)
+    p.position.x, p.position.y, p.position.z = float(pos[0]), float(pos[1]), float(pos[2])
+    p.orientation.x, p.orientation.y = float(quat[0]), float(quat[1])
+    p.orientation.z, p.orientation.w = float(quat[2]), float(quat[3])
     return p
 
 
@@ -337,11 +345,12 @@ class SimBridge(Node):
             return msg
 
         bodies = header(PoseArray(), names.WORLD_FRAME)
-        poses = w.body_poses()
-        bodies.poses = [_pose_msg(T) for T in poses]
+        bp, bq = w.body_positions_quaternions()
+        bodies.poses = [_pq_msg(p, q) for p, q in zip(bp, bq)]
         self.pub_bodies.publish(bodies)
         feet = header(PoseArray(), names.WORLD_FRAME)
-        feet.poses = [_pose_msg(T) for pair in w.foot_poses() for T in pair]
+        fp, fq = w.foot_positions_quaternions()
+        feet.poses = [_pq_msg(p, q) for p, q in zip(fp.reshape(-1, 3), fq.reshape(-1, 4))]
         self.pub_feet.publish(feet)
         for s in range(1, self.S + 1):
             c = header(JointState(), names.body_frame(s))
@@ -489,6 +498,8 @@ class SimBridge(Node):
         w = self.world
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
         self.publish_status()
+        # the final status is what a launcher reads: let every matched reader acknowledge it before exiting
+        self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
         how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"
                                                                     if self._stop_signal else ""),
                "error": "error"}[state]

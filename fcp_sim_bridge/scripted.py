@@ -5,8 +5,8 @@ One process answers the bridge for the segments it is given: for every /segN/joi
     q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
 where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
 at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
-(floats in repr form: bit-exact). It exits when /bridge/status reports a final state (done, error, stopped), or
-on SIGINT/SIGTERM.
+(floats in repr form: bit-exact). It exits when /bridge/status reports a final state (done, error, stopped), when
+the bridge's status publisher disappears, or on SIGINT/SIGTERM.
 """
 import argparse
 import json
@@ -93,9 +93,16 @@ def main(argv=None) -> int:
     for sg in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sg, lambda signum, frame: stop.append(signum))
     ex.add_node(node)
+    seen_bridge = False
     try:
         while not stop and node.final is None:
             ex.spin_once(timeout_sec=0.05)
+            # the bridge gone without a final status (killed): stop too
+            alive = node.count_publishers(names.BRIDGE_STATUS) > 0
+            if alive:
+                seen_bridge = True
+            elif seen_bridge:
+                break
     finally:
         if args.log:
             with open(args.log, "w") as f:

@@ -108,6 +108,18 @@ class _Client:
 
 
 # --- configurations ---------------------------------------------------------------------------------------------
+def quats_to_matrices(q) -> np.ndarray:
+    """(N, 3, 3) rotations from (N, 4) quaternions (x, y, z, w): transforms.quat_to_matrix, vectorised."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
 def tilt_rotation(roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
     """(3, 3) ^W_G R of a tilted ground plane G: R_y(pitch) R_x(roll)."""
     return rot_y(pitch) @ rot_x(roll)
@@ -310,6 +322,17 @@ class World:
                        for s in range(1, self.S + 1) for side in names.LEGS}
         self._foot_offset = {side: urdf.foot_offset(r, side) for side in names.LEGS}
         self._foot_of = {key: (s - 1, names.LEGS.index(side)) for (s, side), key in self._tibia.items()}
+        # what _frames() reads from each multibody: (kind, index, link) with index s-1 or (s-1, col)
+        queries: Dict[int, list] = {uid: [] for uid in self.uids}
+        for s in range(1, self.S + 1):
+            uid, j = self._body[s - 1]
+            queries[uid].append(("body", s - 1, j))
+            for col, side in enumerate(names.LEGS):
+                uid, j = self._tibia[(s, side)]
+                queries[uid].append(("foot", (s - 1, col), j))
+        self._frame_queries = [(uid, q) for uid, q in queries.items()]
+        self._version = 0
+        self._frames_cache = None
         self._imu = self._link[urdf.imu_link()]
         self._seg_joints = [[self._joint[n] for n in names.segment_joint_names(s)] for s in range(1, self.S + 1)]
         for s in range(1, self.S + 1):
@@ -381,6 +404,7 @@ class World:
         self.initial_joint_positions = dict(self._targets)
         for name in self._joint:
             self._drive(name)
+        self._version += 1
         self._anchors.clear()
         self._spring_forces.clear()
         self._foot_forces = np.zeros((self.S, 2))
@@ -461,6 +485,7 @@ class World:
         if self.virtual_spring and self._anchors:
             self._apply_springs()
         self._p.stepSimulation()
+        self._version += 1
         acc = self._force_sum
         for uid in self.uids:
             for c in self._p.getContactPoints(bodyA=uid):
@@ -583,28 +608,81 @@ class World:
             pos, q = (st[0], st[1]) if com else (st[4], st[5])
         return pose_to_matrix(pos, q)
 
+    def _frames(self):
+        """Cached for the current physics state: body positions (S, 3) and quaternions (S, 4) (x, y, z, w), foot
+        points (S, 2, 3) and tibia quaternions (S, 2, 4), read with one getLinkStates call per multibody."""
+        if self._frames_cache is not None and self._frames_cache[0] == self._version:
+            return self._frames_cache[1]
+        S = self.S
+        bp, bq = np.zeros((S, 3)), np.zeros((S, 4))
+        tp, tq = np.zeros((S, 2, 3)), np.zeros((S, 2, 4))
+        for uid, items in self._frame_queries:
+            links = [j for _, _, j in items if j >= 0]
+            states = iter(self._p.getLinkStates(uid, links, computeForwardKinematics=1) if links else [])
+            for kind, idx, j in items:
+                if j == -1:
+                    pos, q = self._p.getBasePositionAndOrientation(uid)
+                else:
+                    st = next(states)
+                    pos, q = (st[0], st[1]) if kind == "body" else (st[4], st[5])
+                if kind == "body":
+                    bp[idx], bq[idx] = pos, q
+                else:
+                    tp[idx], tq[idx] = pos, q
+        R = quats_to_matrices(tq.reshape(-1, 4)).reshape(S, 2, 3, 3)
+        offsets = np.stack([self._foot_offset[side] for side in names.LEGS])        # (2, 3)
+        fp = tp + np.einsum("sjab,jb->sja", R, offsets)
+        out = {"body_p": bp, "body_q": bq, "foot_p": fp, "foot_q": tq, "foot_R": R}
+        self._frames_cache = (self._version, out)
+        return out
+
     # -- ground truth (metrics and viewers only; never for a controller) ---------------------------------------
     def body_pose(self, s: int) -> np.ndarray:
         """(4, 4) ^W T_{B_s}: the centre-of-mass frame of body s's link (the body centre, body axes)."""
-        return self._link_frame(self._body[s - 1], com=True)
+        f = self._frames()
+        return pose_to_matrix(f["body_p"][s - 1], f["body_q"][s - 1])
 
     def body_poses(self) -> np.ndarray:
         """(S, 4, 4) ^W T_{B_s} for s = 1 .. S."""
-        return np.stack([self.body_pose(s) for s in range(1, self.S + 1)])
+        f = self._frames()
+        T = np.tile(np.eye(4), (self.S, 1, 1))
+        T[:, :3, :3] = quats_to_matrices(f["body_q"])
+        T[:, :3, 3] = f["body_p"]
+        return T
+
+    def body_positions_quaternions(self):
+        """(positions (S, 3), quaternions (S, 4) x, y, z, w) of the bodies in world."""
+        f = self._frames()
+        return f["body_p"].copy(), f["body_q"].copy()
+
+    def foot_positions_quaternions(self):
+        """(foot points (S, 2, 3), tibia quaternions (S, 2, 4)) in world; [:, 0] right, [:, 1] left."""
+        f = self._frames()
+        return f["foot_p"].copy(), f["foot_q"].copy()
 
     def foot_pose(self, s: int, side: str) -> np.ndarray:
         """(4, 4) world pose of the foot point of leg (s, side), axes of its tibia link."""
-        T = self._link_frame(self._tibia[(s, side)])
-        T[:3, 3] = T[:3, :3] @ self._foot_offset[side] + T[:3, 3]
+        f = self._frames()
+        col = names.LEGS.index(side)
+        T = np.eye(4)
+        T[:3, :3] = f["foot_R"][s - 1, col]
+        T[:3, 3] = f["foot_p"][s - 1, col]
         return T
 
     def foot_position(self, s: int, side: str) -> np.ndarray:
         """(3,) world position of the foot point (sphere centre) of leg (s, side)."""
-        return self.foot_pose(s, side)[:3, 3]
+        if self._frames_cache is not None and self._frames_cache[0] == self._version:
+            return self._frames_cache[1]["foot_p"][s - 1, names.LEGS.index(side)].copy()
+        T = self._link_frame(self._tibia[(s, side)])          # one leg only (the springs, every physics step)
+        return T[:3, :3] @ self._foot_offset[side] + T[:3, 3]
 
     def foot_poses(self) -> np.ndarray:
         """(S, 2, 4, 4) world poses of the feet, [s-1, 0] = right, [s-1, 1] = left."""
-        return np.stack([np.stack([self.foot_pose(s, side) for side in names.LEGS]) for s in range(1, self.S + 1)])
+        f = self._frames()
+        T = np.tile(np.eye(4), (self.S, 2, 1, 1))
+        T[..., :3, :3] = f["foot_R"]
+        T[..., :3, 3] = f["foot_p"]
+        return T
 
     def body_ground_contacts(self) -> List[int]:
         """Segments whose body box touches the ground now (a fall, in the metrics)."""

@@ -24,7 +24,7 @@ from fcp_planner.scenario import load_scenario
 from fcp_segment import names
 from fcp_segment.robot import load_robot
 from fcp_segment.transforms import invert, quat_to_matrix
-from fcp_sim_bridge.node import LATCHED_QOS, SENSOR_QOS
+from fcp_sim_bridge.node import FINAL_ACK_TIMEOUT, LATCHED_QOS, SENSOR_QOS
 
 CONTROL_DT = 5.0 / 240.0
 CONTROL_DT_NS = round(CONTROL_DT * 1e9)
@@ -47,8 +47,14 @@ def commander_cmd(python, segments, log=None, **kw):
 
 
 def finish(p, timeout=60.0):
-    """Wait for a process; (returncode, stdout, stderr)."""
-    out, err = p.communicate(timeout=timeout)
+    """Wait for a process; (returncode, stdout, stderr). A process still running after `timeout` is killed and
+    the test fails with what it printed."""
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, err = p.communicate()
+        raise AssertionError(f"{' '.join(p.args[:4])} ... still running after {timeout} s; stderr:\n{err[-3000:]}")
     return p.returncode, out, err
 
 
@@ -179,13 +185,16 @@ def test_killed_segment_stops_the_bridge(ros_env, spawn, python, tmp_path):
     time.sleep(4.0)
     assert b.poll() is None, finish(b)[2]
     k.send_signal(signal.SIGKILL)
-    t_kill = time.monotonic()
+    t_kill = time.time()
     rc, _, err = finish(b, timeout=20.0)
-    took = time.monotonic() - t_kill
+    took = time.time() - t_kill
     assert rc == 3, err
-    assert took < 1.0 + 3.0
-    m = re.search(r"segment 2 \(/seg2/joint_commands\) sent no command for tick (\d+) within timeout = 1.0 s", err)
-    assert m and int(m.group(1)) > 10, err
+    m = re.search(r"\[ERROR\] \[(\d+\.\d+)\] \[sim_bridge\]: segment 2 \(/seg2/joint_commands\) sent no command "
+                  r"for tick (\d+) within timeout = 1.0 s", err)
+    assert m and int(m.group(2)) > 10, err
+    detected = float(m.group(1)) - t_kill            # the ROS log stamp is the system clock
+    assert 0.9 < detected < 1.0 + 0.5, detected      # the timeout, plus at most the tick in flight
+    assert took < detected + FINAL_ACK_TIMEOUT + 2.0    # then it publishes the final status and exits
     assert finish(a)[0] == 0
     final = json.loads(log.read_text())["final"]
     assert final["state"] == "error" and "segment 2" in final["error"]
