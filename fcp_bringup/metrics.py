@@ -93,6 +93,7 @@ class WalkSeries:
     traj: np.ndarray                       # (P, 3) m, world
     falls: int = 0
     status_ticks: List[Tuple[int, float]] = field(default_factory=list)   # (tick, sim time s) from status
+    status_control_dt: Optional[float] = None  # s, "control_dt" of /bridge/status
     clock_range: Optional[Tuple[float, float]] = None
     meta: Optional[dict] = None            # the run description stored in a recording, if any
     note: str = ""                         # e.g. what recovery of a truncated bag found
@@ -130,6 +131,7 @@ class SeriesBuilder:
         self._falls = 0
         self._status_ticks: List[Tuple[int, float]] = []
         self._clock: Optional[List[float]] = None
+        self._status_dt: Optional[float] = None
         self.count = 0
 
     def add_raw(self, topic: str, data: bytes) -> None:
@@ -188,6 +190,9 @@ class SeriesBuilder:
             self._falls = max(self._falls, int(d.get("falls", 0) or 0))
         except (TypeError, ValueError):
             pass
+        cdt = d.get("control_dt")
+        if isinstance(cdt, (int, float)) and cdt > 0:
+            self._status_dt = float(cdt)
         tick = d.get("tick")
         st = next((d[k] for k in ("sim_time", "sim_time_s", "t") if isinstance(d.get(k), (int, float))), None)
         if isinstance(tick, int) and st is not None and tick > 0:
@@ -223,7 +228,7 @@ class SeriesBuilder:
             gait=gait,
             cp_pos=self._cps if self._cps is not None else np.zeros((0, 3)),
             traj=self._traj if self._traj is not None else np.zeros((0, 3)),
-            falls=int(self._falls), status_ticks=list(self._status_ticks),
+            falls=int(self._falls), status_ticks=list(self._status_ticks), status_control_dt=self._status_dt,
             clock_range=tuple(self._clock) if self._clock is not None else None)
 
 
@@ -264,7 +269,7 @@ class Polyline:
         dist = np.empty(m)
         tang = np.empty((m, 3))
         nseg = len(self.d)
-        step = max(1, int(2_000_000 // max(nseg, 1)))
+        step = max(1, int(500_000 // max(nseg, 1)))     # ~50 MB of temporaries at most
         for i0 in range(0, m, step):
             p = pts[i0:i0 + step]
             rel = p[:, None, :] - self.a[None, :, :]                       # (b, nseg, 3)
@@ -354,10 +359,12 @@ def body_errors(series: WalkSeries, u_end: float) -> Dict[int, SegmentErrors]:
 def resolve_control_dt(series: WalkSeries, meta: Optional[dict]) -> Optional[float]:
     """The control period [s] mapping gait ticks to ground-truth stamps (stamp = tick * control_dt).
 
-    From the run description (``control_dt``), else from /bridge/status (sim time / tick), else the median
-    spacing of the ground-truth feet stamps (right when ground truth is published every tick)."""
+    From the run description (``control_dt``), else from /bridge/status (its ``control_dt``, else sim time /
+    tick), else the median spacing of the ground-truth feet stamps (right when ground truth comes every tick)."""
     if meta and isinstance(meta.get("control_dt"), (int, float)) and meta["control_dt"] > 0:
         return float(meta["control_dt"])
+    if series.status_control_dt:
+        return series.status_control_dt
     if series.status_ticks:
         ratios = [t / k for k, t in series.status_ticks if k > 0 and t > 0]
         if ratios:

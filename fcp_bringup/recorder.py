@@ -274,17 +274,18 @@ class Recorder:
                                                    "recording": json.dumps(report, sort_keys=True)})
         bag_meta = self.writer.close()
         if self.node is not None:
-            self.node.get_logger().info(
-                f"closed {self.path}: {bag_meta['message_count']} messages on "
-                f"{len(bag_meta['topics_with_message_count'])} topics, dropped {report['dropped']} "
-                f"({report['method']})")
-            if self._executor is not None:
-                try:
+            # the context may already be shut down (the caller's Ctrl-C): the file is closed either way
+            try:
+                self.node.get_logger().info(
+                    f"closed {self.path}: {bag_meta['message_count']} messages on "
+                    f"{len(bag_meta['topics_with_message_count'])} topics, dropped {report['dropped']} "
+                    f"({report['method']})")
+                if self._executor is not None:
                     self._executor.remove_node(self.node)
                     self._executor.shutdown()
-                except Exception:  # noqa: BLE001
-                    pass
-            self.node.destroy_node()
+                self.node.destroy_node()
+            except Exception:  # noqa: BLE001
+                pass
             self.node = None
         self._stored_meta = stored
         return stored

@@ -106,7 +106,7 @@ class TopicFollower:
         self.depth = int(depth)
         self.subscriptions: Dict[str, object] = {}
         self.types: Dict[str, str] = {}
-        self.publisher_counts: Dict[str, int] = {}
+        self.publisher_counts: Dict[str, int] = {}     # publishers when the subscription was made
         self._warned = set()
         self._lock = threading.Lock()
         self.discover()
@@ -117,8 +117,6 @@ class TopicFollower:
         with self._lock:
             for topic, types in self.node.get_topic_names_and_types():
                 if topic in self.subscriptions:
-                    self.publisher_counts[topic] = max(self.publisher_counts.get(topic, 0),
-                                                       self.node.count_publishers(topic))
                     continue
                 if len(types) != 1:
                     if topic not in self._warned and any(self.select(topic, t) for t in types):

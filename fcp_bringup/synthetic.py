@@ -1,6 +1,6 @@
 """A synthetic walk with known errors, for testing recording, replay and metrics without the simulator.
 
-``python -m fcp_bringup.synthetic publish --report FILE [--ticks N] [--rate HZ] [--subscribers N]``
+``python -m fcp_bringup.synthetic publish --report FILE [--ticks N] [--rate HZ] [--subscribers N] [--recorders M]``
 publishes, with the real topic names and types of DESIGN.md section 3:
 
 - ``/plan/trajectory`` (latched): f = straight line along +x at z = BODY_Z, u in [0, U_END], sampled every DU;
@@ -141,7 +141,8 @@ def expected_metrics(ticks: int) -> dict:
 
 
 # --- the publisher process ------------------------------------------------------------------------------------
-def publish(ticks: int, rate: float, subscribers: int, report: str, wait_timeout: float = 20.0) -> int:
+def publish(ticks: int, rate: float, subscribers: int, report: str, wait_timeout: float = 20.0,
+            recorders: int = 1) -> int:
     import rclpy
     from builtin_interfaces.msg import Time
     from geometry_msgs.msg import Pose, PoseArray, PoseStamped
@@ -182,8 +183,8 @@ def publish(ticks: int, rate: float, subscribers: int, report: str, wait_timeout
     def wait_matched(topics) -> bool:
         end = time.monotonic() + wait_timeout
         while time.monotonic() < end and not stop.is_set():
-            if all(pubs[t].get_subscription_count() >= (subscribers if is_metric_topic(t) else 1)
-                   for t in topics):
+            if all(pubs[t].get_subscription_count() >= (max(subscribers, recorders) if is_metric_topic(t)
+                                                         else recorders) for t in topics):
                 return True
             time.sleep(0.02)
         return False
@@ -322,7 +323,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     a.add_argument("--ticks", type=int, default=300)
     a.add_argument("--rate", type=float, default=100.0, help="ticks per wall second")
     a.add_argument("--subscribers", type=int, default=1,
-                   help="before publishing, wait for this many subscribers on every metric topic (1 on the others)")
+                   help="before publishing, wait for this many subscribers on every metric topic")
+    a.add_argument("--recorders", type=int, default=1,
+                   help="... and for this many on every topic (also the one that appears half-way)")
     a.add_argument("--report", required=True, help="JSON file: messages published per topic")
     b = sub.add_parser("probe", help="subscribe to a bag's topics and log what arrives")
     b.add_argument("--bag", required=True)
@@ -334,7 +337,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     if args.cmd == "publish":
         if args.ticks < 2 or not args.rate > 0:
             p.error("--ticks must be >= 2 and --rate > 0")
-        return publish(args.ticks, args.rate, args.subscribers, args.report)
+        return publish(args.ticks, args.rate, args.subscribers, args.report, recorders=args.recorders)
     return probe(args.bag, args.out, args.timeout, args.expect, args.realtime_priority)
 
 

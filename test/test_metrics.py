@@ -203,6 +203,9 @@ def test_control_dt_from_meta_status_or_stamps():
     assert resolve_control_dt(s, {}) == pytest.approx(synthetic.DT)          # /bridge/status tick and sim_time
     s.status_ticks = []
     assert resolve_control_dt(s, None) == pytest.approx(synthetic.DT)        # ground-truth stamp spacing
+    b = SeriesBuilder()
+    b.add(names.BRIDGE_STATUS, String(data=json.dumps({"tick": 3, "sim_time": 0.0625, "control_dt": 5 / 240})))
+    assert resolve_control_dt(b.build(), None) == 5 / 240                      # the bridge says it
 
 
 def test_foot_events_by_hand():
@@ -281,3 +284,27 @@ def test_plan_markers():
     labels = [m.text for m in ma.markers if m.ns == "contact_point_labels"]
     assert labels[:3] == ["C1", "C2", "C3"]
     assert all(m.header.frame_id == names.WORLD_FRAME for m in ma.markers)
+
+
+def test_foxglove_layout_shows_the_scene_and_the_error_plots():
+    import os
+    from fcp_segment import paths
+    with open(os.path.join(paths.config_dir(), "foxglove_layout.json")) as f:
+        layout = json.load(f)
+    panels = layout["configById"]
+
+    def leaves(node):
+        if isinstance(node, str):
+            return [node]
+        return leaves(node["first"]) + leaves(node["second"])
+
+    shown = leaves(layout["layout"])
+    assert set(shown) == set(panels)
+    scene = panels[next(p for p in shown if p.startswith("3D!"))]
+    assert scene["followTf"] == names.WORLD_FRAME
+    assert scene["topics"][names.PLAN_MARKERS]["visible"] and scene["topics"][names.GROUND_TRUTH_BODIES]["visible"]
+    plotted = [path["value"] for p in shown if p.startswith("Plot!") for path in panels[p]["paths"]]
+    fields = {names.METRICS_ERRORS_FIELDS.index(f) for f in ("position_error_m", "orientation_error_deg",
+                                                               "tilt_deg")}
+    assert {int(v.split("[")[1].rstrip("]")) for v in plotted} == fields
+    assert {v.split(".")[0] for v in plotted} == {names.metrics_errors(s) for s in (1, 5, 10)}

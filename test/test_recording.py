@@ -29,7 +29,8 @@ from fcp_bringup import bag as bagmod
 from fcp_bringup import synthetic
 from fcp_bringup.bag import BagReader, TruncatedBagError, message_definition
 from fcp_bringup.collector import LiveCollector
-from fcp_bringup.metrics import compute_metrics, metrics_json
+from fcp_bringup.metrics import WalkSeries, compute_metrics, metrics_json
+from fcp_bringup.recorder import Recorder
 from fcp_segment import names
 
 PY = sys.executable
@@ -105,9 +106,9 @@ def _record_cmd(out, *extra):
     return [os.path.join(BIN, "fcp-record"), "--out", str(out), *extra]
 
 
-def _publish_cmd(report, ticks=TICKS, subscribers=1):
+def _publish_cmd(report, ticks=TICKS, subscribers=1, recorders=1):
     return [PY, "-m", "fcp_bringup.synthetic", "publish", "--report", str(report), "--ticks", str(ticks),
-            "--rate", str(RATE), "--subscribers", str(subscribers)]
+            "--rate", str(RATE), "--subscribers", str(subscribers), "--recorders", str(recorders)]
 
 
 def _wait(p, timeout, what):
@@ -135,7 +136,10 @@ def walk(tmp_path_factory):
     try:
         rec = procs.start(_record_cmd(bag_dir, "--meta", str(meta_file), "--report", str(report_file)), env)
         col = LiveCollector(context=ctx).start()
-        pub = procs.start(_publish_cmd(pub_report, subscribers=2), env)
+        # the launcher's way: the Recorder class in-process, on its own thread
+        inproc = Recorder(str(d / "inproc"), context=ctx).start()
+        pub = procs.start(_publish_cmd(pub_report, subscribers=3, recorders=2), env)
+        assert inproc.wait_for_topics([names.GROUND_TRUTH_BODIES, names.CLOCK], timeout=30)
         rc, out, err = _wait(pub, 90, "the synthetic publisher")
         assert rc == 0, err
         meta_file.write_text(json.dumps(META))
@@ -145,9 +149,16 @@ def walk(tmp_path_factory):
         col.stop()
         live = col.series()
         col.close()
-        yield {"dir": d, "bag": bag_dir, "published": json.loads(pub_report.read_text())["published"],
+        published = json.loads(pub_report.read_text())["published"]
+        inproc_counts = inproc.counts()
+        inproc_report = inproc.drop_report(published)
+        inproc_report_more = inproc.drop_report(dict(published, **{names.CLOCK: published[names.CLOCK] + 5}))
+        inproc_stored = inproc.close(META)
+        yield {"dir": d, "bag": bag_dir, "published": published,
                "stored": json.loads(report_file.read_text()), "live": live, "rec_rc": rc_rec,
-               "rec_err": rec_err, "dom": dom, "env": env}
+               "rec_err": rec_err, "dom": dom, "env": env,
+               "inproc": {"bag": d / "inproc", "counts": inproc_counts, "report": inproc_report,
+                          "report_more": inproc_report_more, "stored": inproc_stored}}
     finally:
         procs.cleanup()
         rclpy.shutdown(context=ctx)
@@ -250,6 +261,25 @@ def test_nothing_dropped_and_the_report_says_so(walk):
     assert not set(rec["unverified_topics"]) & set(walk["published"])
 
 
+def test_in_process_recorder_api(walk):
+    """What the launcher uses: Recorder(...).start(), counts(), drop_report(published), close(meta)."""
+    ip = walk["inproc"]
+    for topic, n in walk["published"].items():
+        assert ip["counts"][topic] == n, topic
+    assert ip["report"]["method"] == "published_counts" and ip["report"]["dropped"] == 0
+    assert ip["report_more"]["dropped"] == 5 and ip["report_more"]["dropped_per_topic"] == {names.CLOCK: 5}
+    stored = ip["stored"]
+    assert {k: stored[k] for k in META} == META and stored["recorder"]["dropped"] == 0
+    r = BagReader(str(ip["bag"]))
+    assert r.fcp_meta() == stored
+    for topic, n in walk["published"].items():
+        assert r.topics[topic].count == n, topic
+    # same messages as the recorder process: the same metrics
+    a = compute_metrics(WalkSeries.from_bag(str(ip["bag"])), META)
+    b = compute_metrics(WalkSeries.from_bag(str(walk["bag"])), META)
+    assert metrics_json(a) == metrics_json(b)
+
+
 # --- (c) offline metrics == live metrics == the hand-computed numbers ----------------------------------------
 def test_fcp_metrics_on_the_bag_equals_live_and_expected(walk, tmp_path):
     out = tmp_path / "offline"
@@ -347,7 +377,7 @@ def test_sigterm_and_sigkill_during_recording(tmp_path):
     try:
         term = procs.start(_record_cmd(tmp_path / "term", "--no-derived"), env)
         kill = procs.start(_record_cmd(tmp_path / "kill", "--flush-period", "0.2"), env)
-        pub = procs.start(_publish_cmd(tmp_path / "pub.json", ticks=400, subscribers=2), env)
+        pub = procs.start(_publish_cmd(tmp_path / "pub.json", ticks=400, subscribers=2, recorders=2), env)
         # wait until the walk runs (the plan is published once both recorders are subscribed)
         end = time.monotonic() + 30
         while time.monotonic() < end and BagReader_count(tmp_path / "kill") < 50:
