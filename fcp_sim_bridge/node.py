@@ -38,6 +38,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import rclpy
+import rclpy.logging
 from geometry_msgs.msg import Pose, PoseArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -531,7 +532,7 @@ def main(argv=None) -> int:
         try:
             node = SimBridge()
         except ConfigError as e:
-            print(f"fcp-sim-bridge: {e}", file=sys.stderr)
+            rclpy.logging.get_logger("sim_bridge").error(f"fcp-sim-bridge: {e}")
             return EXIT_CONFIG
         saved = {sg: signal.getsignal(sg) for sg in (signal.SIGINT, signal.SIGTERM)}
         from rclpy.experimental import EventsExecutor
