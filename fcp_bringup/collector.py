@@ -27,7 +27,7 @@ class LiveCollector:
     """
 
     def __init__(self, context=None, node_name: str = "fcp_metrics", depth: int = 1000,
-                 discovery_period: float = 0.5):
+                 discovery_period: float = 0.2):
         self.context = context
         self.node_name = node_name
         self.depth = depth

@@ -18,8 +18,8 @@ receive time, publish time = send time) and DIR/metadata.yaml. The recorder also
 ``names.metrics_errors(s)`` (per-sample errors from ground truth, Float64MultiArray, see names.py).
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
-the gaps between the first and the last message it got. ``drop_report(published)`` compares instead with the
-counts a caller knows were published ({topic: n}).
+the numbers missing up to the last message it got (also those sent before it was subscribed: ``missed_at_start``).
+``drop_report(published)`` compares instead with the counts a caller knows were published ({topic: n}).
 """
 import argparse
 import json
@@ -88,7 +88,7 @@ class Recorder:
 
     def __init__(self, out_dir: str, topics: Optional[Iterable[str]] = None, *, exclude: Iterable[str] = (),
                  context=None, node_name: str = "fcp_recorder", file_name: str = DEFAULT_MCAP_FILE,
-                 depth: int = 1000, discovery_period: float = 0.5, markers: bool = True,
+                 depth: int = 1000, discovery_period: float = 0.2, markers: bool = True,
                  derived_errors: bool = True, chunk_size: int = 1 << 20, flush_period: float = 1.0,
                  overwrite: bool = False):
         self.out_dir = out_dir
@@ -210,11 +210,16 @@ class Recorder:
 
     def drop_report(self, published: Optional[Dict[str, int]] = None) -> dict:
         """What the recorder missed. With `published` ({topic: messages published}), dropped = sum over those
-        topics of max(0, published - received); without it, the gaps in the publishers' sequence numbers
-        (topics with more than one publisher cannot be checked that way and are listed as unverified)."""
+        topics of max(0, published - received); without it, from the publishers' sequence numbers: the gaps
+        up to the last message received, i.e. also the messages sent before the first one received (topics
+        with more than one publisher cannot be checked that way and are listed as unverified).
+        ``missed_at_start`` shows that part per topic: messages published before the recorder was subscribed -
+        start the walk only after wait_for_topics()."""
         with self._lock:
             counts = dict(self._counts)
             seqs = {t: (s.gaps(), s.consistent) for t, s in self._seq.items()}
+            before = {t: s.first - 1 for t, s in self._seq.items()
+                      if s.consistent and s.first is not None and s.first > 1}
         dropped, per = 0, {}
         unverified = []
         if published is not None:
@@ -232,11 +237,13 @@ class Recorder:
                     if counts[t] > 1 or not ok:
                         unverified.append(t)
                     continue
+                g += before.get(t, 0)
                 if g:
                     per[t] = g
                 dropped += g
         return {"dropped": int(dropped), "received": int(sum(counts.values())), "topics": len(counts),
-                "method": method, "dropped_per_topic": per, "unverified_topics": unverified}
+                "method": method, "dropped_per_topic": per, "unverified_topics": unverified,
+                "missed_at_start": {t: int(n) for t, n in sorted(before.items())}}
 
     def dropped(self, published: Optional[Dict[str, int]] = None) -> int:
         """recorder.dropped of metrics.json (see drop_report)."""
@@ -263,7 +270,8 @@ class Recorder:
         report["wall_time_s"] = round((self.wall_end_ns - self.wall_start_ns) * 1e-9, 6)
         stored = dict(meta or {})
         stored.setdefault("recorder", {k: report[k] for k in ("dropped", "received", "topics", "method",
-                                                              "dropped_per_topic", "unverified_topics")})
+                                                              "dropped_per_topic", "unverified_topics",
+                                                              "missed_at_start")})
         if self.derived_errors:
             try:
                 self._write_derived_errors(stored)

@@ -257,6 +257,7 @@ def test_nothing_dropped_and_the_report_says_so(walk):
     rec = walk["stored"]["recorder"]
     assert rec["method"] == "sequence_numbers"
     assert rec["dropped"] == 0 and rec["dropped_per_topic"] == {}
+    assert not set(rec["missed_at_start"]) & set(walk["published"])     # subscribed before the walk began
     # the topics with one publisher are all verified
     assert not set(rec["unverified_topics"]) & set(walk["published"])
 
