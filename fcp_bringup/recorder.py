@@ -353,7 +353,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", type=int, default=1000, help="subscription history depth (>= 1, default 1000)")
     p.add_argument("--flush-period", type=float, default=1.0, metavar="SECONDS",
                    help="close a chunk at least this often (> 0, default 1.0): what a SIGKILL can lose")
-    p.add_argument("--executor", choices=("events", "single"), default="events")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="rclpy executor: the EventsExecutor (default; ~2x the message rate) or the "
+                        "SingleThreadedExecutor")
     p.add_argument("--no-markers", action="store_true", help=f"do not write {names.PLAN_MARKERS}")
     p.add_argument("--no-derived", action="store_true", help="do not write /metrics/segN/errors at close")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag in --out")
