@@ -9,15 +9,16 @@
 #   segment pitch L = 0.40 m (body centre to body centre when straight); the 2-DoF intersegment joint sits
 #   half-way, L/2 behind the forward body's centre and L/2 ahead of the rear body's centre.
 #   Leg: hip at (0, +-0.10, 0); coxa 0.06 m (yaw about z), femur 0.28 m and tibia 0.32 m (two pitch joints).
-#   Nominal stance: body centre 0.22 m above the ground, foot 0.36 m to the side of the body axis.
+#   Nominal stance: body centre 0.22 m above the ground, foot 0.32 m to the side of the body axis.
 #
 # Reachable area (the set used by the FCP automaton's mode 2 -> 3 test and by the planner):
-#   |x_foot - x_hip| <= reach_x = 0.36 m in the body frame, lateral distance from the hip 0.18 .. 0.42 m,
+#   |x_foot - x_hip| <= reach_x = 0.40 m in the body frame, lateral distance from the hip 0.08 .. 0.42 m,
 #   height -0.34 .. -0.02 m below the hip, and inside the leg's workspace with 2 % margin on the knee.
-# Overlap check (asserted in test/test_robot_model.py): a CP under the rear of one foot's area (x = -0.36 + m)
-# is inside the next segment's area (x = -0.36 + m + L <= 0.36), i.e. 2 reach_x = 0.72 m > L = 0.40 m:
-# every foot's area overlaps the areas of the feet before and after by 2 reach_x - L = 0.32 m. On the outer side
-# of a bend of radius R the CPs are (1 + foot_lateral / R) L apart (0.52 m at R = 1.2 m), still inside 0.72 m.
+# Overlap check (asserted in test/test_core_kinematics.py): a CP under the rear of one foot's area (x = -0.40 + m)
+# is inside the next segment's area (x = -0.40 + m + L <= 0.40), i.e. 2 reach_x = 0.80 m > L = 0.40 m:
+# every foot's area overlaps the areas of the feet before and after by 2 reach_x - L = 0.40 m. On the outer side
+# of a bend of radius R the CPs are (1 + foot_lateral / R) L apart (0.51 m at R = 1.2 m), still well inside 0.80 m:
+# the rest is the budget for the lag that the FCP wave builds up from tail to head.
 segments: 10
 segment_pitch: 0.40
 body:
@@ -49,16 +50,16 @@ friction:
   ground: 1.0           # pybullet multiplies the two coefficients
 stance:
   body_height: 0.22     # body centre above the ground [m]
-  foot_lateral: 0.36    # foot centre from the body axis [m]
+  foot_lateral: 0.32    # foot centre from the body axis [m]
 reach:
-  reach_x: 0.36
-  lateral_min: 0.18
+  reach_x: 0.40
+  lateral_min: 0.08
   lateral_max: 0.42
   z_min: -0.34
   z_max: -0.02
   knee_margin: 0.02
 gait:
-  p_up: [0.08, 0.33, -0.10]    # P_up in the body frame (left leg; y mirrored for the right) [m]
+  p_up: [0.08, 0.30, -0.10]    # P_up in the body frame (left leg; y mirrored for the right) [m]
   swing_speed: 0.8             # foot target speed in modes 1 and 3 [m/s]
   clearance: 0.06              # mode 3 first moves over the CP at this height, then descends
   p_up_tolerance: 0.015        # mode 1 -> 2 when the foot is this close to P_up [m]

@@ -57,7 +57,8 @@ class SegmentController:
     """The controller of segment s (1 = head .. S = tail)."""
 
     def __init__(self, robot: Robot, s: int, trajectory: Trajectory, cp_frames_world: np.ndarray, u0: float,
-                 du: float, initial_cp, intersegment: str = "active", u0_all=None, latency_compensation=True):
+                 du: float, initial_cp, intersegment: str = "active", u0_all=None, latency_compensation=True,
+                 control_dt: float = 5.0 / 240.0):
         if not (1 <= s <= robot.segments):
             raise ValueError(f"segment_index = {s} is out of range 1 .. {robot.segments}")
         if intersegment not in ("active", "passive"):
@@ -73,6 +74,7 @@ class SegmentController:
         self.u0_all = np.asarray(u0_all, dtype=float)
         self.u0_head = float(self.u0_all[0])
         self.latency_compensation = bool(latency_compensation)
+        self.control_dt = float(control_dt)
         self.intersegment = intersegment
         self.legs = {side: LegState(mode=STANCE, cp=int(c), last_cp=int(c))
                      for side, c in zip(SIDES, initial_cp)}
@@ -91,11 +93,14 @@ class SegmentController:
         return 0.0, 0.0, {"R": q[0:3], "L": q[3:6]}
 
     def _moved(self, n: int, t_from: float, t_to: float) -> np.ndarray:
-        """^{B_n(t_to)}T_{B_n(t_from)}: the desired motion of body n along f between two ticks (plan only)."""
+        """^{B_n(t_to)}T_{B_n(t_from)}: the desired motion of body n along f between the poses it has at the
+        ticks t_from and t_to (plan only). A body measured at tick t stands where the command of the tick
+        before sent it, B_n*(u(n, t - dt))."""
         if not self.latency_compensation or t_to == t_from:
             return np.eye(4)
         u = self.u0_all[n - 1]
-        return self.traj.body_motion(u_of(u, self.du, t_from), u_of(u, self.du, t_to))
+        dt = self.control_dt
+        return self.traj.body_motion(u_of(u, self.du, t_from - dt), u_of(u, self.du, t_to - dt))
 
     def _neighbour_transforms(self, T_self_fwd, nb: Dict[int, NeighbourMsg], t: float):
         """^{B_s}T_{B_n} for the neighbours reached through the chain of transforms (Sec. 3.1), applied to
@@ -198,12 +203,10 @@ class SegmentController:
                     x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
                 self._last_x4[side] = x4
                 x_t[side] = x4
-        # ^{B_s*}T_{B_s}: the swing targets below are points fixed in the present body frame; commanded
-        # relative to B_s* (where the stance legs carry the body this tick) they stay fixed in the world
-        T_bstar_b = np.eye(4)
-        if stance:
-            st = stance[max(stance, key=lambda k: stance[k]["cp"])]
-            T_bstar_b = homogeneous(st["R_bstar_c"], st["x4"]) @ invert(homogeneous(st["R_b_c"], st["p_i"]))
+        # The mode-3 target below is a world-fixed point seen in the present body frame; the command acts while
+        # the body moves on by one tick, so (latency compensation) it is carried along the body's desired
+        # motion over the tick, like the neighbours' stale frames.
+        T_ahead = self._moved(self.s, inp.t, inp.t + self.control_dt)
         for side in SIDES:
             leg = self.legs[side]
             if leg.mode == SWING_UP:
@@ -219,7 +222,7 @@ class SegmentController:
                 self._last_cp_pos[side] = p
                 path = descend_path(leg.start, p, g.clearance, g.press_depth)
                 x = point_along(path, g.swing_speed * (inp.t - leg.t_mode))
-                x_t[side] = apply(T_bstar_b, x)
+                x_t[side] = apply(T_ahead, x)
         for side in SIDES:
             ik = leg_ik(r, side, x_t[side])
             targets_leg[side] = ik.q

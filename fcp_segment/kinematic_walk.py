@@ -31,7 +31,7 @@ class KinematicWalkResult:
     consistency_deg: float             # max |commanded intersegment angle - relative posture of desired bodies|
     steps: int
     missing_cp_lookups: int
-    body_position_error_max: float     # [m] desired body centre to f(u(s, t)), over the walk
+    body_position_error_max: float     # [m] body centre to the nearest point of f, over the walk
     events: list = field(default_factory=list)
 
 
@@ -43,7 +43,7 @@ def relative_joint_angles(T_fwd: np.ndarray, T_rear: np.ndarray):
 
 
 class KinematicWalk:
-    def __init__(self, plan, control_dt: float = 0.02):
+    def __init__(self, plan, control_dt: float = 5.0 / 240.0):
         self.plan = plan
         self.robot = plan.robot
         self.dt = control_dt
@@ -53,12 +53,14 @@ class KinematicWalk:
         q0 = plan.initial_joint_positions()
         self.q = {s: np.array([q0[n] for n in names.segment_joint_names(s)]) for s in range(1, S + 1)}
         self.ctrl = {s: SegmentController(self.robot, s, plan.trajectory, plan.cp_frames, plan.u0[s - 1],
-                                          plan.scenario.du, plan.initial_cp[s - 1], u0_all=plan.u0)
+                                          plan.scenario.du, plan.initial_cp[s - 1], u0_all=plan.u0,
+                                          control_dt=control_dt)
                      for s in range(1, S + 1)}
         # stance feet pinned at their CPs (world)
         self.pinned = {(s, side): plan.cps[plan.initial_cp[s - 1][k] - 1].copy()
                        for s in range(1, S + 1) for k, side in enumerate(names.LEGS)}
         self.msgs = {}
+        self.desired = self.bodies.copy()     # the controllers' desired poses B_s* (world)
         self.tick = 0
 
     def _leg_q(self, s, side):
@@ -91,18 +93,31 @@ class KinematicWalk:
                     perception=(plan.cps @ T_b_g[:3, :3].T + T_b_g[:3, 3]) if s <= 2 else None,
                     neighbours={n: self.msgs[n] for n in (s - 2, s - 1, s + 1) if n in self.msgs})
                 outs[s] = self.ctrl[s].step(inp)
-            # move the world to the controllers' answers
+            # move the world to the controllers' answers: every body takes the orientation of its desired
+            # pose B_s*; the head also its position, and each following body hangs from the one in front
+            # through the intersegment joint (the robot stays one rigid chain, so the transforms that the
+            # segments chain through their joint angles are exactly those of the world)
             new_bodies = self.bodies.copy()
+            half = self.robot.segment_pitch / 2.0
             for s in range(1, S + 1):
                 st = outs[s].info["stance_frames"]
                 if st:
                     side = max(st, key=lambda k: st[k]["cp"])
                     i = st[side]["cp"]
                     T_bstar_c = homogeneous(st[side]["R_bstar_c"], st[side]["x4"])
-                    new_bodies[s - 1] = plan.cp_frames[i - 1] @ invert(T_bstar_c)
-                    u = outs[s].info["u"]
-                    pos_err = max(pos_err, float(np.linalg.norm(new_bodies[s - 1][:3, 3]
-                                                                - plan.trajectory.position(u))))
+                    T_star = plan.cp_frames[i - 1] @ invert(T_bstar_c)
+                    self.desired[s - 1] = T_star
+                    new_bodies[s - 1][:3, :3] = T_star[:3, :3]
+                    if s == 1:
+                        new_bodies[0][:3, 3] = T_star[:3, 3]
+                if s >= 2:
+                    fwd = new_bodies[s - 2]
+                    new_bodies[s - 1][:3, 3] = (fwd[:3, 3] - half * fwd[:3, 0] - half * new_bodies[s - 1][:3, 0])
+                u = outs[s].info["u"]
+                # distance to f across its tangent at u (first order in the along-track offset)
+                d = new_bodies[s - 1][:3, 3] - plan.trajectory.position(u)
+                tg = plan.trajectory.tangent(u)
+                pos_err = max(pos_err, float(np.linalg.norm(d - np.dot(d, tg) * tg)))
             self.bodies = new_bodies
             for s in range(1, S + 1):
                 out = outs[s]
@@ -133,10 +148,13 @@ class KinematicWalk:
                             steps += 1
                             self._set_leg_q(s, side, leg_ik(r, side, apply(T_b_g, foot_w)).q)
                 if s >= 2:
+                    # the joint angles of the world (the chain) ...
                     b_meas, g_meas = relative_joint_angles(self.bodies[s - 2], self.bodies[s - 1])
-                    b_cmd, g_cmd = out.info["intersegment_target"]
-                    consistency = max(consistency, abs(np.degrees(b_cmd - b_meas)), abs(np.degrees(g_cmd - g_meas)))
                     self.q[s][0], self.q[s][1] = g_meas, b_meas
+                    # ... and the consistency claim: commanded angles vs the relative posture of B*_{s-1}, B*_s
+                    b_des, g_des = relative_joint_angles(self.desired[s - 2], self.desired[s - 1])
+                    b_cmd, g_cmd = out.info["intersegment_target"]
+                    consistency = max(consistency, abs(np.degrees(b_cmd - b_des)), abs(np.degrees(g_cmd - g_des)))
                 n_st = sum(1 for side in names.LEGS if self.ctrl[s].legs[side].mode == STANCE)
                 min_feet = min(min_feet, n_st)
             self.msgs = {s: NeighbourMsg(t, outs[s].frames, outs[s].gait) for s in range(1, S + 1)}
