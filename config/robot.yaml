@@ -45,6 +45,9 @@ servo:
   position_gain: 1.0    # Table 1 "Proportional 1.0"
   velocity_gain: 0.0    # Table 1 "Derivative 0"
   max_velocity: 8.0     # rad/s, joint speed cap of the servo
+foot_pad:               # compliant foot sole (rubber pad): contact stiffness/damping of the foot sphere. Rigid
+  stiffness: 30000.0    # contacts under stiff position servos are statically indeterminate: mm errors decide
+  damping: 1500.0       # which feet carry the body (ODE's soft contacts did this for the paper's V-REP run)
 friction:
   foot: 2.0             # Table 1
   ground: 1.0           # pybullet multiplies the two coefficients
@@ -64,7 +67,15 @@ gait:
   clearance: 0.06              # mode 3 first moves over the CP at this height, then descends
   p_up_tolerance: 0.015        # mode 1 -> 2 when the foot is this close to P_up [m]
   touch_force: 15.0            # mode 3 -> 4 when the foot's normal force exceeds this [N]
-  press_depth: 0.03            # mode 3 target goes this far below the CP until touch-down [m]
+  press_depth: 0.01            # mode 3 target goes this far below the CP until touch-down [m]
+  landing_zone: 0.02           # the last part of mode 3, from this height above the CP down, is slow ...
+  landing_speed: 0.1           # ... at this foot target speed [m/s] (a soft touch-down for a stiff servo)
+  level_roll: true             # segments s >= 2 level their desired roll on the CP frames' vertical (see README)
+load_sharing:                  # stance legs: x_4* of eq. 18 is moved along the body's -z by an offset that grows
+  gain: 0.0002                 # [m/(N s)] while the foot carries less than min_load_fraction of the segment's
+  min_load_fraction: 0.15      # weight, and relaxes back to 0 over relax_time [s]: no stance foot hangs unloaded
+  relax_time: 1.0              # (own foot force sensor only)
+  max_offset: 0.015            # [m]
 virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
   distance: 0.03
   stiffness: 30000.0

@@ -12,11 +12,11 @@ import numpy as np
 
 from . import names
 from .cp_frames import CollinearCPError, cp_frame
-from .gait import (DESCEND, STANCE, SWING_UP, WAIT, LegEvents, LegState, descend_path, point_along,
-                   step_automaton, swing_up_path)
+from .gait import (DESCEND, STANCE, SWING_UP, WAIT, LegEvents, LegState, descend_distance, descend_path,
+                   point_along, step_automaton, swing_up_path)
 from .kinematics import in_reachable_area, leg_fk, leg_ik, rear_to_forward
-from .posture import (head_desired_posture, intersegment_targets, rear_desired_posture, solve_intersegment_head,
-                      stance_foot_target, vertical_in_body)
+from .posture import (head_desired_posture, head_rotation, intersegment_targets, rear_desired_posture,
+                      solve_intersegment_head, stance_foot_target, tilt_angle, vertical_in_body)
 from .robot import Robot
 from .trajectory import Trajectory, u_of
 from .transforms import apply, homogeneous, invert, quat_to_matrix
@@ -81,6 +81,7 @@ class SegmentController:
         self.n_joints = len(names.segment_joint_names(s))
         self._last_targets: Optional[np.ndarray] = None
         self._last_x4 = {side: None for side in SIDES}
+        self._press = {side: 0.0 for side in SIDES}     # load-sharing offset of each stance leg [m]
         self._last_cp_pos = {side: None for side in SIDES}
         self._last_joint = None
         self.missing_cp_lookups = 0
@@ -122,16 +123,17 @@ class SegmentController:
         return T
 
     def _cp_position(self, j, feet, T_nb, inp: SegmentInputs):
-        """^{B_s}P_{C_j} (3,) or None: from the own stance foot on C_j, else (s = 1, 2) the perception, else the
-        stance foot of a neighbour standing on C_j through the chain of transforms."""
-        for side in SIDES:
-            leg = self.legs[side]
-            if leg.mode == STANCE and leg.cp == j:
-                return feet[side]
+        """^{B_s}P_{C_j} (3,) or None. Segments 1 and 2 see every CP with their perception (assumption 5);
+        the others take it from their own stance foot on C_j, else from the stance foot of a neighbour
+        standing on C_j, through the chain of transforms (Sec. 3.1)."""
         if inp.perception is not None:
             if 1 <= j <= len(inp.perception):
                 return np.asarray(inp.perception[j - 1], dtype=float)
             return None
+        for side in SIDES:
+            leg = self.legs[side]
+            if leg.mode == STANCE and leg.cp == j:
+                return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
             msg = inp.neighbours.get(n)
             if msg is None or n not in T_nb:
@@ -190,19 +192,34 @@ class SegmentController:
                     # the tail: a virtual rear foot one pitch behind would now reach this CP
                     ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
             tr = step_automaton(leg, ev, inp.t, foot)
+            if tr is not None and leg.mode != STANCE:
+                self._press[side] = 0.0
             if tr is not None:
                 info["transitions"].append((side, tr[0], tr[1], leg.cp if leg.mode == STANCE else leg.last_cp))
-        # stance legs first: their CP frames give the desired body B_s* that every leg target refers to
+        # Stance legs first. The desired body B_s* comes from the CP frame of the stance leg on the foremost CP
+        # (eq. 8-29, 18); every stance foot is then commanded where it stands seen from B_s*, i.e. eq. 18 for
+        # each CP with one desired body, so the two legs of a segment never pull against each other.
         x_t = {}
+        for side in sorted((sd for sd in SIDES if self.legs[sd].mode == STANCE),
+                           key=lambda sd: -self.legs[sd].cp):
+            x4, st = self._stance_target(side, self.legs[side].cp, feet, T_nb, inp, u, beta, gamma, e_G)
+            if st is not None:
+                stance[side] = st
+                break
+        T_bstar_b = None
+        if stance:
+            st = next(iter(stance.values()))
+            T_bstar_b = homogeneous(st["R_bstar_c"], st["x4"]) @ invert(homogeneous(st["R_b_c"], st["p_i"]))
         for side in SIDES:
-            if self.legs[side].mode == STANCE:
-                x4, st = self._stance_target(side, self.legs[side].cp, feet, T_nb, inp, u, beta, gamma, e_G)
-                if st is not None:
-                    stance[side] = st
-                if x4 is None:
-                    x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
-                self._last_x4[side] = x4
-                x_t[side] = x4
+            if self.legs[side].mode != STANCE:
+                continue
+            if T_bstar_b is not None:
+                p_cp = self._cp_position(self.legs[side].cp, feet, T_nb, inp)
+                x4 = apply(T_bstar_b, p_cp if p_cp is not None else feet[side])
+            else:
+                x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
+            self._last_x4[side] = x4
+            x_t[side] = x4 - np.array([0.0, 0.0, self._load_sharing(side, inp)])
         # The mode-3 target below is a world-fixed point seen in the present body frame; the command acts while
         # the body moves on by one tick, so (latency compensation) it is carried along the body's desired
         # motion over the tick, like the neighbours' stale frames.
@@ -220,8 +237,8 @@ class SegmentController:
                     p = self._last_cp_pos[side]
                     self.missing_cp_lookups += 1
                 self._last_cp_pos[side] = p
-                path = descend_path(leg.start, p, g.clearance, g.press_depth)
-                x = point_along(path, g.swing_speed * (inp.t - leg.t_mode))
+                path = descend_path(leg.start, p, g.clearance, g.press_depth, g.landing_zone)
+                x = point_along(path, descend_distance(path, inp.t - leg.t_mode, g.swing_speed, g.landing_speed))
                 x_t[side] = apply(T_ahead, x)
         for side in SIDES:
             ik = leg_ik(r, side, x_t[side])
@@ -245,6 +262,21 @@ class SegmentController:
                          self.legs["L"].mode, self.legs["L"].published_cp()], dtype=np.int32)
         return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, info=info)
 
+    def _load_sharing(self, side, inp: SegmentInputs) -> float:
+        """Offset [m] along -z of Sigma_{B_s} added to a stance foot's x_4*: it grows while the foot carries less
+        than `min_load_fraction` of the segment's weight and relaxes back to 0 otherwise, so that no stance foot
+        hangs unloaded in the air (stiff position servos on a rigid chain are statically indeterminate). Own
+        sensors only."""
+        r = self.robot
+        if r.load_gain <= 0:
+            return 0.0
+        f_min = r.load_min_fraction * r.segment_mass(self.s) * 9.81
+        f = float(inp.foot_force[SIDES.index(side)])
+        d = self._press[side] + r.load_gain * max(0.0, f_min - f) * self.control_dt
+        d -= d * min(1.0, self.control_dt / r.load_relax_time)
+        self._press[side] = float(np.clip(d, 0.0, r.load_max_offset))
+        return self._press[side]
+
     def _stance_target(self, side, i, feet, T_nb, inp, u, beta, gamma, e_G):
         """Mode 4 target x_4* (eq. 18) for the leg standing on C_i, or (None, None) when C_{i+1}, C_{i+2} are
         not known this tick."""
@@ -253,8 +285,9 @@ class SegmentController:
         if p1 is None or p2 is None or not (1 <= i <= len(self.cp_frames)):
             self.missing_cp_lookups += 1
             return None, None
+        p0 = self._cp_position(i, feet, T_nb, inp)
         try:
-            T_b_c = cp_frame(feet[side], p1, p2, index=i)                 # ^{B_s}T_{C_i}, eq. 8-13
+            T_b_c = cp_frame(p0, p1, p2, index=i)                             # ^{B_s}T_{C_i}, eq. 8-13
         except CollinearCPError:
             self.missing_cp_lookups += 1
             return None, None
@@ -267,9 +300,16 @@ class SegmentController:
         else:
             bt, gt = intersegment_targets(R_b_c.T, d_c, beta, gamma)      # eq. 27-28
             R_bstar_c = rear_desired_posture(R_b_c, beta, gamma, bt, gt)  # eq. 29
-            angles = (0.0, bt, gt)
+            alpha = 0.0
+            if self.robot.gait.level_roll:
+                # eq. 29 keeps the body's present roll (neutral: a walking chain drifts over). Level it as the
+                # head does with its gyro (eq. 21, 23), the vertical taken from the plan's CP frame instead:
+                # ^{B*}e_G = ^{B*}_{C_i}R ^{C_i}_G R e_z
+                alpha = tilt_angle(R_bstar_c @ (T_c_g[:3, :3] @ np.array([0.0, 0.0, 1.0])))
+                R_bstar_c = head_rotation(alpha, 0.0, 0.0) @ R_bstar_c
+            angles = (alpha, bt, gt)
         x4 = stance_foot_target(R_bstar_c, p_c_bstar)                     # eq. 18
-        return x4, {"cp": i, "p_i": feet[side], "R_b_c": R_b_c, "R_bstar_c": R_bstar_c, "p_c_bstar": p_c_bstar, "angles": angles,
+        return x4, {"cp": i, "p_i": p0, "R_b_c": R_b_c, "R_bstar_c": R_bstar_c, "p_c_bstar": p_c_bstar, "angles": angles,
                     "x4": x4}
 
     def _intersegment_command(self, stance, inp, beta, gamma, feet, T_nb, u):

@@ -91,9 +91,21 @@ def swing_up_path(start, p_up, clearance: float):
     return np.array([start, lift, p_up])
 
 
-def descend_path(p_up, cp, clearance: float, press_depth: float):
-    """Fig. 5, mode 3: from P_up to a point `clearance` above the CP, then straight down through the CP to
-    `press_depth` below it (so the foot meets the ground even if the CP sits lower than seen). (4, 3)."""
+def descend_path(p_up, cp, clearance: float, press_depth: float, landing_zone: float = 0.0):
+    """Fig. 5, mode 3: from P_up to a point `clearance` above the CP, straight down to `landing_zone` above it,
+    then on through the CP to `press_depth` below it (so the foot meets the ground even if the CP sits lower
+    than seen). (5, 3); the last two points are the slow landing leg."""
     cp = np.asarray(cp, dtype=float)
-    above = cp + np.array([0.0, 0.0, clearance])
-    return np.array([np.asarray(p_up, dtype=float), above, cp, cp - np.array([0.0, 0.0, press_depth])])
+    z = np.array([0.0, 0.0, 1.0])
+    return np.array([np.asarray(p_up, dtype=float), cp + clearance * z, cp + landing_zone * z, cp,
+                     cp - press_depth * z])
+
+
+def descend_distance(path, elapsed: float, speed: float, landing_speed: float) -> float:
+    """Arc length travelled along a descend_path after `elapsed` seconds: at `speed` down to the landing zone,
+    then at `landing_speed` (a soft touch-down for a stiff position servo)."""
+    fast = float(np.sum(np.linalg.norm(np.diff(path[:3], axis=0), axis=1)))
+    t_fast = fast / speed
+    if elapsed <= t_fast:
+        return speed * elapsed
+    return fast + landing_speed * (elapsed - t_fast)

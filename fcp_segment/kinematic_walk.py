@@ -14,7 +14,7 @@ from . import names
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
 from .gait import DESCEND, STANCE, SWING_UP
 from .kinematics import leg_fk, leg_ik
-from .transforms import apply, homogeneous, invert, matrix_to_quat, angle_between
+from .transforms import apply, homogeneous, invert, matrix_to_quat
 
 CONTACT_FORCE = 100.0      # [N] reported for a foot on the ground
 

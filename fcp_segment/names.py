@@ -13,6 +13,7 @@ CLOCK = "/clock"
 ROBOT_DESCRIPTION = "/robot_description"
 PLAN_CONTACT_POINTS = "/plan/contact_points"      # PoseArray, poses[i-1] = C_i in world, orientation = Sigma_{C_i}
 PLAN_TRAJECTORY = "/plan/trajectory"              # Path, f(u) sampled uniformly in u, 0 .. u_end (+ the lead-out)
+PLAN_INITIAL_U = "/plan/initial_u"                # Float64MultiArray (latched), data[s-1] = u(s, 0) [m], eq. 16
 PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
 GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
 GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left

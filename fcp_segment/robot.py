@@ -1,6 +1,6 @@
 """The robot description: one dataclass loaded from config/robot.yaml, used by the core, the bridge and the planner."""
 from dataclasses import dataclass, field
-from typing import List, Tuple
+from typing import Tuple
 
 import numpy as np
 import yaml
@@ -42,6 +42,9 @@ class GaitParams:
     p_up_tolerance: float
     touch_force: float
     press_depth: float
+    landing_zone: float
+    landing_speed: float
+    level_roll: bool = True
 
 
 @dataclass(frozen=True)
@@ -60,11 +63,17 @@ class Robot:
     velocity_gain: float
     max_velocity: float
     foot_friction: float
+    foot_pad_stiffness: float
+    foot_pad_damping: float
     ground_friction: float
     body_height: float
     foot_lateral: float
     reach: Reach
     gait: GaitParams
+    load_gain: float
+    load_max_offset: float
+    load_min_fraction: float
+    load_relax_time: float
     spring_distance: float
     spring_stiffness: float
     spring_max_force: float
@@ -141,12 +150,19 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             velocity_gain=float(y["servo"]["velocity_gain"]),
             max_velocity=_positive(y["servo"], "max_velocity", "servo"),
             foot_friction=_positive(y["friction"], "foot", "friction"),
+            foot_pad_stiffness=float(y.get("foot_pad", {}).get("stiffness", 0.0)),
+            foot_pad_damping=float(y.get("foot_pad", {}).get("damping", 0.0)),
             ground_friction=_positive(y["friction"], "ground", "friction"),
             body_height=_positive(y["stance"], "body_height", "stance"),
             foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
             reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
             gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
-                            **{k: float(v) for k, v in y["gait"].items() if k != "p_up"}),
+                            **{k: (bool(v) if k == "level_roll" else float(v))
+                               for k, v in y["gait"].items() if k != "p_up"}),
+            load_gain=float(y.get("load_sharing", {}).get("gain", 0.0)),
+            load_max_offset=float(y.get("load_sharing", {}).get("max_offset", 0.0)),
+            load_min_fraction=float(y.get("load_sharing", {}).get("min_load_fraction", 0.0)),
+            load_relax_time=float(y.get("load_sharing", {}).get("relax_time", 1.0)),
             spring_distance=_positive(y["virtual_spring"], "distance", "virtual_spring"),
             spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),
             spring_max_force=_positive(y["virtual_spring"], "max_force", "virtual_spring"),

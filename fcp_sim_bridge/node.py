@@ -29,30 +29,25 @@ SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything els
 """
 import json
 import math
-import os
 import signal
 import sys
 import time
-from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import rclpy
 import rclpy.logging
 from geometry_msgs.msg import Pose, PoseArray
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Int32MultiArray, String
 
-from fcp_segment import names
+from fcp_segment import names, ros_common
+from fcp_segment.ros_common import LATCHED_QOS, SENSOR_QOS, Param
 from fcp_segment.robot import ConfigError, load_robot
-from fcp_segment.transforms import matrix_to_quat
 
 from . import urdf
 from .anchors import GaitAnchors
@@ -61,22 +56,7 @@ from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_confi
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final /bridge/status to be acknowledged by its readers
 
-SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
-                        durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-@dataclass(frozen=True)
-class Param:
-    name: str
-    kind: type
-    default: object
-    description: str
-    range: Optional[Tuple] = None        # (lo, hi) for numbers
-    choices: Optional[Tuple] = None      # allowed strings
-
-
+PARAM_DESCRIPTION = "The pybullet bridge of fcp_walker (see DESIGN.md)."
 PARAMS = (
     Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
     Param("scenario", str, "", "scenario name (config/scenarios/NAME.yaml) or path; '' = the robot standing on "
@@ -107,56 +87,15 @@ PARAMS = (
 )
 
 
-def _descriptor(p: Param) -> ParameterDescriptor:
-    kinds = {int: ParameterType.PARAMETER_INTEGER, float: ParameterType.PARAMETER_DOUBLE,
-             str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL}
-    d = ParameterDescriptor(type=kinds[p.kind], description=p.description)
-    if p.range and p.kind is int:
-        d.integer_range = [IntegerRange(from_value=int(p.range[0]), to_value=int(p.range[1]), step=1)]
-    elif p.range and p.kind is float:
-        d.floating_point_range = [FloatingPointRange(from_value=float(p.range[0]), to_value=float(p.range[1]),
-                                                     step=0.0)]
-    if p.choices:
-        d.additional_constraints = "one of: " + ", ".join(p.choices)
-    return d
-
-
-def _allowed(p: Param) -> str:
-    if p.range:
-        return f"{p.range[0]} .. {p.range[1]}"
-    if p.choices:
-        return " | ".join(p.choices)
-    return {int: "an integer", float: "a number", str: "a string", bool: "true | false"}[p.kind]
-
-
 def usage() -> str:
-    lines = ["usage: fcp-sim-bridge [--ros-args -p NAME:=VALUE ...]", "",
-             "The pybullet bridge of fcp_walker (see DESIGN.md). Parameters:"]
-    for p in PARAMS:
-        lines.append(f"  {p.name:<18} {p.kind.__name__:<5} default {p.default!r:<14} allowed {_allowed(p)}")
-        lines.append(f"  {'':<18} {p.description}")
-    lines.append("  use_sim_time       must stay false: the bridge publishes /clock")
-    lines.append("Exit codes: 0 done or stopped, 2 bad parameter/configuration, 3 a segment timed out.")
-    return "\n".join(lines)
+    return ros_common.usage("fcp-sim-bridge", PARAM_DESCRIPTION, PARAMS, [
+        "  use_sim_time       must stay false: the bridge publishes /clock",
+        "Exit codes: 0 done or stopped, 2 bad parameter/configuration, 3 a segment timed out."])
 
 
-def _stamp(t_ns: int):
-    """(sec, nanosec) of a sim time in integer nanoseconds."""
-    return divmod(int(t_ns), 10 ** 9)
-
-
-def _pose_msg(T: np.ndarray) -> Pose:
-    """geometry_msgs/Pose of a (4, 4) transform."""
-    return _pq_msg(T[:3, 3], matrix_to_quat(T[:3, :3]))
-
-
-def _pq_msg(pos, quat) -> Pose:
-    """geometry_msgs/Pose of a position (3,) and quaternion (x, y, z, w)."""
-    p = Pose()
-    p.position.x, p.position.y, p.position.z = float(pos[0]), float(pos[1]), float(pos[2])
-    p.orientation.x, p.orientation.y = float(quat[0]), float(quat[1])
-    p.orientation.z, p.orientation.w = float(quat[2]), float(quat[3])
-    return p
+_stamp = ros_common.stamp
+_pose_msg = ros_common.pose_msg
+_pq_msg = ros_common.pq_msg
 
 
 class SegmentTimeout(RuntimeError):
@@ -232,28 +171,7 @@ class SimBridge(Node):
 
     # -- parameters ------------------------------------------------------------------------------------------
     def _declare_all(self) -> dict:
-        out = {}
-        for p in PARAMS:
-            try:
-                self.declare_parameter(p.name, p.default, _descriptor(p))
-            except InvalidParameterValueException:
-                bad = self._parameter_overrides.get(p.name)
-                raise ConfigError(f"parameter {p.name} = {bad.value if bad else '?'} is out of range: allowed "
-                                  f"{_allowed(p)}") from None
-            except InvalidParameterTypeException:
-                bad = self._parameter_overrides.get(p.name)
-                raise ConfigError(f"parameter {p.name} = {bad.value if bad else '?'!r} has the wrong type: "
-                                  f"expected {_allowed(p)} ({p.kind.__name__})") from None
-            v = self.get_parameter(p.name).value
-            if p.choices and v not in p.choices:
-                raise ConfigError(f"parameter {p.name} = {v!r} is not allowed: allowed {_allowed(p)}")
-            out[p.name] = v
-        known = set(self._parameters)
-        unknown = sorted(set(self._parameter_overrides) - known)
-        if unknown:
-            raise ConfigError(f"unknown parameter(s) {', '.join(unknown)}; known: "
-                              f"{', '.join(p.name for p in PARAMS)}")
-        return out
+        return ros_common.declare_all(self, PARAMS)
 
     # -- topics ----------------------------------------------------------------------------------------------
     def _make_topics(self) -> None:

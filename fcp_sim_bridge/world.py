@@ -341,6 +341,9 @@ class World:
             for side in names.LEGS:
                 uid, j = self._tibia[(s, side)]
                 p.changeDynamics(uid, j, lateralFriction=r.foot_friction, frictionAnchor=1)
+                if r.foot_pad_stiffness > 0:
+                    p.changeDynamics(uid, j, contactStiffness=r.foot_pad_stiffness,
+                                     contactDamping=r.foot_pad_damping)
         for uid in self.uids:
             for j in range(-1, p.getNumJoints(uid)):
                 p.changeDynamics(uid, j, jointDamping=0.0)

@@ -1,0 +1,378 @@
+"""fcp-segment: the rclpy shell around one SegmentController (one OS process per segment).
+
+Subscriptions, and nothing else (DESIGN.md section 2): its own /segN/joint_states, /segN/foot_contacts, the
+head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
+the neighbours' /segM/frames and /segM/gait for M in s-2 .. s+1. Publications: /segN/joint_commands (stamp = the
+tick it answers), /segN/frames, /segN/gait.
+
+Lockstep: the answer to tick k is computed once the segment holds its own sensors of tick k and every existing
+neighbour's frames and gait of tick k-1; results are then the same run to run.
+"""
+import sys
+import time
+from typing import Dict, Optional
+
+import numpy as np
+import rclpy
+import rclpy.logging
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Int32MultiArray, MultiArrayDimension
+
+from . import names, ros_common
+from .controller import NeighbourMsg, SegmentController, SegmentInputs
+from .robot import ConfigError, load_robot
+from .ros_common import LATCHED_QOS, SENSOR_QOS, Param, pose_to_matrix, stamp, stamp_ns
+from .trajectory import Trajectory
+
+EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
+
+PARAMS = (
+    Param("segment_index", int, 1, "this segment s (1 = head, num_segments = tail)", (1, names.MAX_SEGMENTS)),
+    Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
+    Param("u0", list, [], "u(n, 0) of every segment n = 1..S (eq. 16; plan data from the planner)", (-1e4, 1e4)),
+    Param("u_end", float, 0.0, "u at the end of f (the scenario's u_end); 0 = its sampled length", (0.0, 1e4)),
+    Param("du", float, 0.03, "delta_u of eq. 16 [m of u per s of sim time]", (0.0, 0.2)),
+    Param("initial_cp", tuple, [0, 0], "1-based CP indices under the [right, left] foot at t = 0", (1, 100000)),
+    Param("intersegment", str, "active", "intersegment joints 'active' (the paper) or 'passive' (motors off at "
+          "the bridge; the targets are still published)", choices=("active", "passive")),
+    Param("control_dt", float, 5.0 / 240.0, "control tick [s] (the bridge's)", (1e-3, 0.2)),
+    Param("lockstep", bool, True, "answer tick k only with the neighbours' messages of tick k-1"),
+    Param("neighbour_timeout", float, 10.0, "wall time [s] to wait for a neighbour's message of the previous "
+          "tick before giving up with an error", (0.01, 3600.0)),
+    Param("plan_timeout", float, 60.0, "wall time [s] to wait for the latched plan topics and the neighbours' "
+          "connections", (0.1, 3600.0)),
+    Param("latency_compensation", bool, True, "carry one-tick-old neighbour frames along the desired motion"),
+    Param("robot_file", str, "", "robot description YAML; '' = config/robot.yaml"),
+)
+SUMMARY = "One segment of the fcp_walker robot: the FCP automaton of its two legs and its intersegment joint."
+
+
+class NeighbourTimeout(RuntimeError):
+    pass
+
+
+def _gait_tick(msg: Int32MultiArray) -> Optional[int]:
+    dims = msg.layout.dim
+    if len(dims) and dims[0].label == names.GAIT_TICK_LABEL:
+        return int(dims[0].size)
+    return None
+
+
+def _index_from_args(argv) -> int:
+    """segment_index from `-p segment_index:=N` (to name the node segN before parameters exist); 1 if absent."""
+    for a in argv:
+        if a.startswith("segment_index:="):
+            try:
+                return int(a.split(":=", 1)[1])
+            except ValueError:
+                return 1
+    return 1
+
+
+class SegmentNode(Node):
+    """Node `segS`: one SegmentController between its topics. Raises ConfigError naming a bad parameter."""
+
+    def __init__(self, s_hint: int = 1, **kwargs):
+        super().__init__(names.node_name(max(1, s_hint)), **kwargs)
+        pv = ros_common.declare_all(self, PARAMS)
+        if not self.get_parameter("use_sim_time").value:
+            raise ConfigError("use_sim_time must be true: segments run on the bridge's /clock")
+        self.S, self.s = pv["num_segments"], pv["segment_index"]
+        if not (1 <= self.s <= self.S):
+            raise ConfigError(f"parameter segment_index = {self.s} is out of range: allowed 1 .. {self.S} "
+                              f"(num_segments)")
+        if len(pv["u0"]) != self.S:
+            raise ConfigError(f"parameter u0 has {len(pv['u0'])} values: it needs num_segments = {self.S} "
+                              f"(u(n, 0) of every segment)")
+        if len(pv["initial_cp"]) != 2 or min(pv["initial_cp"]) < 1:
+            raise ConfigError(f"parameter initial_cp = {pv['initial_cp']}: needs [right, left] CP indices >= 1")
+        self.pv = pv
+        self.robot = load_robot(pv["robot_file"] or None, segments=self.S)
+        self.dt_ns = int(round(pv["control_dt"] * 1e9))
+        self.lockstep = pv["lockstep"]
+        self.neighbours = [n for n in (self.s - 2, self.s - 1, self.s + 1) if 1 <= n <= self.S]
+        self.ctrl: Optional[SegmentController] = None
+        self._plan_cps: Optional[PoseArray] = None
+        self._plan_traj: Optional[Path] = None
+        # buffers, by tick
+        self._joints: Dict[int, JointState] = {}
+        self._contacts: Dict[int, JointState] = {}
+        self._imu: Dict[int, Imu] = {}
+        self._perception: Dict[int, PoseArray] = {}
+        self._frames: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
+        self._gait: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
+        self._latest_nb: Dict[int, NeighbourMsg] = {}
+        self._next_tick = 0
+        self._waiting_since: Optional[float] = None
+        self._stop_signal = None
+        self.error: Optional[str] = None
+        self.ticks_done = 0
+        self._make_topics()
+        self.get_logger().info(
+            f"segment {self.s}/{self.S}: u(s,0) = {pv['u0'][self.s - 1]:.3f} m, du = {pv['du']} m/s, initial CPs "
+            f"R C_{pv['initial_cp'][0]} L C_{pv['initial_cp'][1]}, intersegment {pv['intersegment']}, "
+            f"{'lockstep' if self.lockstep else 'real time'}, neighbours {self.neighbours}")
+
+    # -- topics ----------------------------------------------------------------------------------------------
+    def _make_topics(self):
+        s = self.s
+        sub = self.create_subscription
+        self.subs = [
+            sub(PoseArray, names.PLAN_CONTACT_POINTS, self._on_plan_cps, LATCHED_QOS),
+            sub(Path, names.PLAN_TRAJECTORY, self._on_plan_traj, LATCHED_QOS),
+            sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m), SENSOR_QOS),
+        ]
+        if s == 1:
+            self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m), SENSOR_QOS))
+        if s <= 2:
+            self.subs.append(sub(PoseArray, names.perception(s), lambda m: self._store(self._perception, m),
+                                 SENSOR_QOS))
+        for n in self.neighbours:
+            self.subs.append(sub(PoseArray, names.frames(n), lambda m, n=n: self._on_frames(n, m), SENSOR_QOS))
+            self.subs.append(sub(Int32MultiArray, names.gait(n), lambda m, n=n: self._on_gait(n, m), SENSOR_QOS))
+        self.pub_frames = self.create_publisher(PoseArray, names.frames(s), SENSOR_QOS)
+        self.pub_gait = self.create_publisher(Int32MultiArray, names.gait(s), SENSOR_QOS)
+        self.joint_names = names.segment_joint_names(s)
+        # the segments that listen to this one: those that have s among their neighbours s-2 .. s+1
+        self.listeners = [n for n in (s + 2, s + 1, s - 1) if 1 <= n <= self.S]
+        self.sub_frames = {n: sb for n, sb in zip(self.neighbours, self.subs[-2 * len(self.neighbours)::2])}
+        self.pub_cmd = None        # created once the neighbours are connected: the bridge waits for it
+
+    def _connect(self) -> bool:
+        """Before tick 0: once every neighbour link is matched both ways, open the bridge link (the joint
+        commands publisher and the joint states subscription) that the bridge waits for."""
+        if self.pub_cmd is not None:
+            return True
+        if self.ctrl is None:
+            return False
+        nb_ok = all(sub.get_publisher_count() >= 1 for sub in self.subs[-2 * len(self.neighbours):]) \
+            if self.neighbours else True
+        out_ok = (self.pub_frames.get_subscription_count() >= len(self.listeners)
+                  and self.pub_gait.get_subscription_count() >= len(self.listeners))
+        if not (nb_ok and out_ok):
+            return False
+        self.subs.append(self.create_subscription(JointState, names.joint_states(self.s),
+                                                  lambda m: self._store(self._joints, m), SENSOR_QOS))
+        self.pub_cmd = self.create_publisher(JointState, names.joint_commands(self.s), SENSOR_QOS)
+        self.get_logger().info(f"neighbours {self.neighbours} connected; ready for the bridge")
+        return True
+
+    def _tick_of(self, header) -> int:
+        return int(round(stamp_ns(header) / self.dt_ns))
+
+    def _store(self, buf: dict, msg) -> None:
+        buf[self._tick_of(msg.header)] = msg
+
+    def _on_frames(self, n: int, msg: PoseArray) -> None:
+        if len(msg.poses) != 3:
+            self.get_logger().warning(f"{names.frames(n)}: expected 3 poses, got {len(msg.poses)}; ignored")
+            return
+        self._frames[n][self._tick_of(msg.header)] = np.array([pose_to_matrix(p) for p in msg.poses])
+
+    def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
+        tick = _gait_tick(msg)
+        if tick is None or len(msg.data) != 4:
+            self.get_logger().warning(f"{names.gait(n)}: expected [mode_R, cp_R, mode_L, cp_L] with a tick; ignored")
+            return
+        self._gait[n][tick] = np.array(msg.data, dtype=int)
+
+    def _on_plan_cps(self, msg: PoseArray) -> None:
+        self._plan_cps = msg
+        self._build_controller()
+
+    def _on_plan_traj(self, msg: Path) -> None:
+        self._plan_traj = msg
+        self._build_controller()
+
+    def _build_controller(self) -> None:
+        if self.ctrl is not None or self._plan_cps is None or self._plan_traj is None:
+            return
+        frames = np.array([pose_to_matrix(p) for p in self._plan_cps.poses])
+        pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in self._plan_traj.poses])
+        tan = np.array([pose_to_matrix(p.pose)[:3, 0] for p in self._plan_traj.poses])
+        # u is the horizontal arc length of f, sampled uniformly from 0 to u_end
+        u_end = self.pv["u_end"] or float(np.sum(np.linalg.norm(np.diff(pos[:, :2], axis=0), axis=1)))
+        traj = Trajectory(u_end, pos, tan)
+        pv = self.pv
+        self.ctrl = SegmentController(self.robot, self.s, traj, frames, pv["u0"][self.s - 1], pv["du"],
+                                      pv["initial_cp"], intersegment=pv["intersegment"], u0_all=pv["u0"],
+                                      latency_compensation=pv["latency_compensation"],
+                                      control_dt=pv["control_dt"])
+        self.get_logger().info(f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m")
+
+    # -- the control step ------------------------------------------------------------------------------------
+    def _ready(self, k: int) -> bool:
+        if self.ctrl is None or k not in self._joints or k not in self._contacts:
+            return False
+        if self.s == 1 and k not in self._imu:
+            return False
+        if self.s <= 2 and k not in self._perception:
+            return False
+        if self.lockstep and k > 0:
+            return all((k - 1) in self._frames[n] and (k - 1) in self._gait[n] for n in self.neighbours)
+        return True
+
+    def poll(self) -> None:
+        """Answer every tick whose inputs are complete (lockstep) or the newest one (real time)."""
+        if not self.lockstep and self._joints:
+            newest = max(self._joints)
+            if newest >= self._next_tick:
+                self._next_tick = newest
+        while self._ready(self._next_tick):
+            self._answer(self._next_tick)
+            self._next_tick += 1
+            self._waiting_since = None
+        if self._joints and max(self._joints) >= self._next_tick and self.lockstep:
+            now = time.monotonic()
+            if self._waiting_since is None:
+                self._waiting_since = now
+            elif now - self._waiting_since > self.pv["neighbour_timeout"]:
+                k = self._next_tick
+                missing = [f"seg{n}" for n in self.neighbours
+                           if (k - 1) not in self._frames[n] or (k - 1) not in self._gait[n]]
+                what = f"neighbour(s) {', '.join(missing)} sent no frames/gait for tick {k - 1}" if missing else \
+                    f"own sensors of tick {k} incomplete"
+                raise NeighbourTimeout(f"segment {self.s}: {what} within neighbour_timeout = "
+                                       f"{self.pv['neighbour_timeout']} s")
+
+    def _neighbour_inputs(self, k: int) -> Dict[int, NeighbourMsg]:
+        out = {}
+        for n in self.neighbours:
+            if self.lockstep:
+                if k > 0:
+                    out[n] = NeighbourMsg(t=(k - 1) * self.dt_ns * 1e-9, frames=self._frames[n][k - 1],
+                                          gait=self._gait[n][k - 1])
+            else:
+                tf = [t for t in self._frames[n] if t < k]
+                tg = [t for t in self._gait[n] if t < k]
+                if tf and tg:
+                    t = min(max(tf), max(tg))
+                    if t in self._frames[n] and t in self._gait[n]:
+                        out[n] = NeighbourMsg(t=t * self.dt_ns * 1e-9, frames=self._frames[n][t],
+                                              gait=self._gait[n][t])
+        return out
+
+    def _answer(self, k: int) -> None:
+        js = self._joints[k]
+        order = {n: i for i, n in enumerate(js.name)}
+        try:
+            q = np.array([js.position[order[n]] for n in self.joint_names])
+        except KeyError as e:
+            raise ConfigError(f"{names.joint_states(self.s)} lacks joint {e}") from None
+        c = self._contacts[k]
+        force = np.array([c.effort[0], c.effort[1]]) if len(c.effort) >= 2 else np.zeros(2)
+        imu = None
+        if self.s == 1:
+            o = self._imu[k].orientation
+            imu = np.array([o.x, o.y, o.z, o.w])
+        perception = None
+        if self.s <= 2:
+            perception = np.array([[p.position.x, p.position.y, p.position.z] for p in self._perception[k].poses])
+            if len(perception) == 0:
+                perception = None
+        inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
+                            perception=perception, neighbours=self._neighbour_inputs(k))
+        out = self.ctrl.step(inp)
+        for side, old, new, cp in out.info["transitions"]:
+            self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
+        sec, nsec = stamp(k * self.dt_ns)
+        gait = Int32MultiArray()
+        gait.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=k, stride=0)]
+        gait.data = [int(v) for v in out.gait]
+        self.pub_gait.publish(gait)
+        fr = PoseArray()
+        fr.header.stamp.sec, fr.header.stamp.nanosec = sec, nsec
+        fr.header.frame_id = names.body_frame(self.s)
+        fr.poses = [ros_common.pose_msg(T) for T in out.frames]
+        self.pub_frames.publish(fr)
+        cmd = JointState()
+        cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nsec
+        cmd.header.frame_id = names.body_frame(self.s)
+        cmd.name = self.joint_names
+        cmd.position = [float(v) for v in out.q_target]
+        self.pub_cmd.publish(cmd)
+        self.ticks_done += 1
+        # forget what is no longer needed
+        for buf in (self._joints, self._contacts, self._imu, self._perception):
+            for t in [t for t in buf if t <= k]:
+                del buf[t]
+        for n in self.neighbours:
+            for buf in (self._frames[n], self._gait[n]):
+                for t in [t for t in buf if t < k]:
+                    del buf[t]
+
+    def request_stop(self, signum) -> None:
+        self._stop_signal = signum
+
+    def run(self, executor) -> int:
+        try:
+            while self._stop_signal is None:
+                executor.spin_once(timeout_sec=0.05)
+                if self._connect():
+                    self.poll()
+                if self.pub_cmd is None and self._plan_wait_expired():
+                    what = (f"no plan on {names.PLAN_CONTACT_POINTS} / {names.PLAN_TRAJECTORY}" if self.ctrl is None
+                            else f"neighbours {self.neighbours} not connected")
+                    raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "
+                                           f"{self.pv['plan_timeout']} s")
+        except NeighbourTimeout as e:
+            self.error = str(e)
+            self.get_logger().error(self.error)
+            return EXIT_TIMEOUT
+        self.get_logger().info(f"stopped after {self.ticks_done} ticks"
+                               + (f" ({self.ctrl.missing_cp_lookups} CP look-ups missed)" if self.ctrl else ""))
+        return EXIT_OK
+
+    def _plan_wait_expired(self) -> bool:
+        if not hasattr(self, "_t_start"):
+            self._t_start = time.monotonic()
+        return time.monotonic() - self._t_start > self.pv["plan_timeout"]
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    from rclpy.utilities import remove_ros_args
+    rest = remove_ros_args(args=argv)[1:]
+    if any(a in ("-h", "--help") for a in rest):
+        print(ros_common.usage("fcp-segment", SUMMARY, PARAMS, [
+            "  use_sim_time       must be true (segments follow the bridge's /clock)",
+            "Exit codes: 0 stopped, 2 bad parameter, 3 a neighbour or the plan timed out."]))
+        return EXIT_OK
+    if rest:
+        print(f"fcp-segment: unknown argument(s) {' '.join(rest)}; parameters are given as "
+              f"--ros-args -p NAME:=VALUE (see --help)", file=sys.stderr)
+        return EXIT_CONFIG
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = EXIT_ERROR
+    try:
+        try:
+            node = SegmentNode(_index_from_args(argv))
+        except ConfigError as e:
+            rclpy.logging.get_logger("fcp_segment").error(f"fcp-segment: {e}")
+            return EXIT_CONFIG
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        ros_common.install_stop_handlers(node.request_stop)
+        executor.add_node(node)
+        try:
+            code = node.run(executor)
+        except ConfigError as e:
+            node.get_logger().error(str(e))
+            code = EXIT_CONFIG
+        executor.remove_node(node)
+        executor.shutdown()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
