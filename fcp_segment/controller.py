@@ -196,27 +196,23 @@ class SegmentController:
                 self._press[side] = 0.0
             if tr is not None:
                 info["transitions"].append((side, tr[0], tr[1], leg.cp if leg.mode == STANCE else leg.last_cp))
-        # Stance legs first. The desired body B_s* comes from the CP frame of the stance leg on the foremost CP
-        # (eq. 8-29, 18); every stance foot is then commanded where it stands seen from B_s*, i.e. eq. 18 for
-        # each CP with one desired body, so the two legs of a segment never pull against each other.
+        # Stance legs first: eq. 18 for each stance leg in its own CP frame (the desired body B_s* computed in
+        # Sigma_{C_i}, eq. 17-29). With `one_body` every stance foot instead follows the desired body of the
+        # stance leg on the foremost CP (kept for experiments; see README).
         x_t = {}
-        for side in sorted((sd for sd in SIDES if self.legs[sd].mode == STANCE),
-                           key=lambda sd: -self.legs[sd].cp):
+        order = sorted((sd for sd in SIDES if self.legs[sd].mode == STANCE), key=lambda sd: -self.legs[sd].cp)
+        for side in order:
             x4, st = self._stance_target(side, self.legs[side].cp, feet, T_nb, inp, u, beta, gamma, e_G)
             if st is not None:
                 stance[side] = st
-                break
-        T_bstar_b = None
-        if stance:
-            st = next(iter(stance.values()))
-            T_bstar_b = homogeneous(st["R_bstar_c"], st["x4"]) @ invert(homogeneous(st["R_b_c"], st["p_i"]))
-        for side in SIDES:
-            if self.legs[side].mode != STANCE:
-                continue
-            if T_bstar_b is not None:
+            if self.robot.gait.one_body and stance and st is None or (self.robot.gait.one_body and stance
+                                                                     and side != next(iter(stance))):
+                first = stance[next(iter(stance))]
+                T_bstar_b = homogeneous(first["R_bstar_c"], first["x4"]) @ invert(
+                    homogeneous(first["R_b_c"], first["p_i"]))
                 p_cp = self._cp_position(self.legs[side].cp, feet, T_nb, inp)
                 x4 = apply(T_bstar_b, p_cp if p_cp is not None else feet[side])
-            else:
+            if x4 is None:
                 x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
             self._last_x4[side] = x4
             x_t[side] = x4 - np.array([0.0, 0.0, self._load_sharing(side, inp)])

@@ -45,6 +45,7 @@ class GaitParams:
     landing_zone: float
     landing_speed: float
     level_roll: bool = True
+    one_body: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,7 +158,7 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
             reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
             gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
-                            **{k: (bool(v) if k == "level_roll" else float(v))
+                            **{k: (bool(v) if k in ("level_roll", "one_body") else float(v))
                                for k, v in y["gait"].items() if k != "p_up"}),
             load_gain=float(y.get("load_sharing", {}).get("gain", 0.0)),
             load_max_offset=float(y.get("load_sharing", {}).get("max_offset", 0.0)),
