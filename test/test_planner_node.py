@@ -1,0 +1,165 @@
+"""fcp-planner: what it publishes equals make_plan, latched; bad scenarios and impossible plans exit 2 naming the
+file, the CPs and the assumption; SIGINT/SIGTERM exit 0. Real processes on the test's own ROS domain."""
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+from fcp_planner.node import contact_points_msg, initial_u_msg, load_plan, trajectory_msg
+from fcp_segment import names
+from fcp_segment.ros_common import LATCHED_QOS
+from fcp_segment.transforms import quat_to_matrix
+
+PLANNER = ["-m", "fcp_planner.node", "--ros-args"]
+
+
+def _quat(p):
+    return (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+
+
+def _pos(p):
+    return np.array([p.position.x, p.position.y, p.position.z])
+
+
+def check_against_plan(plan, cps: PoseArray, traj: Path, u0: Float64MultiArray) -> None:
+    assert cps.header.frame_id == names.WORLD_FRAME
+    assert len(cps.poses) == len(plan.cps)
+    for i, p in enumerate(cps.poses):
+        np.testing.assert_allclose(_pos(p), plan.cps[i], atol=1e-12)
+        np.testing.assert_allclose(quat_to_matrix(_quat(p)), plan.cp_frames[i][:3, :3], atol=1e-9)
+    assert traj.header.frame_id == names.WORLD_FRAME
+    tr = plan.trajectory
+    assert len(traj.poses) == len(tr.positions)
+    for k, ps in enumerate(traj.poses):
+        assert ps.header.frame_id == names.WORLD_FRAME
+        np.testing.assert_allclose(_pos(ps.pose), tr.positions[k], atol=1e-12)
+        R = quat_to_matrix(_quat(ps.pose))
+        np.testing.assert_allclose(R[:, 0], tr.tangents[k], atol=1e-9)       # x axis = tangent
+        assert abs(R[2, 1]) < 1e-9                                          # y axis horizontal
+    np.testing.assert_allclose(u0.data, plan.u0, atol=0)
+    assert u0.layout.dim[0].size == plan.segments
+
+
+@pytest.mark.parametrize("scenario,S", [("straight", 3), ("flat_curve", 5), ("stairs", 4)])
+def test_messages_are_the_plan(scenario, S):
+    plan = load_plan(scenario, S)
+    check_against_plan(plan, contact_points_msg(plan), trajectory_msg(plan), initial_u_msg(plan))
+    # the trajectory's samples are uniform in u from 0 to u_end
+    assert plan.trajectory.u_grid[0] == 0.0 and plan.trajectory.u_grid[-1] == pytest.approx(plan.scenario.u_end)
+
+
+class _Listener:
+    def __init__(self, env):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=int(env["ROS_DOMAIN_ID"]),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("planner_probe", context=self.ctx)
+        self.got = {}
+        for topic, kind in ((names.PLAN_CONTACT_POINTS, PoseArray), (names.PLAN_TRAJECTORY, Path),
+                            (names.PLAN_INITIAL_U, Float64MultiArray)):
+            self.node.create_subscription(kind, topic, lambda m, t=topic: self.got.setdefault(t, m), LATCHED_QOS)
+        from rclpy.executors import SingleThreadedExecutor
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+
+    def wait(self, n: int, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while len(self.got) < n and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.05)
+        return len(self.got) >= n
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_planner_publishes_the_plan_latched(ros_env, spawn, python, monkeypatch, sig):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    S = 4
+    proc = spawn([python] + PLANNER + ["-p", "scenario:=flat_curve", "-p", f"num_segments:={S}",
+                                       "-p", "use_sim_time:=true"], env=ros_env)
+    plan = load_plan("flat_curve", S)
+    # subscribe late (after the planner has published): latched data must still arrive
+    time.sleep(3.0)
+    lis = _Listener(ros_env)
+    try:
+        assert lis.wait(3, 30.0), f"got only {sorted(lis.got)}; planner stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        check_against_plan(plan, lis.got[names.PLAN_CONTACT_POINTS], lis.got[names.PLAN_TRAJECTORY],
+                           lis.got[names.PLAN_INITIAL_U])
+        for topic in (names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY, names.PLAN_INITIAL_U):
+            infos = lis.node.get_publishers_info_by_topic(topic)
+            assert [i.node_name for i in infos] == ["planner"]
+            assert infos[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            assert infos[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    finally:
+        lis.close()
+    assert proc.poll() is None, "the planner must stay up (latched data lives with its publisher)"
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=15)
+    assert proc.returncode == 0, err
+    assert "stopped by signal" in err
+
+
+IMPOSSIBLE = {
+    # CPs 0.9 m beside f: out of every leg's reachable area
+    "wide.yaml": ("name: wide\nterrain: {type: flat}\npath:\n  - straight: 1.2\nu_end: 1.2\ndu: 0.04\n"
+                  "cp_lateral: 0.9\n",
+                  ["wide.yaml", "plan refused", "C_1", "reachable area", "assumptions 1 and 3"]),
+    # hand-listed CPs all on one line: eq. 8-10 undefined (assumption 4)
+    "collinear.yaml": ("name: collinear\nterrain: {type: flat}\npath:\n  - straight: 1.2\nu_end: 1.2\ndu: 0.04\n"
+                       "contact_points: [" + ", ".join(f"[{-1.0 + 0.2 * k:.1f}, 0.32]" for k in range(10)) + "]\n",
+                       ["collinear.yaml", "plan refused", "C_1, C_2, C_3", "assumption 4"]),
+    # not YAML
+    "broken.yaml": ("name: broken\npath: [straight: 1.2\n", ["broken.yaml", "not valid YAML", "line"]),
+    # a key the scenario format does not have
+    "typo.yaml": ("name: typo\npath:\n  - straight: 1.2\nu_end: 1.2\ndu: 0.04\ncp_lateal: 0.3\n",
+                  ["typo.yaml", "unknown keys", "cp_lateal"]),
+    # u_end beyond the path
+    "short.yaml": ("name: short\npath:\n  - straight: 1.0\nu_end: 2.0\ndu: 0.04\n",
+                   ["short.yaml", "u_end = 2.0", "longer than its path"]),
+}
+
+
+def test_bad_scenarios_and_impossible_plans_exit_2(ros_env, python, tmp_path):
+    cases = []
+    for fname, (text, expect) in IMPOSSIBLE.items():
+        path = tmp_path / fname
+        path.write_text(text)
+        cases.append((["-p", f"scenario:={path}", "-p", "num_segments:=3"], expect))
+    cases += [
+        (["-p", "scenario:=no_such_scenario", "-p", "num_segments:=3"],
+         ["no_such_scenario", "no file", "available: flat_curve, stairs, straight"]),
+        (["-p", "scenario:=straight", "-p", "num_segments:=99"], ["num_segments = 99", "out of range", "3 .. 40"]),
+        (["-p", "scenario:=straight", "-p", "num_segments:=three"], ["num_segments", "wrong type"]),
+        (["-p", "scenario:=straight", "-p", "segments:=3"], ["unknown parameter", "segments"]),
+    ]
+    procs = [(subprocess.Popen([python] + PLANNER + args, env=ros_env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True), expect) for args, expect in cases]
+    for p, expect in procs:
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 2, (expect, out, err)
+        for text in expect:
+            assert text in err, (text, err)
+    # bad command-line arguments outside --ros-args
+    r = subprocess.run([python, "-m", "fcp_planner.node", "--scenario", "straight"], env=ros_env,
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "unknown argument" in r.stderr
+
+
+def test_help_lists_the_parameters(python, ros_env):
+    r = subprocess.run([python, "-m", "fcp_planner.node", "--help"], env=ros_env, capture_output=True, text=True,
+                       timeout=30)
+    assert r.returncode == 0
+    for word in ("scenario", "num_segments", "robot_file", "3 .. 40", names.PLAN_INITIAL_U):
+        assert word in r.stdout
