@@ -71,11 +71,6 @@ gait:
   landing_zone: 0.02           # the last part of mode 3, from this height above the CP down, is slow ...
   landing_speed: 0.1           # ... at this foot target speed [m/s] (a soft touch-down for a stiff servo)
   level_roll: true             # segments s >= 2 level their desired roll on the CP frames' vertical (see README)
-load_sharing:                  # stance legs: x_4* of eq. 18 is moved along the body's -z by an offset that grows
-  gain: 0.0                    # [m/(N s)] while the foot carries less than min_load_fraction of the segment's
-  min_load_fraction: 0.15      # weight, and relaxes back to 0 over relax_time [s]: no stance foot hangs unloaded
-  relax_time: 1.0              # (own foot force sensor only)
-  max_offset: 0.015            # [m]
 virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
   distance: 0.03
   stiffness: 30000.0

@@ -81,7 +81,6 @@ class SegmentController:
         self.n_joints = len(names.segment_joint_names(s))
         self._last_targets: Optional[np.ndarray] = None
         self._last_x4 = {side: None for side in SIDES}
-        self._press = {side: 0.0 for side in SIDES}     # load-sharing offset of each stance leg [m]
         self._last_cp_pos = {side: None for side in SIDES}
         self._last_joint = None
         self.missing_cp_lookups = 0
@@ -192,30 +191,21 @@ class SegmentController:
                     # the tail: a virtual rear foot one pitch behind would now reach this CP
                     ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
             tr = step_automaton(leg, ev, inp.t, foot)
-            if tr is not None and leg.mode != STANCE:
-                self._press[side] = 0.0
             if tr is not None:
                 info["transitions"].append((side, tr[0], tr[1], leg.cp if leg.mode == STANCE else leg.last_cp))
         # Stance legs first: eq. 18 for each stance leg in its own CP frame (the desired body B_s* computed in
-        # Sigma_{C_i}, eq. 17-29). With `one_body` every stance foot instead follows the desired body of the
-        # stance leg on the foremost CP (kept for experiments; see README).
+        # Sigma_{C_i}, eq. 17-29). When C_{i+1}, C_{i+2} are not known this tick the leg holds its last target.
         x_t = {}
-        order = sorted((sd for sd in SIDES if self.legs[sd].mode == STANCE), key=lambda sd: -self.legs[sd].cp)
-        for side in order:
+        for side in SIDES:
+            if self.legs[side].mode != STANCE:
+                continue
             x4, st = self._stance_target(side, self.legs[side].cp, feet, T_nb, inp, u, beta, gamma, e_G)
             if st is not None:
                 stance[side] = st
-            if self.robot.gait.one_body and stance and st is None or (self.robot.gait.one_body and stance
-                                                                     and side != next(iter(stance))):
-                first = stance[next(iter(stance))]
-                T_bstar_b = homogeneous(first["R_bstar_c"], first["x4"]) @ invert(
-                    homogeneous(first["R_b_c"], first["p_i"]))
-                p_cp = self._cp_position(self.legs[side].cp, feet, T_nb, inp)
-                x4 = apply(T_bstar_b, p_cp if p_cp is not None else feet[side])
             if x4 is None:
                 x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
             self._last_x4[side] = x4
-            x_t[side] = x4 - np.array([0.0, 0.0, self._load_sharing(side, inp)])
+            x_t[side] = x4
         # The mode-3 target below is a world-fixed point seen in the present body frame; the command acts while
         # the body moves on by one tick, so (latency compensation) it is carried along the body's desired
         # motion over the tick, like the neighbours' stale frames.
@@ -257,21 +247,6 @@ class SegmentController:
         gait = np.array([self.legs["R"].mode, self.legs["R"].published_cp(),
                          self.legs["L"].mode, self.legs["L"].published_cp()], dtype=np.int32)
         return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, info=info)
-
-    def _load_sharing(self, side, inp: SegmentInputs) -> float:
-        """Offset [m] along -z of Sigma_{B_s} added to a stance foot's x_4*: it grows while the foot carries less
-        than `min_load_fraction` of the segment's weight and relaxes back to 0 otherwise, so that no stance foot
-        hangs unloaded in the air (stiff position servos on a rigid chain are statically indeterminate). Own
-        sensors only."""
-        r = self.robot
-        if r.load_gain <= 0:
-            return 0.0
-        f_min = r.load_min_fraction * r.segment_mass(self.s) * 9.81
-        f = float(inp.foot_force[SIDES.index(side)])
-        d = self._press[side] + r.load_gain * max(0.0, f_min - f) * self.control_dt
-        d -= d * min(1.0, self.control_dt / r.load_relax_time)
-        self._press[side] = float(np.clip(d, 0.0, r.load_max_offset))
-        return self._press[side]
 
     def _stance_target(self, side, i, feet, T_nb, inp, u, beta, gamma, e_G):
         """Mode 4 target x_4* (eq. 18) for the leg standing on C_i, or (None, None) when C_{i+1}, C_{i+2} are

@@ -45,7 +45,6 @@ class GaitParams:
     landing_zone: float
     landing_speed: float
     level_roll: bool = True
-    one_body: bool = False
 
 
 @dataclass(frozen=True)
@@ -71,10 +70,6 @@ class Robot:
     foot_lateral: float
     reach: Reach
     gait: GaitParams
-    load_gain: float
-    load_max_offset: float
-    load_min_fraction: float
-    load_relax_time: float
     spring_distance: float
     spring_stiffness: float
     spring_max_force: float
@@ -158,12 +153,8 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
             reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
             gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
-                            **{k: (bool(v) if k in ("level_roll", "one_body") else float(v))
+                            **{k: (bool(v) if k == "level_roll" else float(v))
                                for k, v in y["gait"].items() if k != "p_up"}),
-            load_gain=float(y.get("load_sharing", {}).get("gain", 0.0)),
-            load_max_offset=float(y.get("load_sharing", {}).get("max_offset", 0.0)),
-            load_min_fraction=float(y.get("load_sharing", {}).get("min_load_fraction", 0.0)),
-            load_relax_time=float(y.get("load_sharing", {}).get("relax_time", 1.0)),
             spring_distance=_positive(y["virtual_spring"], "distance", "virtual_spring"),
             spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),
             spring_max_force=_positive(y["virtual_spring"], "max_force", "virtual_spring"),
