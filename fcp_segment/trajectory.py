@@ -34,6 +34,14 @@ class Trajectory:
     # -- eq. 14 ----------------------------------------------------------------------------------------
     def position(self, u) -> np.ndarray:
         """eq. 14: ^G f(u), (3,) for a scalar u or (n, 3) for an array."""
+        if np.ndim(u) == 0 and 0.0 <= u <= self.u_end:
+            # scalar fast path (the controller's): one Hermite segment
+            h = self.du_grid
+            k = min(int(u / h), len(self.u_grid) - 2)
+            s = (u - self.u_grid[k]) / h
+            s2, s3 = s * s, s * s * s
+            return ((2 * s3 - 3 * s2 + 1) * self.positions[k] + (s3 - 2 * s2 + s) * h * self._deriv[k]
+                    + (-2 * s3 + 3 * s2) * self.positions[k + 1] + (s3 - s2) * h * self._deriv[k + 1])
         u = np.asarray(u, dtype=float)
         scalar = u.ndim == 0
         u = np.atleast_1d(u)
@@ -86,8 +94,16 @@ class Trajectory:
 
     # -- desired body poses ----------------------------------------------------------------------------
     def body_pose(self, u: float) -> np.ndarray:
-        """(4, 4) ^G T of a body placed on f at u: centre f(u), x along the tangent, y horizontal (no roll)."""
-        return homogeneous(body_rotation(self.tangent(u)), self.position(u))
+        """(4, 4) ^G T of a body placed on f at u: centre f(u), x along the tangent, y horizontal (no roll).
+        The last few answers are cached: a controller asks for the same u several times a tick."""
+        u = float(u)
+        cache = self.__dict__.setdefault("_pose_cache", {})
+        T = cache.get(u)
+        if T is None:
+            if len(cache) > 64:
+                cache.clear()
+            T = cache[u] = homogeneous(body_rotation(self.tangent(u)), self.position(u))
+        return T
 
     def body_motion(self, u_from: float, u_to: float) -> np.ndarray:
         """(4, 4) ^{B(u_to)}T_{B(u_from)}: how a body moving along f from u_from to u_to sees its old frame;
@@ -136,12 +152,15 @@ class Trajectory:
 
 
 def body_rotation(tangent) -> np.ndarray:
-    """(3, 3) ^G_B R of a body whose x axis is the tangent (3,) and whose y axis is horizontal (no roll)."""
-    ex = np.asarray(tangent, dtype=float) / np.linalg.norm(tangent)
-    ey = np.cross([0.0, 0.0, 1.0], ex)
-    ey /= np.linalg.norm(ey)
-    ez = np.cross(ex, ey)
-    return np.column_stack([ex, ey, ez])
+    """(3, 3) ^G_B R of a body whose x axis is the tangent (3,) and whose y axis is horizontal (no roll):
+    e_y = z x e_x / |z x e_x|, e_z = e_x x e_y (written out: this sits on the controller's hot path)."""
+    x, y, z = (float(v) for v in tangent)
+    n = (x * x + y * y + z * z) ** 0.5
+    x, y, z = x / n, y / n, z / n
+    h = (x * x + y * y) ** 0.5
+    ey = (-y / h, x / h, 0.0)
+    ez = (y * ey[2] - z * ey[1], z * ey[0] - x * ey[2], x * ey[1] - y * ey[0])
+    return np.array([[x, ey[0], ez[0]], [y, ey[1], ez[1]], [z, ey[2], ez[2]]])
 
 
 def u_of(u0: float, du: float, t: float) -> float:

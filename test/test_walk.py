@@ -1,0 +1,113 @@
+"""The robot walks: planner, bridge and one process per segment, in lockstep physics (issue 4).
+
+Real processes through `fcp-walk`; every test has its own ROS domain. Long S = 10 runs are benchmarks, not tests.
+Bounds (issue 4, floors): per segment mean position error <= 5 % of the segment pitch and max <= 15 %, mean
+orientation error <= 5 deg, head tilt max <= 3 deg, mean CP landing error <= 2 cm, no falls.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from fcp_segment import names
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+FCP_WALK = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
+
+
+def _walk(ros_env, tmp_path, segments, scenario="straight", extra=()):
+    out = tmp_path / f"walk_{segments}"
+    p = subprocess.run([FCP_WALK, "--segments", str(segments), "--scenario", scenario, "--out", str(out),
+                        "--no-video", *extra], env=ros_env, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return json.loads((out / "metrics.json").read_text()), out
+
+
+def _assert_floors(m):
+    L = m["segment_pitch_m"]
+    assert m["completed"] and m["reason"] == "completed"
+    assert m["falls"] == 0
+    assert m["u_reached"]["tail"] >= m["u_end"] - 1e-6
+    for s, e in m["per_segment"].items():
+        assert e["position_error_mean_m"] <= 0.05 * L, (s, e)
+        assert e["position_error_max_m"] <= 0.15 * L, (s, e)
+        assert e["orientation_error_mean_deg"] <= 5.0, (s, e)
+    assert m["per_segment"]["1"]["tilt_max_deg"] <= 3.0
+    assert m["feet"]["cp_landing_error_mean_m"] <= 0.02
+    assert m["feet"]["steps"] >= 2 * m["segments"]
+
+
+@pytest.mark.parametrize("segments", [3, 5])
+def test_straight_walk_completes_within_the_bounds(ros_env, tmp_path, segments):
+    m, out = _walk(ros_env, tmp_path, segments)
+    _assert_floors(m)
+    assert m["segments"] == segments and m["mode"] == "lockstep" and m["intersegment"] == "active"
+    for f in ("walk.mcap", "metadata.yaml", "errors.png", "path.png"):
+        assert (out / f).is_file(), f
+    print(json.dumps({k: m[k] for k in ("per_segment", "feet", "real_time_factor")}, indent=1))
+
+
+def _allowed_subscriptions(s: int, S: int) -> set:
+    """DESIGN.md section 2: own sensors, the plan, perception for s = 1, 2, the neighbours s-2 .. s+1."""
+    allowed = {names.joint_states(s), names.foot_contacts(s), names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY,
+               names.CLOCK, "/parameter_events"}
+    if s == 1:
+        allowed.add(names.imu(1))
+    if s <= 2:
+        allowed.add(names.perception(s))
+    for n in (s - 2, s - 1, s + 1):
+        if 1 <= n <= S:
+            allowed |= {names.frames(n), names.gait(n)}
+    return allowed
+
+
+def test_segments_subscribe_to_nothing_but_what_the_decentralisation_rule_allows(ros_env, tmp_path):
+    """Inspect the live graph: every segment node's subscriptions are within DESIGN.md section 2's set, and the
+    neighbour links it needs are all there."""
+    import rclpy
+    from rclpy.context import Context
+    S = 5
+    out = tmp_path / "graph"
+    proc = subprocess.Popen([FCP_WALK, "--segments", str(S), "--scenario", "straight", "--out", str(out),
+                             "--no-video", "--no-record", "--duration", "30"], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    ctx = Context()
+    old = os.environ.get("ROS_DOMAIN_ID"), os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    os.environ["ROS_DOMAIN_ID"] = ros_env["ROS_DOMAIN_ID"]
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("graph_inspector", context=ctx)
+        seen = {}
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(seen) < S:
+            time.sleep(0.5)
+            for name, ns in node.get_node_names_and_namespaces():
+                if name.startswith("seg") and name[3:].isdigit():
+                    subs = node.get_subscriber_names_and_types_by_node(name, ns)
+                    s = int(name[3:])
+                    needed = _allowed_subscriptions(s, S) - {"/parameter_events"}
+                    if needed <= {t for t, _ in subs}:
+                        seen[s] = {t for t, _ in subs}
+        assert sorted(seen) == list(range(1, S + 1)), f"segment nodes seen: {sorted(seen)}"
+        for s, topics in seen.items():
+            extra = topics - _allowed_subscriptions(s, S)
+            assert not extra, f"seg{s} subscribes to {sorted(extra)}, outside DESIGN.md section 2"
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        for k, v in zip(("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"), old):
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            raise
