@@ -686,8 +686,9 @@ class Walk:
                         return _Stop("completed", completed=True, failed=False)
                     if self.args.duration is not None:
                         return _Stop("duration", failed=False)
+                    where = f"{self.u_tail:.3f} m" if self.u_tail is not None else "unknown"
                     raise _Stop(f"max_sim_time = {self.bridge_duration:.1f} s of sim time reached before the tail "
-                                f"reached u_end = {u_end:g} m (tail at u = {self.u_tail:.3f} m)")
+                                f"reached u_end = {u_end:g} m (tail at u = {where})")
                 if fin.get("state") == "error":
                     raise _Stop(f"bridge: {fin.get('error')}")
                 self.check_children()             # names the bridge and its exit code
