@@ -1,0 +1,76 @@
+"""Walk benchmark: runs fcp-walk (S = 10, lockstep, real processes) on the paper's scenarios and writes one JSON
+with the metrics of each run and the issue's floors and goals, so the README's result table comes from one command:
+
+    .venv/bin/python benchmarks/bench_walk.py --out runs/bench_walk [--segments 10] [--runs flat_curve:active ...]
+
+Each run also leaves its own DIR (walk.mcap, metrics.json, errors.png, path.png) under --out.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+FLOORS = {"position_error_mean_frac": 0.05, "position_error_max_frac": 0.15, "orientation_error_mean_deg": 5.0,
+          "head_tilt_max_deg": 3.0, "cp_landing_error_mean_m": 0.02}
+GOALS = {"position_error_mean_frac": 0.03, "position_error_max_frac": 0.10, "orientation_error_mean_deg": 3.0,
+         "head_tilt_max_deg": 2.0, "cp_landing_error_mean_m": 0.01}
+DEFAULT_RUNS = ("flat_curve:active", "stairs:active", "stairs:passive")
+
+
+def summarise(m: dict) -> dict:
+    """The worst segment against the issue's measures (stairs: bounds x 2)."""
+    L = m["segment_pitch_m"]
+    seg = [e for e in m["per_segment"].values() if e["position_error_mean_m"] is not None]
+    out = {"completed": m["completed"], "reason": m["reason"], "falls": m["falls"],
+           "u_reached_tail": m["u_reached"]["tail"], "u_end": m["u_end"],
+           "real_time_factor": m["real_time_factor"]}
+    if seg:
+        out.update({
+            "position_error_mean_frac": max(e["position_error_mean_m"] for e in seg) / L,
+            "position_error_max_frac": max(e["position_error_max_m"] for e in seg) / L,
+            "orientation_error_mean_deg": max(e["orientation_error_mean_deg"] for e in seg),
+            "head_tilt_max_deg": m["per_segment"]["1"]["tilt_max_deg"],
+            "cp_landing_error_mean_m": m["feet"]["cp_landing_error_mean_m"]})
+    factor = 2.0 if m["scenario"] == "stairs" else 1.0
+    out["within_floors"] = bool(m["completed"] and m["falls"] == 0 and seg and all(
+        out[k] <= v * factor for k, v in FLOORS.items()))
+    out["within_goals"] = bool(out["within_floors"] and all(out[k] <= v * factor for k, v in GOALS.items()))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/bench_walk")
+    ap.add_argument("--segments", type=int, default=10)
+    ap.add_argument("--runs", nargs="*", default=list(DEFAULT_RUNS), help="SCENARIO:active|passive ...")
+    ap.add_argument("--from-existing", action="store_true", help="only collect the metrics.json already in --out")
+    a = ap.parse_args(argv)
+    os.makedirs(a.out, exist_ok=True)
+    walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
+    report = {"segments": a.segments, "floors": FLOORS, "goals": GOALS, "runs": {}}
+    for spec in a.runs:
+        scenario, mode = spec.split(":")
+        d = os.path.join(a.out, f"{scenario}_{mode}")
+        if not a.from_existing:
+            t0 = time.monotonic()
+            p = subprocess.run([walk, "--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode,
+                                "--out", d, "--no-video"])
+            print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
+        path = os.path.join(d, "metrics.json")
+        if not os.path.isfile(path):
+            report["runs"][spec] = {"error": "no metrics.json"}
+            continue
+        with open(path) as f:
+            m = json.load(f)
+        report["runs"][spec] = {"summary": summarise(m), "metrics": m}
+        print(spec, json.dumps(report["runs"][spec]["summary"]))
+    with open(os.path.join(a.out, "bench_walk.json"), "w") as f:
+        json.dump(report, f, indent=1)
+    print(f"wrote {os.path.join(a.out, 'bench_walk.json')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
