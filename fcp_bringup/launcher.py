@@ -68,6 +68,7 @@ PLANNER_TIMEOUT = 60.0          # [s wall] planner start-up (imports + make_plan
 RECORDER_TIMEOUT = 30.0         # [s wall] the recorder subscribed to every announced topic
 STARTUP_TIMEOUT = 120.0         # [s wall] bridge + segments until the first tick (the bridge's startup_timeout)
 STOP_GRACE = 8.0                # [s wall] after SIGINT before SIGTERM (the bridge waits <= 2 s for status acks)
+LOOP_PERIOD = 0.1               # [s wall] the run loop: ground truth, status and children checked this often
 GATE_MARGIN = 0.3               # [s wall] after this process sees the segments' publishers, before the bridge goes on
 KILL_GRACE = 3.0                # [s wall] after SIGTERM before SIGKILL
 DOMAIN_MIN, DOMAIN_MAX = 1, 100
@@ -365,12 +366,12 @@ class Monitor:
         self.status: Optional[dict] = None
         self.final_status: Optional[dict] = None
         self.first_running_wall: Optional[float] = None
-        self.bodies = None              # (stamp [s], positions (S, 3))
+        self._bodies_raw: Optional[bytes] = None     # the latest /ground_truth/bodies, deserialized on demand
         self.initial_u: Optional[List[float]] = None
         self._announce = []
         latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(String, names.BRIDGE_STATUS, self._on_status, LATCHED_QOS)
-        self.node.create_subscription(PoseArray, names.GROUND_TRUTH_BODIES, self._on_bodies, latest)
+        self.node.create_subscription(PoseArray, names.GROUND_TRUTH_BODIES, self._on_bodies, latest, raw=True)
         self.node.create_subscription(Float64MultiArray, names.PLAN_INITIAL_U, self._on_initial_u, LATCHED_QOS)
 
     def _on_status(self, msg) -> None:
@@ -386,16 +387,34 @@ class Monitor:
         if d.get("state") in ("done", "stopped", "error"):
             self.final_status = d
 
-    def _on_bodies(self, msg) -> None:
+    def _on_bodies(self, data: bytes) -> None:
+        self._bodies_raw = data
+
+    @property
+    def bodies(self):
+        """(stamp [s], positions (S, 3)) of the latest /ground_truth/bodies, or None."""
+        if self._bodies_raw is None:
+            return None
         import numpy as np
+        from geometry_msgs.msg import PoseArray
+        from rclpy.serialization import deserialize_message
+        msg = deserialize_message(self._bodies_raw, PoseArray)
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self.bodies = (t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]))
+        return t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]).reshape(-1, 3)
 
     def _on_initial_u(self, msg) -> None:
         self.initial_u = [float(v) for v in msg.data]
 
-    def spin(self, timeout: float = 0.05) -> None:
-        self.executor.spin_once(timeout_sec=timeout)
+    def spin(self, duration: float = 0.05) -> None:
+        """Handle the node's events for `duration` s. (EventsExecutor.spin_once returns after each event; at S = 10
+        the status and ground truth arrive ~100 times a second, and the launcher shares its GIL with the recorder:
+        callbacks stay trivial and everything else runs once per slice.)"""
+        end = time.monotonic() + duration
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            self.executor.spin_once(timeout_sec=left)
 
     def announce(self, topics: Dict[str, tuple]) -> None:
         """Idle publishers {topic: (msg type, qos)}: they make the topics known to the recorder's discovery."""
@@ -661,7 +680,7 @@ class Walk:
     def loop(self, monitor) -> _Stop:
         u_end = self.plan.scenario.u_end
         while True:
-            monitor.spin(0.05)
+            monitor.spin(LOOP_PERIOD)
             self.check_signal()
             self.update_u(monitor)
             st = monitor.status or {}
@@ -785,7 +804,10 @@ def summary(m: dict, out_dir: str, files: List[str], timings: Optional[dict] = N
     if isinstance(rec, dict):
         lines.append(f"  recorder: {rec.get('received')} messages, dropped {rec.get('dropped')}")
     if timings:
-        lines.append("  timings: " + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.1f} s" for k, v in timings.items()))
+        lines.append("  timings (wall): " + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.1f} s"
+                                                    for k, v in timings.items() if k != "launcher_cpu_s")
+                     + (f"; fcp-walk's CPU time {timings['launcher_cpu_s']:.1f} s" if "launcher_cpu_s" in timings
+                        else ""))
     lines.append(f"  wrote {', '.join(files)} in {out_dir}")
     return "\n".join(lines)
 
@@ -891,8 +913,11 @@ def _run(args, plan, env, domain) -> int:
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "exit_codes": codes, "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop
+    import resource
+    ru = resource.getrusage(resource.RUSAGE_SELF)
     timings = {"start_up_s": round(run0 - walk.wall_start, 3), "walk_s": round(walk.t_stop - run0, 3),
-               "stop_children_s": round(end_wall - walk.t_stop, 3)}
+               "stop_children_s": round(end_wall - walk.t_stop, 3),
+               "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}       # this process (recorder included)
     meta["launcher_timings"] = timings
     files = []
     m = None
