@@ -67,7 +67,7 @@ gait:
   clearance: 0.06              # mode 3 first moves over the CP at this height, then descends
   p_up_tolerance: 0.015        # mode 1 -> 2 when the foot is this close to P_up [m]
   touch_force: 15.0            # mode 3 -> 4 when the foot's normal force exceeds this [N]
-  press_depth: 0.01            # mode 3 target goes this far below the CP until touch-down [m]
+  press_depth: 0.08            # mode 3 target goes on this far below the CP until touch-down [m] (ground search)
   landing_zone: 0.02           # the last part of mode 3, from this height above the CP down, is slow ...
   landing_speed: 0.1           # ... at this foot target speed [m/s] (a soft touch-down for a stiff servo)
   level_roll: true             # segments s >= 2 level their desired roll on the CP frames' vertical (see README)

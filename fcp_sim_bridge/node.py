@@ -313,8 +313,19 @@ class SimBridge(Node):
         executor.spin_once(timeout_sec=max(0.0, timeout))
 
     def _missing_peers(self) -> List[int]:
-        return [s for s in range(1, self.S + 1)
-                if self.sub_commands[s].get_publisher_count() < 1 or self.pub_joints[s].get_subscription_count() < 1]
+        """Segments not yet connected both ways: segment s's command publisher is matched, the node that
+        publishes /segS/joint_commands is among the readers of /segS/joint_states the graph lists, and every
+        one of those readers (a recorder too) is matched, so that tick 0 reaches the segment itself."""
+        missing = []
+        for s in range(1, self.S + 1):
+            readers = self.get_subscriptions_info_by_topic(names.joint_states(s))
+            reader_nodes = {(r.node_namespace, r.node_name) for r in readers}
+            writers = self.get_publishers_info_by_topic(names.joint_commands(s))
+            if (self.sub_commands[s].get_publisher_count() < 1 or not writers
+                    or any((w.node_namespace, w.node_name) not in reader_nodes for w in writers)
+                    or self.pub_joints[s].get_subscription_count() < len(readers)):
+                missing.append(s)
+        return missing
 
     def _wait_for_segments(self, executor) -> bool:
         """Before tick 0: every /segN/joint_commands publisher and /segN/joint_states subscriber matched."""
