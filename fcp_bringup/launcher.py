@@ -31,6 +31,7 @@ What it does, in order:
      - the tail's u(S, t) from ground truth reaches u_end            -> completed, reason "completed";
      - the bridge ends its --duration (status "done")                 -> reason "duration" (not a failure);
      - the bridge ends the plan's max_sim_time without completion    -> failure;
+     - head or tail more than LOST_PITCHES segment pitches from f     -> failure, "the robot left f" (fallen);
      - the bridge reports an error (e.g. a segment timed out)         -> failure, the bridge's error text;
      - a child exits                                                  -> failure naming it and its exit code;
      - SIGINT / SIGTERM to fcp-walk                                   -> reason "interrupted by SIGINT" ...
@@ -473,6 +474,9 @@ def walk_topics(S: int) -> Dict[str, tuple]:
 
 
 # --- the run ---------------------------------------------------------------------------------------------------
+LOST_PITCHES = 2.0          # a head or tail farther than this many segment pitches from f ends the run: fallen over
+
+
 class _Stop(Exception):
     """Ends the run: reason text, whether the walk completed, whether it is a failure."""
 
@@ -587,10 +591,12 @@ class Walk:
             return
         traj = self.plan.trajectory
         self.sim_time = max(self.sim_time, t)
-        self.u_head = traj.nearest(pos[0], u_guess=self.u_head, window=0.5)[0] if self.u_head is not None \
-            else traj.nearest(pos[0])[0]
-        self.u_tail = traj.nearest(pos[-1], u_guess=self.u_tail, window=0.5)[0] if self.u_tail is not None \
-            else traj.nearest(pos[-1])[0]
+        head = traj.nearest(pos[0], u_guess=self.u_head, window=0.5) if self.u_head is not None \
+            else traj.nearest(pos[0])
+        tail = traj.nearest(pos[-1], u_guess=self.u_tail, window=0.5) if self.u_tail is not None \
+            else traj.nearest(pos[-1])
+        self.u_head, self.u_tail = head[0], tail[0]
+        self.off_f = max(head[3], tail[3])          # [m] the farther of head and tail from f
 
     def progress(self, force: bool = False) -> None:
         if self.bar is None:
@@ -686,6 +692,10 @@ class Walk:
             st = monitor.status or {}
             if isinstance(st.get("sim_time"), (int, float)):
                 self.sim_time = max(self.sim_time, float(st["sim_time"]))
+            lost = LOST_PITCHES * self.plan.robot.segment_pitch
+            if self.u_tail is not None and getattr(self, "off_f", 0.0) > lost:
+                raise _Stop(f"the robot left f: head or tail {self.off_f:.2f} m from it (> {LOST_PITCHES} segment "
+                            f"pitches) at sim time {self.sim_time:.1f} s")
             if self.u_tail is not None and self.u_tail >= u_end:
                 self.progress(force=True)
                 return _Stop("completed", completed=True, failed=False)
