@@ -13,6 +13,7 @@ DEMO_OUT ?= runs/demo
 $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml
 	@test -x "$(PYTHON311)" || { echo "make: Python 3.11 not found (set PYTHON311=/path/to/python3.11)" >&2; exit 1; }
 	@test -x $(VENV)/bin/python || "$(PYTHON311)" -m venv $(VENV)
+	$(PIP) install -q pip==26.3   # PEP 660 editable installs (the venv's own pip would run setup.py develop)
 	$(PIP) install -q --only-binary=pybullet -r requirements.txt -r requirements-test.txt
 	$(PIP) install -q --no-deps --no-build-isolation -e .
 	@touch $(STAMP)

@@ -46,6 +46,5 @@ setup(
     description="Decentralised FCP walking control for segmented multi-legged robots",
     license="Apache-2.0",
     python_requires=">=3.11",
-    tests_require=["pytest"],
     entry_points={"console_scripts": ENTRY_POINTS},
 )
