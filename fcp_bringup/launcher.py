@@ -47,8 +47,6 @@ Test hook: FCP_WALK_SEGMENT_CMD (a shell-quoted command prefix) replaces `fcp-se
 the launcher appends the same --ros-args.
 """
 import argparse
-import errno
-import fcntl
 import json
 import math
 import os
@@ -56,10 +54,11 @@ import shlex
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
+
+from fcp_segment import domains
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -72,8 +71,6 @@ STOP_GRACE = 8.0                # [s wall] after SIGINT before SIGTERM (the brid
 LOOP_PERIOD = 0.1               # [s wall] the run loop: ground truth, status and children checked this often
 GATE_MARGIN = 0.3               # [s wall] after this process sees the segments' publishers, before the bridge goes on
 KILL_GRACE = 3.0                # [s wall] after SIGTERM before SIGKILL
-DOMAIN_MIN, DOMAIN_MAX = 1, 100
-LOCK_DIR = os.path.join(tempfile.gettempdir(), "fcp_walker_ros_domains")
 SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
 INTERSEGMENT = ("active", "passive")
 MODELS = ("per_segment", "single")
@@ -166,24 +163,11 @@ def parse_args(argv: Optional[List[str]] = None):
 
 # --- ROS domain ------------------------------------------------------------------------------------------------
 def reserve_domain():
-    """(domain id, open lock file): the first free id of DOMAIN_MIN .. DOMAIN_MAX under the lock-file protocol of
-    test/conftest.py, starting from a pid-derived offset."""
-    os.makedirs(LOCK_DIR, exist_ok=True)
-    n = DOMAIN_MAX - DOMAIN_MIN + 1
-    start = (os.getpid() * 7) % n
-    for k in range(n):
-        dom = DOMAIN_MIN + (start + k) % n
-        f = open(os.path.join(LOCK_DIR, f"{dom}.lock"), "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            f.close()
-            if e.errno in (errno.EAGAIN, errno.EACCES):
-                continue
-            raise
-        return dom, f
-    raise UsageError(f"no free ROS domain in {DOMAIN_MIN} .. {DOMAIN_MAX} (all locked in {LOCK_DIR}); set "
-                     "ROS_DOMAIN_ID")
+    """(domain id, open lock file), see fcp_segment.domains; UsageError when every domain is taken."""
+    try:
+        return domains.reserve_domain()
+    except domains.NoFreeDomain as e:
+        raise UsageError(str(e)) from None
 
 
 def ros_environment(env: Dict[str, str]):
@@ -857,8 +841,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         return _run(args, plan, env, domain)
     finally:
         if lock is not None:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-            lock.close()
+            domains.release_domain(lock)
 
 
 def _run(args, plan, env, domain) -> int:

@@ -23,11 +23,9 @@ from typing import Optional
 
 import numpy as np
 import rclpy
-import rclpy.logging
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from fcp_segment import names, ros_common
@@ -140,38 +138,8 @@ def usage() -> str:
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    from rclpy.utilities import remove_ros_args
-    rest = remove_ros_args(args=argv)[1:]
-    if any(a in ("-h", "--help") for a in rest):
-        print(usage())
-        return EXIT_OK
-    if rest:
-        print(f"fcp-planner: unknown argument(s) {' '.join(rest)}; parameters are given as "
-              f"--ros-args -p NAME:=VALUE\n\n{usage()}", file=sys.stderr)
-        return EXIT_CONFIG
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = EXIT_ERROR
-    try:
-        try:
-            node = PlannerNode()
-        except ConfigError as e:      # PlanError is a ConfigError
-            rclpy.logging.get_logger(NODE_NAME).error(f"fcp-planner: {e}")
-            return EXIT_CONFIG
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        ros_common.install_stop_handlers(node.request_stop)     # after the executor, which installs its own
-        executor.add_node(node)
-        code = node.run(executor)
-        executor.remove_node(node)
-        executor.shutdown()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return ros_common.node_main(argv, "fcp-planner", usage(), lambda args: PlannerNode(),
+                                exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 
 def entry() -> None:

@@ -13,12 +13,9 @@ import time
 from typing import Dict, Optional
 
 import numpy as np
-import rclpy
-import rclpy.logging
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
@@ -333,45 +330,14 @@ class SegmentNode(Node):
         return time.monotonic() - self._t_start > self.pv["plan_timeout"]
 
 
+USAGE = ros_common.usage("fcp-segment", SUMMARY, PARAMS, [
+    "  use_sim_time       must be true (segments follow the bridge's /clock)",
+    "Exit codes: 0 stopped, 2 bad parameter, 3 a neighbour or the plan timed out."])
+
+
 def main(argv=None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    from rclpy.utilities import remove_ros_args
-    rest = remove_ros_args(args=argv)[1:]
-    if any(a in ("-h", "--help") for a in rest):
-        print(ros_common.usage("fcp-segment", SUMMARY, PARAMS, [
-            "  use_sim_time       must be true (segments follow the bridge's /clock)",
-            "Exit codes: 0 stopped, 2 bad parameter, 3 a neighbour or the plan timed out."]))
-        return EXIT_OK
-    if rest:
-        print(f"fcp-segment: unknown argument(s) {' '.join(rest)}; parameters are given as "
-              f"--ros-args -p NAME:=VALUE (see --help)", file=sys.stderr)
-        return EXIT_CONFIG
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = EXIT_ERROR
-    try:
-        try:
-            node = SegmentNode(_index_from_args(argv))
-        except ConfigError as e:
-            rclpy.logging.get_logger("fcp_segment").error(f"fcp-segment: {e}")
-            return EXIT_CONFIG
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        ros_common.install_stop_handlers(node.request_stop)
-        executor.add_node(node)
-        try:
-            code = node.run(executor)
-        except ConfigError as e:
-            node.get_logger().error(str(e))
-            code = EXIT_CONFIG
-        executor.remove_node(node)
-        executor.shutdown()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return ros_common.node_main(argv, "fcp-segment", USAGE, lambda args: SegmentNode(_index_from_args(args)),
+                                exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 
 if __name__ == "__main__":

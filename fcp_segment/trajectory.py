@@ -103,6 +103,7 @@ class Trajectory:
             if len(cache) > 64:
                 cache.clear()
             T = cache[u] = homogeneous(body_rotation(self.tangent(u)), self.position(u))
+            T.flags.writeable = False        # shared by the cache: callers must not edit it in place
         return T
 
     def body_motion(self, u_from: float, u_to: float) -> np.ndarray:

@@ -29,18 +29,14 @@ SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything els
 """
 import json
 import math
-import signal
 import sys
 import time
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
-import rclpy
-import rclpy.logging
 from geometry_msgs.msg import Pose, PoseArray
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Int32MultiArray, String
@@ -444,41 +440,8 @@ class SimBridge(Node):
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    from rclpy.utilities import remove_ros_args
-    rest = remove_ros_args(args=argv)[1:]
-    if any(a in ("-h", "--help") for a in rest):
-        print(usage())
-        return EXIT_OK
-    if rest:
-        print(f"fcp-sim-bridge: unknown argument(s) {' '.join(rest)}; parameters are given as "
-              f"--ros-args -p NAME:=VALUE\n\n{usage()}", file=sys.stderr)
-        return EXIT_CONFIG
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = EXIT_ERROR
-    try:
-        try:
-            node = SimBridge()
-        except ConfigError as e:
-            rclpy.logging.get_logger("sim_bridge").error(f"fcp-sim-bridge: {e}")
-            return EXIT_CONFIG
-        saved = {sg: signal.getsignal(sg) for sg in (signal.SIGINT, signal.SIGTERM)}
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        for sg in saved:     # the EventsExecutor may install its own handlers; the loop handles signals
-            signal.signal(sg, lambda signum, frame: node.request_stop(signum))
-        executor.add_node(node)
-        code = node.run(executor)
-        executor.remove_node(node)
-        executor.shutdown()
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return ros_common.node_main(argv, "fcp-sim-bridge", usage(), lambda args: SimBridge(),
+                                exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 
 def entry() -> None:

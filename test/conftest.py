@@ -8,58 +8,26 @@ spawn    start a child process in its own session (process group); at the end of
          alive is sent SIGTERM, then SIGKILL after 5 s, so no test leaves a process behind.
 python   the interpreter running the tests (the project's venv).
 """
-import errno
-import fcntl
-import itertools
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import pytest
 
-DOMAIN_MIN, DOMAIN_MAX = 1, 100
-_LOCK_DIR = os.path.join(tempfile.gettempdir(), "fcp_walker_ros_domains")
-_counter = itertools.count()
-
-
-def _reserve_domain():
-    """(domain id, open lock file): the first free id, starting from a pid-derived offset so that sessions
-    started together try different ids first."""
-    os.makedirs(_LOCK_DIR, exist_ok=True)
-    n = DOMAIN_MAX - DOMAIN_MIN + 1
-    start = (os.getpid() * 7 + next(_counter)) % n
-    for k in range(n):
-        dom = DOMAIN_MIN + (start + k) % n
-        f = open(os.path.join(_LOCK_DIR, f"{dom}.lock"), "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            f.close()
-            if e.errno in (errno.EAGAIN, errno.EACCES):
-                continue
-            raise
-        return dom, f
-    raise RuntimeError(f"no free ROS domain in {DOMAIN_MIN} .. {DOMAIN_MAX} (all locked in {_LOCK_DIR})")
-
+from fcp_segment.domains import isolated_env, release_domain, reserve_domain
 
 @pytest.fixture
 def ros_env():
     """Environment for ROS child processes: a reserved ROS_DOMAIN_ID and localhost-only discovery."""
-    dom, lock = _reserve_domain()
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(dom)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.pop("ROS_LOCALHOST_ONLY", None)       # deprecated; would override the discovery range
-    env.pop("ROS_STATIC_PEERS", None)
+    dom, lock = reserve_domain()
+    env = isolated_env(dom)
     env["PYTHONUNBUFFERED"] = "1"
     try:
         yield env
     finally:
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        lock.close()
+        release_domain(lock)
 
 
 @pytest.fixture

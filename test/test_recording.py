@@ -7,16 +7,12 @@ metrics and the hand-computed numbers, (d) SIGINT / SIGTERM leave complete files
 reported clearly and recovered.
 """
 import collections
-import errno
-import fcntl
 import hashlib
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -32,6 +28,7 @@ from fcp_bringup.collector import LiveCollector
 from fcp_bringup.metrics import WalkSeries, compute_metrics, metrics_json
 from fcp_bringup.recorder import Recorder
 from fcp_segment import names
+from fcp_segment.domains import isolated_env, release_domain, reserve_domain
 
 PY = sys.executable
 BIN = os.path.dirname(PY)
@@ -48,32 +45,12 @@ META = {"scenario": "synthetic", "segments": synthetic.S, "intersegment": "activ
         "wall_time_s": TICKS / RATE, "segment_pitch_m": synthetic.PITCH}
 
 
-# --- environment: a reserved ROS domain (the same lock-file protocol as conftest.ros_env) ---------------------
-_LOCK_DIR = os.path.join(tempfile.gettempdir(), "fcp_walker_ros_domains")
-
-
-def _reserve_domain():
-    os.makedirs(_LOCK_DIR, exist_ok=True)
-    for k in range(100):
-        dom = 1 + (os.getpid() * 13 + 37 + k) % 100
-        f = open(os.path.join(_LOCK_DIR, f"{dom}.lock"), "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            f.close()
-            if e.errno in (errno.EAGAIN, errno.EACCES):
-                continue
-            raise
-        return dom, f
-    raise RuntimeError("no free ROS domain in 1 .. 100")
+# --- environment: a reserved ROS domain (fcp_segment.domains, as conftest.ros_env) ----------------------------
+_reserve_domain = reserve_domain
 
 
 def _env(dom):
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(dom)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    env.pop("ROS_STATIC_PEERS", None)
+    env = isolated_env(dom)
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
@@ -167,8 +144,7 @@ def walk(tmp_path_factory):
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        lock.close()
+        release_domain(lock)
 
 
 # --- (a) the bag is a rosbag2 bag that an independent reader opens --------------------------------------------
@@ -323,8 +299,7 @@ def test_replay_delivers_every_message_in_order_on_time(walk, tmp_path):
         assert rc == 0, perr
     finally:
         procs.cleanup()
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        lock.close()
+        release_domain(lock)
     recorded = collections.defaultdict(list)
     for m in BagReader(str(walk["bag"])).messages():
         recorded[m.topic].append((m.log_time, hashlib.sha1(m.data).hexdigest()))
@@ -355,8 +330,7 @@ def test_replay_ctrl_c_exits_cleanly(walk):
         assert rc == 0, err
     finally:
         procs.cleanup()
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        lock.close()
+        release_domain(lock)
 
 
 def test_replay_rejects_bad_arguments(walk):
@@ -392,8 +366,7 @@ def test_sigterm_and_sigkill_during_recording(tmp_path):
         _wait(pub, 60, "the synthetic publisher")
     finally:
         procs.cleanup()
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        lock.close()
+        release_domain(lock)
     assert rc_term == 0, err_term
     complete = BagReader(str(tmp_path / "term"))
     assert not complete.truncated and complete.topics[names.CLOCK].count > 50
