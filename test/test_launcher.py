@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from fcp_bringup import launcher
-from fcp_segment import names
+from fcp_segment import domains, names
 
 HERE = Path(__file__).resolve().parent
 STUB = f"{sys.executable} {HERE / 'stub_segment.py'}"
@@ -368,7 +368,7 @@ def test_ros_domain_protocol(monkeypatch):
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_LOCALHOST_ONLY" not in env
     env, dom, lock = launcher.ros_environment({})
     try:
-        assert launcher.DOMAIN_MIN <= dom <= launcher.DOMAIN_MAX and env["ROS_DOMAIN_ID"] == str(dom)
+        assert domains.DOMAIN_MIN <= dom <= domains.DOMAIN_MAX and env["ROS_DOMAIN_ID"] == str(dom)
         # the same lock files as test/conftest.py: a second reservation gets another id
         env2, dom2, lock2 = launcher.ros_environment({})
         assert dom2 != dom

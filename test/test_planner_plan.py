@@ -155,15 +155,16 @@ def test_flat_curve_trajectory_turns_left_then_right(plans):
     us = np.linspace(0, tr.u_end, 400)
     hs = np.array([heading(u) for u in us])
     assert hs.max() == pytest.approx(60.0, abs=0.5)                # the left bend of 60 deg
-    # then the right bend; f is cut at u_end = 3.61 m, inside that bend's exit transition (the pieces are
-    # 0.4 + (1.2 * 60 deg + 0.3) + 0.3 + (1.6 * 45 deg + 0.3) + 0.4 = 4.21 m long), so the heading there is
-    # what the curvature profile gives at 3.61 m, between 15 and 20 deg
+    # then the right bend; f is cut at u_end = 3.61 m, inside that bend's constant-curvature part (the pieces are
+    # 0.4 + (1.2 * 60 deg + 0.5) + 0.3 + (1.6 * 45 deg + 0.5) = 4.21 m long; the bend's exit transition would
+    # start at 3.71 m): 60 deg - 0.5 / (2 * 1.6) rad - (3.61 - 2.957) / 1.6 rad = 27.6 deg, what the curvature
+    # profile gives at 3.61 m
     from fcp_segment.trajectory import curvature_profile, planar_path
     _, kappa = curvature_profile(plan.scenario.path, plan.scenario.trajectory_spacing)
     _, th = planar_path(kappa, plan.scenario.trajectory_spacing)
     k_end = int(round(tr.u_end / plan.scenario.trajectory_spacing))
     assert heading(tr.u_end) == pytest.approx(np.degrees(th[k_end]), abs=0.05)
-    assert 15.0 < heading(tr.u_end) < 20.0
+    assert 25.0 < heading(tr.u_end) < 30.0
     assert np.allclose(tr.positions[:, 2], ROBOT.body_height)
 
 
