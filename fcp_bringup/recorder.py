@@ -36,7 +36,7 @@ from rclpy.serialization import serialize_message
 from fcp_segment import names
 
 from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, reindex
-from .rosutil import SpinThread, TopicFollower, make_executor, topic_regex, wait_until
+from .rosutil import SpinThread, TopicFollower, make_executor, split_ros_args, topic_regex, wait_until
 
 MARKER_TYPE = "visualization_msgs/msg/MarkerArray"
 ERRORS_TYPE = "std_msgs/msg/Float64MultiArray"
@@ -365,11 +365,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     parser = _parser()
     args = parser.parse_args(argv)
     if args.reindex:

@@ -8,6 +8,7 @@ included, so nodes with ``use_sim_time`` follow the recording. A progress bar go
 stops cleanly with exit status 0.
 """
 import argparse
+import gc
 import queue
 import signal
 import sys
@@ -18,7 +19,7 @@ from typing import Iterable, List, Optional
 import rclpy
 
 from .bag import BagError, BagReader, qos_from_dict
-from .rosutil import message_class
+from .rosutil import message_class, split_ros_args
 
 SPIN_WAIT_S = 0.0005       # the last 0.5 ms before a message's time are busy-waited (sleep() is coarser)
 MAX_SLEEP_S = 0.05         # long waits are cut so a stop request is seen within 50 ms
@@ -105,6 +106,17 @@ class Player:
         return self.published
 
     def _run(self, stop: threading.Event, bar: "_Progress") -> None:
+        # a cyclic garbage collection over the prefetched messages pauses every thread for milliseconds: keep the
+        # collector off while playing (nothing here builds reference cycles)
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            self._play(stop, bar)
+        finally:
+            if gc_was_enabled:
+                gc.enable()
+
+    def _play(self, stop: threading.Event, bar: "_Progress") -> None:
         while not stop.is_set():
             t0 = None
             pre = _Prefetch(self.reader, list(self.publishers), stop)
@@ -281,11 +293,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     parser = _parser()
     args = parser.parse_args(argv)
     if not args.rate > 0:

@@ -42,6 +42,14 @@ def message_class(type_name: str):
     return cls
 
 
+def split_ros_args(argv: List[str]):
+    """(the command's own arguments, ['--ros-args', ...] or []) of a command line."""
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return argv[:i], argv[i:]
+    return argv, []
+
+
 def make_executor(kind: str = "events", context=None):
     """An executor for a spin_once loop: 'events' (rclpy.experimental.EventsExecutor, the fast one) or 'single'
     (SingleThreadedExecutor). The process's Python SIGINT/SIGTERM handlers are restored afterwards."""
