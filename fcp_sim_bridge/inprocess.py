@@ -58,7 +58,8 @@ class InProcessWalk:
             self.anchors.push(k, s, out.gait)
             for tr in out.info["transitions"]:
                 self.events.append((k, s) + tuple(tr))
-        self.anchors.apply(before_tick=k + 1)
+        # as the bridge: the gait of tick k sets spring anchors from tick k + 1 on
+        self.anchors.apply(before_tick=k)
         self.msgs = {s: NeighbourMsg(t, outs[s].frames, outs[s].gait) for s in outs}
         w.step_control_tick()
         return outs
