@@ -2,7 +2,7 @@
 import os
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 PACKAGE = "fcp_walker"
 
@@ -34,7 +34,7 @@ ENTRY_POINTS = [
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=["fcp_segment", "fcp_sim_bridge", "fcp_planner", "fcp_bringup"],
+    packages=find_packages(include=["fcp_common*", "fcp_segment*", "fcp_sim_bridge*", "fcp_planner*", "fcp_bringup*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),

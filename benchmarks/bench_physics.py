@@ -22,9 +22,9 @@ import time
 
 import numpy as np
 
-from fcp_segment import names
-from fcp_segment.kinematics import leg_fk, leg_ik
-from fcp_segment.robot import load_robot
+from fcp_common import names
+from fcp_common.kinematics import leg_fk, leg_ik
+from fcp_common.robot import load_robot
 from fcp_sim_bridge import urdf
 from fcp_sim_bridge.world import DEFAULT_SOLVER_ITERATIONS, World, standing_configuration
 

@@ -206,8 +206,7 @@ def qos_from_dict(d: dict, default_depth: int = 10):
     recorded reliability, durability, deadline, lifespan and liveliness; history keep_last with at least
     `default_depth`)."""
     from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
     def enum(cls, key, fallback):
         v = d.get(key)

@@ -16,14 +16,14 @@ What it does, in order:
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
    subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
-5. Starts `fcp-sim-bridge` (scenario, num_segments, model, lockstep, intersegment, control_dt, duration = --duration
-   or the plan's max_sim_time, wait_for_segments) and waits for the planner's latched /plan/initial_u. The bridge
-   starts ticking as soon as *it* has discovered every segment, and discovery between two processes can take
-   seconds here: once this process sees all the bridge's publishers and its "waiting" status, the bridge is held
-   (SIGSTOP) while the N `fcp-segment` processes start (segment_index, num_segments, u0 = /plan/initial_u, u_end and du
-   of the scenario, initial_cp = plan.initial_cp[s-1], intersegment, control_dt, lockstep, use_sim_time), and
-   continued (SIGCONT) once this process sees every segment publisher as well (+ GATE_MARGIN s). Tick 0 is thus
-   recorded from every process. (A start gate in the bridge would be the cleaner way.)
+5. Starts `fcp-sim-bridge` (plan from the planner's topics, num_segments, model, lockstep, intersegment,
+   control_dt, duration = --duration or the plan's max_sim_time, wait_for_segments, start_gate) and waits for the
+   planner's latched /plan/initial_u and the bridge's publishers; then starts the N `fcp-segment` processes
+   (segment_index, num_segments, u0 = /plan/initial_u, u_end and du of the scenario, initial_cp =
+   plan.initial_cp[s-1], intersegment, control_dt, lockstep, use_sim_time). The bridge waits at its start gate
+   until it has discovered every segment (state "gated"); this process opens the gate (a latched message on
+   /bridge/start) once it, and so the recorder, sees every segment publisher too. Discovery between two
+   processes can take seconds here: the gate makes sure tick 0 is recorded from every process.
 6. Every child runs in its own session (process group) with PR_SET_PDEATHSIG = SIGTERM (it is stopped even when
    fcp-walk is killed), its output in DIR/logs/NAME.log.
 7. Runs with a progress bar on stderr (u of head and tail: nearest point of f to /ground_truth/bodies; sim time;
@@ -58,18 +58,18 @@ import time
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
-from fcp_segment import domains
+from fcp_bringup.launch import domains
+from fcp_common import names
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
-CONTROL_DT = 5.0 / 240.0        # [s] the bridge's default tick (an integer multiple of physics_dt = 1/240 s)
+CONTROL_DT = names.CONTROL_DT   # [s] the bridge's default tick
 PLANNER_TIMEOUT = 60.0          # [s wall] planner start-up (imports + make_plan) until /plan/initial_u
 RECORDER_TIMEOUT = 30.0         # [s wall] the recorder subscribed to every announced topic
 STARTUP_TIMEOUT = 120.0         # [s wall] bridge + segments until the first tick (the bridge's startup_timeout)
 STOP_GRACE = 8.0                # [s wall] after SIGINT before SIGTERM (the bridge waits <= 2 s for status acks)
 LOOP_PERIOD = 0.1               # [s wall] the run loop: ground truth, status and children checked this often
-GATE_MARGIN = 0.3               # [s wall] after this process sees the segments' publishers, before the bridge goes on
 KILL_GRACE = 3.0                # [s wall] after SIGTERM before SIGKILL
 SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
 INTERSEGMENT = ("active", "passive")
@@ -110,7 +110,7 @@ class UsageError(Exception):
 
 # --- options ---------------------------------------------------------------------------------------------------
 def _parser():
-    from fcp_segment import names
+    from fcp_common import names
     p = argparse.ArgumentParser(
         prog="fcp-walk",
         description="Run one walk of the fcp_walker robot: planner, pybullet bridge and one process per segment; "
@@ -138,7 +138,7 @@ def _parser():
 
 def parse_args(argv: Optional[List[str]] = None):
     """Parsed and validated options; UsageError names the bad option and its allowed values."""
-    from fcp_segment import names
+    from fcp_common import names
     from fcp_sim_bridge import urdf
     p = _parser()
     args = p.parse_args(argv)          # unknown options / bad types / choices: argparse's message, exit 2
@@ -163,7 +163,7 @@ def parse_args(argv: Optional[List[str]] = None):
 
 # --- ROS domain ------------------------------------------------------------------------------------------------
 def reserve_domain():
-    """(domain id, open lock file), see fcp_segment.domains; UsageError when every domain is taken."""
+    """(domain id, open lock file), see fcp_bringup.launch.domains; UsageError when every domain is taken."""
     try:
         return domains.reserve_domain()
     except domains.NoFreeDomain as e:
@@ -202,7 +202,6 @@ class Child:
     proc: Optional[subprocess.Popen] = None
     returncode: Optional[int] = None
     signals_sent: List[str] = field(default_factory=list)
-    held: bool = False
 
     def start(self, env: Dict[str, str]) -> None:
         log = open(self.log_path, "w")
@@ -239,21 +238,6 @@ class Child:
         except PermissionError:
             try:
                 self.proc.send_signal(sig)
-            except ProcessLookupError:
-                pass
-        self.release()            # a held (stopped) child must run to act on the signal
-
-    def hold(self) -> None:
-        """SIGSTOP the child's group (see Walk.run); release() continues it."""
-        if self.alive():
-            os.killpg(self.proc.pid, signal.SIGSTOP)
-            self.held = True
-
-    def release(self) -> None:
-        if self.held and self.proc is not None:
-            self.held = False
-            try:
-                os.killpg(self.proc.pid, signal.SIGCONT)
             except ProcessLookupError:
                 pass
 
@@ -341,10 +325,11 @@ class Monitor:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64MultiArray, String
 
-        from fcp_segment import names
-        from fcp_segment.ros_common import LATCHED_QOS
+        from fcp_common import names
+        from fcp_common.ros.qos import LATCHED_QOS
 
         from .rosutil import make_executor
+        self.names = names
         self.node = rclpy.create_node("fcp_walk", context=context, start_parameter_services=False)
         self.executor = make_executor("events", context=context)
         self.executor.add_node(self.node)
@@ -414,6 +399,14 @@ class Monitor:
                 return False
         return True
 
+    def open_gate(self) -> None:
+        """Latched message on /bridge/start: the bridge starts ticking."""
+        from std_msgs.msg import Empty
+
+        from fcp_common.ros.qos import LATCHED_QOS
+        self._gate = self.node.create_publisher(Empty, self.names.BRIDGE_START, LATCHED_QOS)
+        self._gate.publish(Empty())
+
     def withdraw(self) -> None:
         for pub in self._announce:
             self.node.destroy_publisher(pub)
@@ -430,31 +423,14 @@ class Monitor:
 
 def segment_topics(S: int) -> List[str]:
     """What the segment nodes publish."""
-    from fcp_segment import names
-    return [t for s in range(1, S + 1) for t in (names.joint_commands(s), names.frames(s), names.gait(s))]
+    from fcp_common.ros import catalogue
+    return [t.name for t in catalogue.segment_topics(S)]
 
 
 def walk_topics(S: int) -> Dict[str, tuple]:
-    """{topic: (message type, QoS)} of everything the bridge and the segments publish (DESIGN.md section 3)."""
-    from geometry_msgs.msg import PoseArray
-    from rosgraph_msgs.msg import Clock
-    from sensor_msgs.msg import Imu, JointState
-    from std_msgs.msg import Int32MultiArray, String
-
-    from fcp_segment import names
-    from fcp_segment.ros_common import LATCHED_QOS, SENSOR_QOS
-    t = {names.CLOCK: (Clock, SENSOR_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
-         names.BRIDGE_STATUS: (String, LATCHED_QOS), names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS),
-         names.GROUND_TRUTH_FEET: (PoseArray, SENSOR_QOS), names.GROUND_TRUTH_CONTACTS: (PoseArray, LATCHED_QOS),
-         names.imu(1): (Imu, SENSOR_QOS), names.perception(1): (PoseArray, SENSOR_QOS),
-         names.perception(2): (PoseArray, SENSOR_QOS)}
-    for s in range(1, S + 1):
-        t[names.joint_states(s)] = (JointState, SENSOR_QOS)
-        t[names.foot_contacts(s)] = (JointState, SENSOR_QOS)
-        t[names.joint_commands(s)] = (JointState, SENSOR_QOS)
-        t[names.frames(s)] = (PoseArray, SENSOR_QOS)
-        t[names.gait(s)] = (Int32MultiArray, SENSOR_QOS)
-    return t
+    """{topic: (message type, QoS)} of everything the bridge and the segments publish (fcp_common.ros.catalogue)."""
+    from fcp_common.ros import catalogue
+    return {t.name: (t.type, t.qos) for t in catalogue.bridge_topics(S) + catalogue.segment_topics(S)}
 
 
 # --- the run ---------------------------------------------------------------------------------------------------
@@ -471,7 +447,7 @@ class _Stop(Exception):
 
 class Walk:
     def __init__(self, args, plan, env: Dict[str, str], domain: int):
-        from fcp_segment import names
+        from fcp_common import names
         self.args = args
         self.plan = plan
         self.env = env
@@ -542,7 +518,7 @@ class Walk:
 
     def start_bridge(self) -> None:
         a = self.args
-        ros = (_p("scenario", self.plan.scenario.source) + _p("num_segments", self.S) + _p("model", a.model)
+        ros = (_p("plan", True) + _p("start_gate", True) + _p("num_segments", self.S) + _p("model", a.model)
                + _p("lockstep", not a.realtime) + _p("intersegment", a.intersegment)
                + _p("control_dt", CONTROL_DT) + _p("duration", float(self.bridge_duration))
                + _p("wait_for_segments", True) + _p("startup_timeout", STARTUP_TIMEOUT))
@@ -616,11 +592,8 @@ class Walk:
             wanted = [t for t in topics if sink.kind == "recorder" or _is_metric_topic(t)]
             self.wait_for("the recorder's subscriptions", lambda: sink.matched(wanted), RECORDER_TIMEOUT, monitor)
             monitor.withdraw()        # before the bridge: it would take /segN/joint_commands for the segments
-            # 2. The bridge starts ticking as soon as IT has discovered every segment, and discovery between two
-            #    processes here can take seconds (announcements lost under load), so the recorder could miss the
-            #    first ticks of a process it discovered late. Hence: the bridge first; once this process sees all of
-            #    its publishers and its "waiting" status (it waits for the segments), it is held with SIGSTOP while
-            #    the segments start, and continued once this process sees every segment publisher (+ GATE_MARGIN).
+            # 2. the bridge (it takes the plan from the planner's topics and waits at its start gate), then the
+            #    segments
             self.start_bridge()
             self.wait_for("the planner's " + names.PLAN_INITIAL_U, lambda: monitor.initial_u is not None,
                           PLANNER_TIMEOUT, monitor)
@@ -631,18 +604,17 @@ class Walk:
                 self.note(f"warning: {names.PLAN_INITIAL_U} {u0} differs from the in-process plan "
                           f"{list(self.plan.u0)}; using the planner's")
             bridge_topics = [t for t in topics if t not in set(seg_topics)]
-            self.wait_for("the bridge's publishers and its 'waiting' status",
-                          lambda: monitor.has_publishers(bridge_topics)
-                          and (monitor.status or {}).get("state") == "waiting", STARTUP_TIMEOUT, monitor)
-            self.bridge.hold()
+            self.wait_for("the bridge's publishers", lambda: monitor.has_publishers(bridge_topics),
+                          STARTUP_TIMEOUT, monitor)
             self.start_segments(u0)
             self.bar = ProgressBar()
-            self.wait_for("the segments' publishers", lambda: monitor.has_publishers(seg_topics)
-                          and sink.matched([t for t in seg_topics if t in wanted]), STARTUP_TIMEOUT, monitor)
-            end = time.monotonic() + GATE_MARGIN
-            while time.monotonic() < end:
-                monitor.spin(0.05)
-            self.bridge.release()
+            # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
+            # and the bridge has seen every segment (state 'gated'): tick 0 is then recorded from every process
+            self.wait_for("the segments' publishers and the bridge at its start gate",
+                          lambda: monitor.has_publishers(seg_topics)
+                          and sink.matched([t for t in seg_topics if t in wanted])
+                          and (monitor.status or {}).get("state") == "gated", STARTUP_TIMEOUT, monitor)
+            monitor.open_gate()
             self.wait_running(monitor)
             return self.loop(monitor)
         except _Stop as stop:
@@ -820,8 +792,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     except UsageError as e:
         print(f"fcp-walk: {e}", file=sys.stderr)
         return EXIT_USAGE
+    from fcp_common.errors import ConfigError
     from fcp_planner.node import load_plan
-    from fcp_segment.robot import ConfigError
     try:
         plan = load_plan(args.scenario, args.segments)
     except ConfigError as e:             # a PlanError is a ConfigError

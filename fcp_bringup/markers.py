@@ -12,7 +12,7 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from fcp_segment import names
+from fcp_common import names
 
 CP_DIAMETER = 0.05         # m
 LINE_WIDTH = 0.01          # m

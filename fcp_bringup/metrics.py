@@ -37,7 +37,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from fcp_segment import names
+from fcp_common import names
 
 FLOAT_DIGITS = 6            # metrics.json floats are rounded to 1e-6 (m, deg, s)
 
@@ -140,6 +140,7 @@ class SeriesBuilder:
         if type_name is None:
             return
         from rclpy.serialization import deserialize_message
+
         from .rosutil import message_class
         self.add(topic, deserialize_message(data, message_class(type_name)))
 
@@ -460,7 +461,7 @@ def _segment_pitch(meta: dict) -> Optional[float]:
         if isinstance(meta.get(k), (int, float)):
             return float(meta[k])
     try:
-        from fcp_segment.robot import load_robot
+        from fcp_common.robot import load_robot
         return float(load_robot().segment_pitch)
     except Exception:  # noqa: BLE001 - no robot description available: leave it out
         return None

@@ -33,7 +33,7 @@ from typing import Dict, Iterable, List, Optional
 import rclpy
 from rclpy.serialization import serialize_message
 
-from fcp_segment import names
+from fcp_common import names
 
 from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, reindex
 from .rosutil import SpinThread, TopicFollower, make_executor, split_ros_args, topic_regex, wait_until
@@ -299,12 +299,12 @@ class Recorder:
         return stored
 
     def _write_derived_errors(self, meta: dict) -> None:
+        import numpy as np
         from geometry_msgs.msg import PoseArray
         from rclpy.serialization import deserialize_message
         from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
         from .metrics import Polyline, SeriesBuilder, pose_errors, resolve_u_end
-        import numpy as np
         traj = self._plan.get(names.PLAN_TRAJECTORY)
         if not traj or not self._bodies:
             return

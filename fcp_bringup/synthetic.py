@@ -30,7 +30,7 @@ import threading
 import time
 from typing import Dict, List, Optional
 
-from fcp_segment import names
+from fcp_common import names
 
 S = 3
 DT = 0.01               # s, control period (stamp = tick * DT)
@@ -279,6 +279,7 @@ def publish(ticks: int, rate: float, subscribers: int, report: str, wait_timeout
 # --- the probe process ----------------------------------------------------------------------------------------
 def probe(bag: str, out: str, timeout: float, expect: Optional[int], realtime_priority: int = 0) -> int:
     import rclpy
+
     from .bag import BagReader, qos_from_dict
     from .rosutil import make_executor, message_class, raw_subscription
 

@@ -15,8 +15,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from fcp_segment import names
-from fcp_segment.kinematics import leg_ik
+from fcp_common import names
+from fcp_common.kinematics import leg_ik
 
 DEFAULT_SIZE = (320, 240)
 MAX_FRAMES = 150
@@ -112,7 +112,7 @@ class _Scene:
             if tex is not None:
                 p("changeVisualShape", body, -1, textureUniqueId=tex)
             return
-        from fcp_sim_bridge.world import stairs_profile
+        from fcp_common.terrain import stairs_profile
         prof = stairs_profile(terrain)
         prof = prof[(prof[:, 0] > lo[0] - 1) & (prof[:, 0] < hi[0] + 1)] if len(prof) > 4 else prof
         prof = np.vstack([[lo[0], float(terrain.height(lo[0]))], prof, [hi[0], float(terrain.height(hi[0]))]])
@@ -207,8 +207,8 @@ class _Scene:
 def render_gif(series, robot, terrain, path: str, size: Tuple[int, int] = DEFAULT_SIZE,
                max_frames: int = MAX_FRAMES, sample_dt: float = SAMPLE_DT, playback_fps: float = PLAYBACK_FPS,
                title: str = "") -> Optional[dict]:
-    """Render a WalkSeries (fcp_bringup.metrics) to an animated GIF at `path`. robot: fcp_segment.robot.Robot with
-    the walk's number of segments; terrain: fcp_planner.terrain.Terrain (None = flat). Returns {frames, seconds}
+    """Render a WalkSeries (fcp_bringup.metrics) to an animated GIF at `path`. robot: fcp_common.robot.Robot with
+    the walk's number of segments; terrain: fcp_common.terrain.Terrain (None = flat). Returns {frames, seconds}
     or None when the series has no ground truth."""
     import time
 

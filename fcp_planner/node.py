@@ -12,6 +12,9 @@ stays up (latched data lives with its publisher) until SIGINT/SIGTERM:
                         orientation = body_rotation(tangent): x axis along the tangent, y axis horizontal
   /plan/initial_u       std_msgs/Float64MultiArray: data[s-1] = u(s, 0) for s = 1..S (eq. 16), the schedule the
                         launcher hands to the segment nodes; layout.dim[0] = ("segment", S, 1)
+  /plan/terrain         std_msgs/String: the scenario's terrain block as JSON (the bridge builds the ground from it)
+  /plan/initial_bodies  geometry_msgs/PoseArray, frame `world`: poses[s-1] = ^W T_{B_s} at t = 0
+  /plan/initial_joints  sensor_msgs/JointState: every joint's angle at t = 0 (the bridge's initial configuration)
 
 Stamps are 0 (the plan does not depend on time). A bad scenario file or a plan that breaks an assumption of the
 paper is reported on the ROS logger with the file, the CP indices and the assumption, and the node exits with
@@ -21,28 +24,23 @@ code 2 before publishing anything. Exit codes: 0 stopped by SIGINT/SIGTERM, 2 ba
 import sys
 from typing import Optional
 
-import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseArray, PoseStamped
-from nav_msgs.msg import Path
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from fcp_segment import names, ros_common
-from fcp_segment.robot import ConfigError, load_robot
-from fcp_segment.ros_common import LATCHED_QOS, Param
-from fcp_segment.trajectory import body_rotation
-from fcp_segment.transforms import matrix_to_quat
+from fcp_common import names
+from fcp_common.errors import ConfigError
+from fcp_common.robot import load_robot
+from fcp_common.ros import catalogue, node_main, params, plan_msgs
+from fcp_common.ros.params import Param
+from fcp_common.scenario import load_scenario
+from fcp_common.trajectory import body_rotation
 
 from .plan import Plan, PlanError, make_plan
-from .scenario import load_scenario
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG = 0, 1, 2
 NODE_NAME = "planner"
 SUMMARY = ("The planner of fcp_walker: makes the trajectory f(u) and the CP plan of a scenario and publishes them "
-           "latched on " + ", ".join((names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY, names.PLAN_INITIAL_U))
-           + ".")
-INITIAL_U_LABEL = "segment"
+           "latched on " + ", ".join(t.name for t in catalogue.plan_topics()) + ".")
 
 PARAMS = (
     Param("scenario", str, "straight", "scenario name (config/scenarios/NAME.yaml) or path to a scenario YAML"),
@@ -51,37 +49,16 @@ PARAMS = (
 )
 
 
-# --- messages (pure functions of the plan; also used by the tests) ------------------------------------------------
-def contact_points_msg(plan: Plan) -> PoseArray:
-    """/plan/contact_points: poses[i-1] = ^G T_{C_i} (position C_i, orientation Sigma_{C_i})."""
-    msg = PoseArray()
-    msg.header.frame_id = names.WORLD_FRAME
-    msg.poses = [ros_common.pose_msg(np.asarray(T, dtype=float)) for T in plan.cp_frames]
-    return msg
-
-
-def trajectory_msg(plan: Plan) -> Path:
-    """/plan/trajectory: one PoseStamped per sample of f, orientation = body_rotation(tangent)."""
+# --- messages (pure functions of the plan; the encoding lives in fcp_common.ros.plan_msgs) --------------------
+def plan_messages(plan: Plan) -> dict:
+    """{topic: message} of everything the planner publishes latched."""
     traj = plan.trajectory
-    msg = Path()
-    msg.header.frame_id = names.WORLD_FRAME
-    poses = []
-    for p, t in zip(traj.positions, traj.tangents):
-        ps = PoseStamped()
-        ps.header.frame_id = names.WORLD_FRAME
-        ps.pose = ros_common.pq_msg(p, matrix_to_quat(body_rotation(t)))
-        poses.append(ps)
-    msg.poses = poses
-    return msg
-
-
-def initial_u_msg(plan: Plan) -> Float64MultiArray:
-    """/plan/initial_u: data[s-1] = u(s, 0)."""
-    u0 = [float(u) for u in plan.u0]
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=INITIAL_U_LABEL, size=len(u0), stride=1)]
-    msg.data = u0
-    return msg
+    return {names.PLAN_CONTACT_POINTS: plan_msgs.contact_points_msg(plan.cp_frames),
+            names.PLAN_TRAJECTORY: plan_msgs.trajectory_msg(traj.positions, [body_rotation(t) for t in traj.tangents]),
+            names.PLAN_INITIAL_U: plan_msgs.initial_u_msg(plan.u0),
+            names.PLAN_TERRAIN: plan_msgs.terrain_msg(plan.scenario.terrain),
+            names.PLAN_INITIAL_BODIES: plan_msgs.initial_bodies_msg(plan.initial_body_poses()),
+            names.PLAN_INITIAL_JOINTS: plan_msgs.initial_joints_msg(plan.initial_joint_positions())}
 
 
 def load_plan(scenario: str, segments: int, robot_file: str = "") -> Plan:
@@ -103,17 +80,16 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.params = ros_common.declare_all(self, PARAMS)
+        self.params = params.declare_all(self, PARAMS)
         pv = self.params
         if not pv["scenario"]:
             raise ConfigError("parameter scenario is empty: give a scenario name (e.g. straight) or a path")
         self.plan = load_plan(pv["scenario"], pv["num_segments"], pv["robot_file"])
-        self.pub_cps = self.create_publisher(PoseArray, names.PLAN_CONTACT_POINTS, LATCHED_QOS)
-        self.pub_traj = self.create_publisher(Path, names.PLAN_TRAJECTORY, LATCHED_QOS)
-        self.pub_u0 = self.create_publisher(Float64MultiArray, names.PLAN_INITIAL_U, LATCHED_QOS)
-        self.pub_cps.publish(contact_points_msg(self.plan))
-        self.pub_traj.publish(trajectory_msg(self.plan))
-        self.pub_u0.publish(initial_u_msg(self.plan))
+        self.pubs = {}
+        for topic, msg in plan_messages(self.plan).items():
+            entry = catalogue.topic(topic)
+            self.pubs[topic] = self.create_publisher(entry.type, topic, entry.qos)
+            self.pubs[topic].publish(msg)
         self._stop_signal: Optional[int] = None
         p = self.plan
         self.get_logger().info(
@@ -132,13 +108,13 @@ class PlannerNode(Node):
 
 
 def usage() -> str:
-    return ros_common.usage("fcp-planner", SUMMARY, PARAMS, [
+    return params.usage("fcp-planner", SUMMARY, PARAMS, [
         "  use_sim_time       optional (the plan carries no time)",
         "Exit codes: 0 stopped by SIGINT/SIGTERM, 2 bad parameter, scenario or plan, 1 anything else."])
 
 
 def main(argv=None) -> int:
-    return ros_common.node_main(argv, "fcp-planner", usage(), lambda args: PlannerNode(),
+    return node_main.node_main(argv, "fcp-planner", usage(), lambda args: PlannerNode(),
                                 exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 

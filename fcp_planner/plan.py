@@ -16,14 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_segment import names
-from fcp_segment.cp_frames import CollinearCPError, cp_axes
-from fcp_segment.kinematics import forward_to_rear, in_reachable_area, leg_ik
-from fcp_segment.robot import ConfigError, Robot, side_sign
-from fcp_segment.trajectory import Trajectory, body_rotation, curvature_profile, planar_path
-from fcp_segment.transforms import homogeneous, invert
-
-from .scenario import Scenario
+from fcp_common import names
+from fcp_common.cp_frames import CollinearCPError, cp_axes
+from fcp_common.errors import ConfigError
+from fcp_common.kinematics import forward_to_rear, in_reachable_area, leg_ik
+from fcp_common.robot import Robot, side_sign
+from fcp_common.scenario import Scenario
+from fcp_common.trajectory import Trajectory, body_rotation, curvature_profile, planar_path
+from fcp_common.transforms import homogeneous, invert
 
 HANDOVER_MARGIN = 0.04     # [m] of body travel beyond L that a CP must stay reachable
 

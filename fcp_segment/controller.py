@@ -10,16 +10,36 @@ from typing import Dict, Optional
 
 import numpy as np
 
-from . import names
-from .cp_frames import CollinearCPError, cp_frame
-from .gait import (DESCEND, STANCE, SWING_UP, WAIT, LegEvents, LegState, descend_distance, descend_path,
-                   point_along, step_automaton, swing_up_path)
-from .kinematics import in_reachable_area, leg_fk, leg_ik, rear_to_forward
-from .posture import (head_desired_posture, head_rotation, intersegment_targets, rear_desired_posture,
-                      solve_intersegment_head, stance_foot_target, tilt_angle, vertical_in_body)
-from .robot import Robot
-from .trajectory import Trajectory, u_of
-from .transforms import apply, homogeneous, invert, quat_to_matrix
+from fcp_common import names
+from fcp_common.cp_frames import CollinearCPError, cp_frame
+from fcp_common.kinematics import in_reachable_area, leg_fk, leg_ik, rear_to_forward
+from fcp_common.robot import Robot
+from fcp_common.trajectory import Trajectory, u_of
+from fcp_common.transforms import apply, homogeneous, invert, quat_to_matrix
+
+from .gait import (
+    DESCEND,
+    STANCE,
+    SWING_UP,
+    WAIT,
+    LegEvents,
+    LegState,
+    descend_distance,
+    descend_path,
+    point_along,
+    step_automaton,
+    swing_up_path,
+)
+from .posture import (
+    head_desired_posture,
+    head_rotation,
+    intersegment_targets,
+    rear_desired_posture,
+    solve_intersegment_head,
+    stance_foot_target,
+    tilt_angle,
+    vertical_in_body,
+)
 
 SIDES = names.LEGS                 # ("R", "L")
 GAIT_COL = {"R": (0, 1), "L": (2, 3)}    # (mode, cp) columns of /segN/gait
@@ -58,7 +78,7 @@ class SegmentController:
 
     def __init__(self, robot: Robot, s: int, trajectory: Trajectory, cp_frames_world: np.ndarray, u0: float,
                  du: float, initial_cp, intersegment: str = "active", u0_all=None, latency_compensation=True,
-                 control_dt: float = 5.0 / 240.0):
+                 control_dt: float = names.CONTROL_DT):
         if not (1 <= s <= robot.segments):
             raise ValueError(f"segment_index = {s} is out of range 1 .. {robot.segments}")
         if intersegment not in ("active", "passive"):

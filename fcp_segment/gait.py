@@ -15,8 +15,7 @@ from typing import Optional
 
 import numpy as np
 
-SWING_UP, WAIT, DESCEND, STANCE = 1, 2, 3, 4
-MODES = (SWING_UP, WAIT, DESCEND, STANCE)
+from fcp_common.names import DESCEND, MODES, STANCE, SWING_UP, WAIT  # noqa: F401 - the modes on the wire
 
 
 @dataclass

@@ -10,11 +10,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import names
+from fcp_common import names
+from fcp_common.kinematics import leg_fk, leg_ik
+from fcp_common.transforms import apply, homogeneous, invert, matrix_to_quat
+
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
 from .gait import DESCEND, STANCE, SWING_UP
-from .kinematics import leg_fk, leg_ik
-from .transforms import apply, homogeneous, invert, matrix_to_quat
 
 CONTACT_FORCE = 100.0      # [N] reported for a foot on the ground
 
@@ -43,7 +44,7 @@ def relative_joint_angles(T_fwd: np.ndarray, T_rear: np.ndarray):
 
 
 class KinematicWalk:
-    def __init__(self, plan, control_dt: float = 5.0 / 240.0):
+    def __init__(self, plan, control_dt: float = names.CONTROL_DT):
         self.plan = plan
         self.robot = plan.robot
         self.dt = control_dt

@@ -19,11 +19,16 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
-from . import names, ros_common
+from fcp_common import names
+from fcp_common.errors import ConfigError
+from fcp_common.robot import load_robot
+from fcp_common.ros import messages, node_main, params
+from fcp_common.ros.messages import pose_msg_to_matrix, stamp, stamp_ns
+from fcp_common.ros.params import Param
+from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
+from fcp_common.trajectory import Trajectory
+
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
-from .robot import ConfigError, load_robot
-from .ros_common import LATCHED_QOS, SENSOR_QOS, Param, pose_to_matrix, stamp, stamp_ns
-from .trajectory import Trajectory
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 
@@ -36,7 +41,7 @@ PARAMS = (
     Param("initial_cp", tuple, [0, 0], "1-based CP indices under the [right, left] foot at t = 0", (1, 100000)),
     Param("intersegment", str, "active", "intersegment joints 'active' (the paper) or 'passive' (motors off at "
           "the bridge; the targets are still published)", choices=("active", "passive")),
-    Param("control_dt", float, 5.0 / 240.0, "control tick [s] (the bridge's)", (1e-3, 0.2)),
+    Param("control_dt", float, names.CONTROL_DT, "control tick [s] (the bridge's)", (1e-3, 0.2)),
     Param("lockstep", bool, True, "answer tick k only with the neighbours' messages of tick k-1"),
     Param("neighbour_timeout", float, 10.0, "wall time [s] to wait for a neighbour's message of the previous "
           "tick before giving up with an error", (0.01, 3600.0)),
@@ -75,7 +80,7 @@ class SegmentNode(Node):
 
     def __init__(self, s_hint: int = 1, **kwargs):
         super().__init__(names.node_name(max(1, s_hint)), **kwargs)
-        pv = ros_common.declare_all(self, PARAMS)
+        pv = params.declare_all(self, PARAMS)
         if not self.get_parameter("use_sim_time").value:
             raise ConfigError("use_sim_time must be true: segments run on the bridge's /clock")
         self.S, self.s = pv["num_segments"], pv["segment_index"]
@@ -168,7 +173,7 @@ class SegmentNode(Node):
         if len(msg.poses) != 3:
             self.get_logger().warning(f"{names.frames(n)}: expected 3 poses, got {len(msg.poses)}; ignored")
             return
-        self._frames[n][self._tick_of(msg.header)] = np.array([pose_to_matrix(p) for p in msg.poses])
+        self._frames[n][self._tick_of(msg.header)] = np.array([pose_msg_to_matrix(p) for p in msg.poses])
 
     def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
         tick = _gait_tick(msg)
@@ -188,9 +193,9 @@ class SegmentNode(Node):
     def _build_controller(self) -> None:
         if self.ctrl is not None or self._plan_cps is None or self._plan_traj is None:
             return
-        frames = np.array([pose_to_matrix(p) for p in self._plan_cps.poses])
+        frames = np.array([pose_msg_to_matrix(p) for p in self._plan_cps.poses])
         pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in self._plan_traj.poses])
-        tan = np.array([pose_to_matrix(p.pose)[:3, 0] for p in self._plan_traj.poses])
+        tan = np.array([pose_msg_to_matrix(p.pose)[:3, 0] for p in self._plan_traj.poses])
         # u is the horizontal arc length of f, sampled uniformly from 0 to u_end
         u_end = self.pv["u_end"] or float(np.sum(np.linalg.norm(np.diff(pos[:, :2], axis=0), axis=1)))
         traj = Trajectory(u_end, pos, tan)
@@ -284,7 +289,7 @@ class SegmentNode(Node):
         fr = PoseArray()
         fr.header.stamp.sec, fr.header.stamp.nanosec = sec, nsec
         fr.header.frame_id = names.body_frame(self.s)
-        fr.poses = [ros_common.pose_msg(T) for T in out.frames]
+        fr.poses = [messages.pose_msg(T) for T in out.frames]
         self.pub_frames.publish(fr)
         cmd = JointState()
         cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nsec
@@ -330,13 +335,13 @@ class SegmentNode(Node):
         return time.monotonic() - self._t_start > self.pv["plan_timeout"]
 
 
-USAGE = ros_common.usage("fcp-segment", SUMMARY, PARAMS, [
+USAGE = params.usage("fcp-segment", SUMMARY, PARAMS, [
     "  use_sim_time       must be true (segments follow the bridge's /clock)",
     "Exit codes: 0 stopped, 2 bad parameter, 3 a neighbour or the plan timed out."])
 
 
 def main(argv=None) -> int:
-    return ros_common.node_main(argv, "fcp-segment", USAGE, lambda args: SegmentNode(_index_from_args(args)),
+    return node_main.node_main(argv, "fcp-segment", USAGE, lambda args: SegmentNode(_index_from_args(args)),
                                 exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 

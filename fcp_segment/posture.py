@@ -5,7 +5,7 @@ Notation: ^A_B R maps Sigma_B coordinates to Sigma_A (transforms.py). The inters
 """
 import numpy as np
 
-from .kinematics import intersegment_rotation
+from fcp_common.kinematics import intersegment_rotation
 
 
 def vertical_in_body(R_world_body: np.ndarray) -> np.ndarray:

@@ -7,9 +7,9 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from fcp_segment import names
+from fcp_common import names
 
-STANCE_MODE = 4          # FCP control mode 4 (stance)
+STANCE_MODE = names.STANCE
 
 
 class GaitAnchors:

@@ -1,6 +1,6 @@
 """`fcp-sim-bridge`: the pybullet bridge node (DESIGN.md sections 3 and 4).
 
-Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fcp_segment.names):
+Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fcp_common.names):
   /clock                       rosgraph_msgs/Clock
   /robot_description           std_msgs/String, transient_local (latched): the URDF (urdf.description_urdf)
   /segN/joint_states           sensor_msgs/JointState, names.segment_joint_names(N), effort = motor torque [N m]
@@ -39,11 +39,14 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Int32MultiArray, String
+from std_msgs.msg import Empty, Int32MultiArray, String
 
-from fcp_segment import names, ros_common
-from fcp_segment.ros_common import LATCHED_QOS, SENSOR_QOS, Param
-from fcp_segment.robot import ConfigError, load_robot
+from fcp_common import names
+from fcp_common.errors import ConfigError
+from fcp_common.robot import load_robot
+from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs
+from fcp_common.ros.params import Param
+from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
 
 from . import urdf
 from .anchors import GaitAnchors
@@ -55,13 +58,16 @@ FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final /bridge/status to be ackno
 PARAM_DESCRIPTION = "The pybullet bridge of fcp_walker (see DESIGN.md)."
 PARAMS = (
     Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
-    Param("scenario", str, "", "scenario name (config/scenarios/NAME.yaml) or path; '' = the robot standing on "
-          "flat ground (no plan, empty perception)"),
+    Param("plan", bool, True, "take the terrain, the CPs and the initial configuration from the planner's latched "
+          "/plan/* topics; false = the robot standing on flat ground (no plan, empty perception)"),
+    Param("plan_timeout", float, 60.0, "longest wait for the planner's topics [s, wall]", (0.1, 3600.0)),
+    Param("start_gate", bool, False, "before tick 0 also wait for a message on /bridge/start (the launcher opens "
+          "the gate once its recorder sees every process)"),
     Param("robot_file", str, "", "robot description YAML; '' = config/robot.yaml"),
     Param("model", str, "per_segment", "physics model: one multibody per segment, or one for the whole robot "
           "(S <= 16)", choices=urdf.MODELS),
-    Param("physics_dt", float, 1.0 / 240.0, "physics step [s]", (1e-4, 0.02)),
-    Param("control_dt", float, 5.0 / 240.0, "control tick [s]: sensors out, commands in; an integer multiple of "
+    Param("physics_dt", float, names.PHYSICS_DT, "physics step [s]", (1e-4, 0.02)),
+    Param("control_dt", float, names.CONTROL_DT, "control tick [s]: sensors out, commands in; an integer multiple of "
           "physics_dt", (1e-3, 0.2)),
     Param("substeps", int, 0, "physics steps per control tick; 0 = control_dt / physics_dt, otherwise it must "
           "equal that", (0, 1000)),
@@ -84,14 +90,18 @@ PARAMS = (
 
 
 def usage() -> str:
-    return ros_common.usage("fcp-sim-bridge", PARAM_DESCRIPTION, PARAMS, [
+    return params.usage("fcp-sim-bridge", PARAM_DESCRIPTION, PARAMS, [
         "  use_sim_time       must stay false: the bridge publishes /clock",
         "Exit codes: 0 done or stopped, 2 bad parameter/configuration, 3 a segment timed out."])
 
 
-_stamp = ros_common.stamp
-_pose_msg = ros_common.pose_msg
-_pq_msg = ros_common.pq_msg
+_stamp = messages.stamp
+_pose_msg = messages.pose_msg
+_pq_msg = messages.pq_msg
+
+
+# what the bridge takes from the planner (latched)
+PLAN_INPUTS = (names.PLAN_TERRAIN, names.PLAN_CONTACT_POINTS, names.PLAN_INITIAL_BODIES, names.PLAN_INITIAL_JOINTS)
 
 
 class SegmentTimeout(RuntimeError):
@@ -122,28 +132,10 @@ class SimBridge(Node):
         self.control_dt_ns = int(round(self.control_dt * 1e9))
         robot = load_robot(pv["robot_file"] or None, segments=self.S)
         self.robot = robot
-        self.plan = None
-        terrain = None
-        if pv["scenario"]:
-            from fcp_planner.plan import make_plan
-            from fcp_planner.scenario import load_scenario
-            scn = load_scenario(pv["scenario"])
-            terrain = scn.terrain
-            self.plan = make_plan(robot, scn)
-        try:
-            self.world = World(robot, self.S, model=pv["model"], terrain=terrain, physics_dt=self.physics_dt,
-                               substeps=self.substeps, solver_iterations=pv["solver_iterations"],
-                               intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
-                               constraint_solver=pv["constraint_solver"])
-        except ValueError as e:
-            raise ConfigError(str(e)) from None
-        if self.plan is not None:
-            self.world.set_initial_configuration(self.plan.initial_body_poses(), self.plan.initial_joint_positions())
-            self.cp_frames = np.asarray(self.plan.cp_frames, dtype=float)
-        else:
-            self.world.set_initial_configuration(*standing_configuration(robot, self.S, terrain))
-            self.cp_frames = np.zeros((0, 4, 4))
-        self.anchors = GaitAnchors(self.world, len(self.cp_frames))
+        self.world: Optional[World] = None
+        self.cp_frames = np.zeros((0, 4, 4))
+        self._plan_msgs: Dict[str, object] = {}
+        self._gate_open = not pv["start_gate"]
         self._make_topics()
         self.lockstep = pv["lockstep"]
         self.wait = pv["wait_for_segments"]
@@ -158,16 +150,65 @@ class SimBridge(Node):
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._last_heard: Dict[int, float] = {}
         self._warned: set = set()
+
+    # -- the world, from the plan ----------------------------------------------------------------------------
+    def _on_plan(self, topic: str, msg) -> None:
+        self._plan_msgs.setdefault(topic, msg)
+
+    def _on_start(self, msg) -> None:
+        self._gate_open = True
+
+    def _wait_for_plan(self, executor) -> bool:
+        """Until every /plan/* topic the bridge needs has arrived (latched); ConfigError after plan_timeout."""
+        deadline = time.monotonic() + self.params["plan_timeout"]
+        while self._stop_signal is None:
+            missing = [t for t in PLAN_INPUTS if t not in self._plan_msgs]
+            if not missing:
+                return True
+            if time.monotonic() > deadline:
+                raise ConfigError(f"no plan: {', '.join(missing)} not received within plan_timeout = "
+                                  f"{self.params['plan_timeout']} s (is fcp-planner running on this domain and "
+                                  "namespace? plan:=false runs the bridge without one)")
+            self._spin(executor, 0.05)
+        return False
+
+    def _build_world(self) -> None:
+        """The World on the plan's terrain, in the plan's initial configuration (or standing on flat ground)."""
+        pv = self.params
+        robot = self.robot
+        terrain = None
+        if pv["plan"]:
+            m = self._plan_msgs
+            terrain = plan_msgs.terrain_from_msg(m[names.PLAN_TERRAIN])
+            self.cp_frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
+            pos, quat = plan_msgs.initial_bodies_from_msg(m[names.PLAN_INITIAL_BODIES])
+            joints = plan_msgs.initial_joints_from_msg(m[names.PLAN_INITIAL_JOINTS])
+            if len(pos) != self.S:
+                raise ConfigError(f"{names.PLAN_INITIAL_BODIES} has {len(pos)} bodies but num_segments = {self.S}")
+        try:
+            self.world = World(robot, self.S, model=pv["model"], terrain=terrain, physics_dt=self.physics_dt,
+                               substeps=self.substeps, solver_iterations=pv["solver_iterations"],
+                               intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
+                               constraint_solver=pv["constraint_solver"])
+            if pv["plan"]:
+                self.world.set_initial_configuration((pos, quat), joints)
+            else:
+                self.world.set_initial_configuration(*standing_configuration(robot, self.S, terrain))
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.anchors = GaitAnchors(self.world, len(self.cp_frames))
+        self._publish_taken()
         self.get_logger().info(
-            f"S = {self.S}, model {pv['model']}, terrain {self.world.terrain.kind}, scenario "
-            f"{pv['scenario'] or '(standing)'}, physics_dt {self.physics_dt:.6g} s x {self.substeps} = control_dt "
+            f"S = {self.S}, model {pv['model']}, terrain {self.world.terrain.kind}, "
+            f"{'plan from the planner' if pv['plan'] else 'no plan (standing)'}, physics_dt {self.physics_dt:.6g} s x "
+            f"{self.substeps} = control_dt "
             f"{self.control_dt:.6g} s, {pv['constraint_solver']} x {pv['solver_iterations']} iterations, "
             f"{'lockstep' if self.lockstep else 'real time'}, intersegment {pv['intersegment']}, virtual spring "
             f"{'on' if pv['virtual_spring'] else 'off'}, {len(self.cp_frames)} planned CPs")
 
     # -- parameters ------------------------------------------------------------------------------------------
     def _declare_all(self) -> dict:
-        return ros_common.declare_all(self, PARAMS)
+        return params.declare_all(self, PARAMS)
 
     # -- topics ----------------------------------------------------------------------------------------------
     def _make_topics(self) -> None:
@@ -193,8 +234,10 @@ class SimBridge(Node):
         self._seg_names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
         self._seg_name_set = {s: set(v) for s, v in self._seg_names.items()}
         self._foot_names = {s: names.foot_names(s) for s in range(1, S + 1)}
+        self.sub_plan = ([self.create_subscription(catalogue.topic(t).type, t, lambda m, t=t: self._on_plan(t, m),
+                                                   LATCHED_QOS) for t in PLAN_INPUTS] if self.params["plan"] else [])
+        self.sub_start = self.create_subscription(Empty, names.BRIDGE_START, self._on_start, LATCHED_QOS)
         self.pub_description.publish(String(data=urdf.description_urdf(self.robot, S)))
-        self._publish_taken()
 
     def _warn_once(self, key, text: str) -> None:
         if key not in self._warned:
@@ -202,6 +245,8 @@ class SimBridge(Node):
             self.get_logger().warning(text)
 
     def _on_command(self, s: int, msg: JointState) -> None:
+        if self.world is None:
+            return
         t_ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
         tick = int(round(t_ns / self.control_dt_ns))
         if len(msg.position) != len(msg.name):
@@ -222,6 +267,8 @@ class SimBridge(Node):
         self._latest[s] = (tick, targets)
 
     def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
+        if self.world is None:
+            return
         dims = msg.layout.dim
         tick = int(dims[0].size) if len(dims) and dims[0].label == names.GAIT_TICK_LABEL else self.world.tick
         data = list(msg.data)
@@ -292,11 +339,12 @@ class SimBridge(Node):
             self.pub_joints[s].publish(js)
 
     def publish_status(self, **extra) -> None:
-        w = self.world
+        tick = self.world.tick if self.world is not None else 0
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
-        d = {"state": self.state, "tick": w.tick, "sim_time": w.tick * self.control_dt, "wall_time": wall,
-             "real_time_factor": (w.tick * self.control_dt / wall) if wall > 0 else 0.0, "segments": self.S,
-             "model": w.model, "mode": "lockstep" if self.lockstep else "realtime", "control_dt": self.control_dt,
+        d = {"state": self.state, "tick": tick, "sim_time": tick * self.control_dt, "wall_time": wall,
+             "real_time_factor": (tick * self.control_dt / wall) if wall > 0 else 0.0, "segments": self.S,
+             "model": self.params["model"], "mode": "lockstep" if self.lockstep else "realtime",
+             "control_dt": self.control_dt,
              "falls": self.falls, "bodies_touching": sorted(self._touching), "error": self.error}
         d.update(extra)
         self.pub_status.publish(String(data=json.dumps(d)))
@@ -343,6 +391,16 @@ class SimBridge(Node):
             self._spin(executor, 0.05)
         return False
 
+    def _wait_for_gate(self, executor) -> bool:
+        """start_gate: until the launcher's message on /bridge/start (state 'gated' meanwhile)."""
+        if not self._gate_open:
+            self.state = "gated"
+            self.publish_status()
+            self.get_logger().info(f"segments connected; waiting for {names.BRIDGE_START}")
+        while self._stop_signal is None and not self._gate_open:
+            self._spin(executor, 0.05)
+        return self._gate_open and self._stop_signal is None
+
     def _wait_for_commands(self, executor) -> bool:
         """Lockstep: until every segment's command of the current tick is in; SegmentTimeout when one is silent."""
         k = self.world.tick
@@ -370,14 +428,21 @@ class SimBridge(Node):
     def run(self, executor) -> int:
         """The main loop; returns the exit code."""
         pv = self.params
-        w = self.world
         duration_ticks = int(math.floor(pv["duration"] / self.control_dt + 1e-9)) if pv["duration"] > 0 else None
         try:
+            self.state = "planning"
+            self.publish_status()
+            if pv["plan"] and not self._wait_for_plan(executor):
+                return self._finish("stopped", EXIT_OK)
+            self._build_world()
+            w = self.world
             if self.wait:
                 self.state = "waiting"
                 self.get_logger().info(f"waiting for {self.S} segment(s) to connect")
                 if not self._wait_for_segments(executor):
                     return self._finish("stopped", EXIT_OK)
+            if not self._wait_for_gate(executor):
+                return self._finish("stopped", EXIT_OK)
             self.state = "running"
             self._wall0 = time.monotonic()
             while self._stop_signal is None:
@@ -396,7 +461,7 @@ class SimBridge(Node):
                     self._apply_gait(before_tick=k)
                 else:
                     self._spin(executor, 0.0)
-                    for s, (_, targets) in sorted(self._latest.items()):
+                    for _s, (_, targets) in sorted(self._latest.items()):
                         w.apply_commands(targets)
                     self._latest.clear()
                     self._apply_gait(before_tick=None)
@@ -421,7 +486,6 @@ class SimBridge(Node):
 
     def _finish(self, state: str, code: int) -> int:
         self.state = state
-        w = self.world
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
         self.publish_status()
         # the final status is what a launcher reads: let every matched reader acknowledge it before exiting
@@ -429,18 +493,20 @@ class SimBridge(Node):
         how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"
                                                                     if self._stop_signal else ""),
                "error": "error"}[state]
+        tick = self.world.tick if self.world is not None else 0
         self.get_logger().info(
-            f"{how}: {w.tick} ticks, sim time {w.tick * self.control_dt:.3f} s, wall {wall:.2f} s, real-time factor "
-            f"{(w.tick * self.control_dt / wall) if wall > 0 else 0.0:.2f}, falls {self.falls}, "
+            f"{how}: {tick} ticks, sim time {tick * self.control_dt:.3f} s, wall {wall:.2f} s, real-time factor "
+            f"{(tick * self.control_dt / wall) if wall > 0 else 0.0:.2f}, falls {self.falls}, "
             f"bodies touching now {sorted(self._touching)}")
         return code
 
     def close(self) -> None:
-        self.world.close()
+        if self.world is not None:
+            self.world.close()
 
 
 def main(argv=None) -> int:
-    return ros_common.node_main(argv, "fcp-sim-bridge", usage(), lambda args: SimBridge(),
+    return node_main.node_main(argv, "fcp-sim-bridge", usage(), lambda args: SimBridge(),
                                 exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 

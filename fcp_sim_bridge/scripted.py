@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from fcp_segment import names
+from fcp_common import names
 
 from .node import LATCHED_QOS, SENSOR_QOS
 

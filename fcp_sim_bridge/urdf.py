@@ -3,7 +3,7 @@
 Two physics models of the same robot, behind one option `model`:
 
 per_segment (default): one pybullet multibody per segment. The base of multibody s is body s. For s >= 2 the
-    intersegment chain hangs off the FRONT of body s, exactly as fcp_segment.kinematics states it when seen from
+    intersegment chain hangs off the FRONT of body s, exactly as fcp_common.kinematics states it when seen from
     the rear body:
         body s --[seg{s}_yaw, axis (0,0,-1), origin (L/2,0,0)]--> seg{s}_link (the 0.5 kg intersegment link)
                --[seg{s}_pitch, axis (0,-1,0), origin (0,0,0)]--> seg{s}_glue (frame at the joint point)
@@ -32,12 +32,12 @@ fcp_sim_bridge.world filters them so that robot links touch the ground and never
 Masses (Table 1: 30.5 kg a segment): body 25.0 + 2 legs x 2.5 + intersegment link 0.5; the head has no
 intersegment link, so its body carries the 0.5 kg (25.5 kg).
 """
-from typing import Dict, List
+from typing import List
 
 import numpy as np
 
-from fcp_segment import names
-from fcp_segment.robot import Robot, side_sign
+from fcp_common import names
+from fcp_common.robot import Robot, side_sign
 
 MODELS = ("per_segment", "single")
 
@@ -241,7 +241,7 @@ def single_urdf(robot: Robot, S: int, frames: bool = False) -> str:
     both models: same joints, same joint-value meaning; per_segment's glue links are physics only) yaw_link(s)
     is empty and a fixed joint puts body_link(s) = segN_body at the body centre, and the foot frames are added."""
     h = robot.segment_pitch / 2.0
-    out = f'<?xml version="1.0"?>\n<robot name="fcp_walker">\n' + _MATERIALS
+    out = '<?xml version="1.0"?>\n<robot name="fcp_walker">\n' + _MATERIALS
     for s in range(1, S + 1):
         m = body_mass_total(robot, s)
         if s == 1:

@@ -2,7 +2,7 @@
 
 Frames and units: SI, REP-103. `world` is z up; the body frame Sigma_{B_s} is at the centre of body s (x forward,
 y left, z up). Poses are (4, 4) homogeneous transforms ^W T_{B_s}; foot points are the foot sphere centres.
-Segment indices are 1-based (1 = head); legs are ordered (R, L) as in fcp_segment.names.
+Segment indices are 1-based (1 = head); legs are ordered (R, L) as in fcp_common.names.
 
 Time: one control tick = `substeps` physics steps of `physics_dt` (default 1/240 s x 5 = 1/48 s). Sensors are read
 between ticks; commands given with apply_commands() act from the next step on.
@@ -51,11 +51,20 @@ def _quiet_stdout():
 
 import pybullet  # noqa: E402  (prints its build time on stderr)
 
-from fcp_planner.terrain import Terrain
-from fcp_segment import names
-from fcp_segment.kinematics import forward_to_rear, leg_ik
-from fcp_segment.robot import Robot, side_sign
-from fcp_segment.transforms import homogeneous, invert, matrix_to_quat, pose_to_matrix, quat_to_matrix, rot_x, rot_y
+from fcp_common import names
+from fcp_common.kinematics import forward_to_rear, leg_ik
+from fcp_common.robot import Robot, side_sign
+from fcp_common.terrain import Terrain, stairs_profile
+from fcp_common.transforms import (
+    homogeneous,
+    invert,
+    matrix_to_quat,
+    pose_to_matrix,
+    quat_to_matrix,
+    quats_to_matrices,
+    rot_x,
+    rot_y,
+)
 
 from . import urdf
 
@@ -64,10 +73,9 @@ ROBOT_GROUP = 2                 # collision filter: robot links collide with the
 GROUND_GROUP = 1
 CONSTRAINT_MAX_FORCE = 1e6      # [N] glue constraint force cap (pybullet's default, 500 N, cannot hold a segment)
 TERRAIN_HALF_WIDTH = 50.0       # [m] lateral extent of the stairs pieces
-TERRAIN_MARGIN = 100.0          # [m] flat run before and after the stairs
 TERRAIN_DEPTH = 0.5             # [m] the pieces reach this far below the lowest surface point
 HULL_MARGIN = 0.001             # [m] pybullet's collision margin of a convex hull (measured: rays hit 1 mm high)
-DEFAULT_PHYSICS_DT = 1.0 / 240.0
+DEFAULT_PHYSICS_DT = names.PHYSICS_DT
 DEFAULT_SUBSTEPS = 5
 DEFAULT_SOLVER_ITERATIONS = 100
 INTERSEGMENT_MODES = ("active", "passive")
@@ -108,18 +116,6 @@ class _Client:
 
 
 # --- configurations ---------------------------------------------------------------------------------------------
-def quats_to_matrices(q) -> np.ndarray:
-    """(N, 3, 3) rotations from (N, 4) quaternions (x, y, z, w): transforms.quat_to_matrix, vectorised."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def tilt_rotation(roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
     """(3, 3) ^W_G R of a tilted ground plane G: R_y(pitch) R_x(roll)."""
     return rot_y(pitch) @ rot_x(roll)
@@ -175,31 +171,6 @@ def spring_force(robot: Robot, foot, anchor) -> np.ndarray:
     if n > robot.spring_max_force:
         f *= robot.spring_max_force / n
     return f
-
-
-def stairs_profile(terrain: Terrain) -> np.ndarray:
-    """(M, 2) the (x, z) corner points of the stairs' surface along world x, from terrain.height: the ends of
-    every face and tread, with a flat run of TERRAIN_MARGIN before and after."""
-    xs = [terrain.start_x]
-    x0 = terrain.start_x
-    run = terrain.face_run
-    for _ in range(terrain.steps_up):
-        xs += [x0 + run, x0 + run + terrain.tread]
-        x0 += run + terrain.tread
-    x0 += terrain.plateau - terrain.tread
-    xs.append(x0)
-    for _ in range(terrain.steps_down):
-        xs += [x0 + run, x0 + run + terrain.tread]
-        x0 += run + terrain.tread
-    xs = np.unique(np.round(np.array(xs + [terrain.start_x - TERRAIN_MARGIN, max(xs) + TERRAIN_MARGIN]), 12))
-    zs = terrain.height(xs)
-    keep = [0]
-    for i in range(1, len(xs) - 1):       # drop points inside a straight piece
-        a, b, c = np.array([xs[keep[-1]], zs[keep[-1]]]), np.array([xs[i], zs[i]]), np.array([xs[i + 1], zs[i + 1]])
-        if abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]) > 1e-12:
-            keep.append(i)
-    keep.append(len(xs) - 1)
-    return np.column_stack([xs[keep], zs[keep]])
 
 
 class World:
@@ -374,12 +345,18 @@ class World:
         self.close()
 
     # -- configuration and commands --------------------------------------------------------------------------
-    def set_initial_configuration(self, body_poses: np.ndarray, joint_positions: Dict[str, float]) -> None:
-        """Place the robot at rest: body_poses (S, 4, 4) ^W T_{B_s}, joint_positions {name: rad} (every joint of
-        the robot; intersegment ones must agree with the poses: ^{B_{s-1}}T_{B_s} = forward_to_rear(beta_s,
-        gamma_s) within 0.1 mm / 1e-4 rad). Servo targets are set to these angles; the tick restarts at 0."""
+    def set_initial_configuration(self, body_poses, joint_positions: Dict[str, float]) -> None:
+        """Place the robot at rest: body_poses (S, 4, 4) ^W T_{B_s}, or (positions (S, 3), quaternions (S, 4)) as
+        a pose message carries them (then used as given), joint_positions {name: rad} (every joint of the robot;
+        intersegment ones must agree with the poses: ^{B_{s-1}}T_{B_s} = forward_to_rear(beta_s, gamma_s) within
+        0.1 mm / 1e-4 rad). Servo targets are set to these angles; the tick restarts at 0."""
         p = self._p
-        poses = np.asarray(body_poses, dtype=float)
+        if isinstance(body_poses, tuple):
+            pq = [(np.asarray(a, dtype=float), np.asarray(b, dtype=float)) for a, b in zip(*body_poses)]
+            poses = np.array([pose_to_matrix(a, b) for a, b in pq]).reshape(-1, 4, 4)
+        else:
+            poses = np.asarray(body_poses, dtype=float)
+            pq = [(T[:3, 3], matrix_to_quat(T[:3, :3])) for T in poses]
         if poses.shape != (self.S, 4, 4):
             raise ValueError(f"body_poses must have shape ({self.S}, 4, 4), got {poses.shape}")
         missing = set(self._joint) - set(joint_positions)
@@ -393,11 +370,11 @@ class World:
                 raise ValueError(f"body pose of segment {s} disagrees with {pitch}, {yaw} by {err:.2e}")
         if self.model == "per_segment":
             for s in range(1, self.S + 1):
-                pos, quat = poses[s - 1][:3, 3], matrix_to_quat(poses[s - 1][:3, :3])
+                pos, quat = pq[s - 1]
                 p.resetBasePositionAndOrientation(self.uids[s - 1], pos.tolist(), quat.tolist())
                 p.resetBaseVelocity(self.uids[s - 1], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         else:
-            pos, quat = poses[0][:3, 3], matrix_to_quat(poses[0][:3, :3])
+            pos, quat = pq[0]
             p.resetBasePositionAndOrientation(self.uids[0], pos.tolist(), quat.tolist())
             p.resetBaseVelocity(self.uids[0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         for name, (uid, j) in self._joint.items():

@@ -16,7 +16,8 @@ import time
 
 import pytest
 
-from fcp_segment.domains import isolated_env, release_domain, reserve_domain
+from fcp_bringup.launch.domains import isolated_env, release_domain, reserve_domain
+
 
 @pytest.fixture
 def ros_env():

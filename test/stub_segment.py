@@ -16,8 +16,8 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
-from fcp_segment import names
-from fcp_segment.ros_common import SENSOR_QOS
+from fcp_common import names
+from fcp_common.ros.qos import SENSOR_QOS
 
 
 def main() -> int:

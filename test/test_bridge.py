@@ -2,8 +2,6 @@
 (python -m fcp_sim_bridge.scripted), each test on its own ROS domain with localhost discovery (conftest.ros_env).
 """
 import json
-import math
-import os
 import re
 import signal
 import subprocess
@@ -19,14 +17,14 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
+from fcp_common import names
+from fcp_common.robot import load_robot
+from fcp_common.scenario import load_scenario
+from fcp_common.transforms import invert, quat_to_matrix
 from fcp_planner.plan import make_plan
-from fcp_planner.scenario import load_scenario
-from fcp_segment import names
-from fcp_segment.robot import load_robot
-from fcp_segment.transforms import invert, quat_to_matrix
 from fcp_sim_bridge.node import FINAL_ACK_TIMEOUT, LATCHED_QOS, SENSOR_QOS
 
-CONTROL_DT = 5.0 / 240.0
+CONTROL_DT = names.CONTROL_DT
 CONTROL_DT_NS = round(CONTROL_DT * 1e9)
 
 

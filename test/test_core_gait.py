@@ -4,15 +4,26 @@ import itertools
 import numpy as np
 import pytest
 
+from fcp_common import names
+from fcp_common.kinematics import leg_fk, leg_ik, rear_to_forward
+from fcp_common.robot import load_robot
+from fcp_common.scenario import load_scenario
+from fcp_common.transforms import homogeneous, invert, matrix_to_quat
 from fcp_planner.plan import make_plan
-from fcp_planner.scenario import load_scenario
-from fcp_segment import names
 from fcp_segment.controller import NeighbourMsg, SegmentController, SegmentInputs
-from fcp_segment.gait import (DESCEND, MODES, STANCE, SWING_UP, WAIT, LegEvents, LegState, descend_path,
-                              point_along, step_automaton, swing_up_path)
-from fcp_segment.kinematics import leg_fk, leg_ik, rear_to_forward
-from fcp_segment.robot import load_robot
-from fcp_segment.transforms import homogeneous, invert, matrix_to_quat
+from fcp_segment.gait import (
+    DESCEND,
+    MODES,
+    STANCE,
+    SWING_UP,
+    WAIT,
+    LegEvents,
+    LegState,
+    descend_path,
+    point_along,
+    step_automaton,
+    swing_up_path,
+)
 
 FOOT = np.array([0.05, 0.32, -0.205])
 

@@ -2,12 +2,27 @@
 import numpy as np
 import pytest
 
-from fcp_segment.cp_frames import CollinearCPError, cp_axes, cp_frame, cp_to_body
-from fcp_segment.kinematics import (forward_to_rear, in_reachable_area, intersegment_rotation, leg_fk, leg_ik,
-                                    rear_to_forward)
-from fcp_segment.robot import ConfigError, load_robot
-from fcp_segment.transforms import (homogeneous, invert, matrix_to_quat, quat_to_matrix, rot_x, rot_y, rot_z,
-                                    rotation_from_axes)
+from fcp_common.cp_frames import CollinearCPError, cp_axes, cp_frame, cp_to_body
+from fcp_common.errors import ConfigError
+from fcp_common.kinematics import (
+    forward_to_rear,
+    in_reachable_area,
+    intersegment_rotation,
+    leg_fk,
+    leg_ik,
+    rear_to_forward,
+)
+from fcp_common.robot import load_robot
+from fcp_common.transforms import (
+    homogeneous,
+    invert,
+    matrix_to_quat,
+    quat_to_matrix,
+    rot_x,
+    rot_y,
+    rot_z,
+    rotation_from_axes,
+)
 
 ROBOT = load_robot()
 

@@ -8,13 +8,22 @@ s = 2) really points the moved body along the desired direction; the tests never
 import numpy as np
 import pytest
 
-from fcp_segment.cp_frames import cp_frame
-from fcp_segment.kinematics import forward_to_rear, intersegment_rotation, rear_to_forward
-from fcp_segment.posture import (head_desired_posture, head_rotation, intersegment_targets, rear_desired_posture,
-                                 solve_head_angles, solve_intersegment_head, solve_intersegment_rear,
-                                 stance_foot_target, tilt_angle, vertical_in_body)
-from fcp_segment.robot import load_robot
-from fcp_segment.transforms import apply, homogeneous, invert, rot_x, rot_y, rot_z
+from fcp_common.cp_frames import cp_frame
+from fcp_common.kinematics import forward_to_rear, intersegment_rotation, rear_to_forward
+from fcp_common.robot import load_robot
+from fcp_common.transforms import apply, homogeneous, invert, rot_x, rot_y, rot_z
+from fcp_segment.posture import (
+    head_desired_posture,
+    head_rotation,
+    intersegment_targets,
+    rear_desired_posture,
+    solve_head_angles,
+    solve_intersegment_head,
+    solve_intersegment_rear,
+    stance_foot_target,
+    tilt_angle,
+    vertical_in_body,
+)
 
 ROBOT = load_robot()
 N_RANDOM = 300

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from fcp_segment.cp_frames import cp_frame
-from fcp_segment.trajectory import Trajectory, body_rotation, curvature_profile, planar_path, u_of
-from fcp_segment.transforms import apply, homogeneous, rot_z
+from fcp_common.cp_frames import cp_frame
+from fcp_common.trajectory import Trajectory, body_rotation, curvature_profile, planar_path, u_of
+from fcp_common.transforms import apply, homogeneous, rot_z
 
 R_CIRCLE = 1.5
 

@@ -9,13 +9,13 @@ import time
 import numpy as np
 import pytest
 
+from fcp_common import names
+from fcp_common.robot import load_robot
+from fcp_common.scenario import load_scenario
+from fcp_common.transforms import apply, invert, rot_y, rot_z
 from fcp_planner.plan import make_plan
-from fcp_planner.scenario import load_scenario
-from fcp_segment import names
 from fcp_segment.gait import DESCEND, STANCE
 from fcp_segment.kinematic_walk import KinematicWalk, relative_joint_angles
-from fcp_segment.robot import load_robot
-from fcp_segment.transforms import apply, invert, rot_y, rot_z
 
 LANDING_TOL = 1e-3          # [m] every foot on its planned CP
 CONSISTENCY_TOL = 2.0       # [deg] commanded intersegment angles vs the relative posture of the desired bodies
@@ -43,7 +43,7 @@ def _walk(scenario, S):
     return res
 
 
-def expected_steps(plan, result, dt=5.0 / 240.0):
+def expected_steps(plan, result, dt=names.CONTROL_DT):
     """Lower bound on the touch-downs, from the CP plan alone: at the end every leg of segment s (desired body on
     f at u(s, t_end)) must have stepped past each CP of its side that lies more than reach_x + slack behind its
     hip, and each step advances two CPs (C_j -> C_{j+2}). Returns ({(s, side): n}, total)."""

@@ -21,7 +21,8 @@ from pathlib import Path
 import pytest
 
 from fcp_bringup import launcher
-from fcp_segment import domains, names
+from fcp_bringup.launch import domains
+from fcp_common import names
 
 HERE = Path(__file__).resolve().parent
 STUB = f"{sys.executable} {HERE / 'stub_segment.py'}"
@@ -188,8 +189,9 @@ def test_real_walk_completes(ros_env, walks, tmp_path):
 
 # --- stand-in segments ------------------------------------------------------------------------------------------
 def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path):
-    from fcp_bringup.bag import BagReader
     from PIL import Image
+
+    from fcp_bringup.bag import BagReader
     out = tmp_path / "run"
     w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--duration", "2"], ros_env)
     code = w.wait(90)

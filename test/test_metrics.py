@@ -11,9 +11,18 @@ from std_msgs.msg import Int32MultiArray, MultiArrayDimension, String
 
 from fcp_bringup import synthetic
 from fcp_bringup.markers import plan_markers
-from fcp_bringup.metrics import (Polyline, SeriesBuilder, compute_metrics, foot_events, metrics_json,
-                                 pose_errors, quat_axes, resolve_control_dt, write_outputs)
-from fcp_segment import names
+from fcp_bringup.metrics import (
+    Polyline,
+    SeriesBuilder,
+    compute_metrics,
+    foot_events,
+    metrics_json,
+    pose_errors,
+    quat_axes,
+    resolve_control_dt,
+    write_outputs,
+)
+from fcp_common import names
 
 CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
                  "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet"]
@@ -288,7 +297,8 @@ def test_plan_markers():
 
 def test_foxglove_layout_shows_the_scene_and_the_error_plots():
     import os
-    from fcp_segment import paths
+
+    from fcp_common import paths
     with open(os.path.join(paths.config_dir(), "foxglove_layout.json")) as f:
         layout = json.load(f)
     panels = layout["configById"]

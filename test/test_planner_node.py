@@ -2,7 +2,6 @@
 file, the CPs and the assumption; SIGINT/SIGTERM exit 0. Real processes on the test's own ROS domain."""
 import signal
 import subprocess
-import threading
 import time
 
 import numpy as np
@@ -13,10 +12,11 @@ from nav_msgs.msg import Path
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
-from fcp_planner.node import contact_points_msg, initial_u_msg, load_plan, trajectory_msg
-from fcp_segment import names
-from fcp_segment.ros_common import LATCHED_QOS
-from fcp_segment.transforms import quat_to_matrix
+from fcp_common import names
+from fcp_common.ros import catalogue, plan_msgs
+from fcp_common.ros.qos import LATCHED_QOS
+from fcp_common.transforms import quat_to_matrix
+from fcp_planner.node import load_plan, plan_messages
 
 PLANNER = ["-m", "fcp_planner.node", "--ros-args"]
 
@@ -51,7 +51,26 @@ def check_against_plan(plan, cps: PoseArray, traj: Path, u0: Float64MultiArray) 
 @pytest.mark.parametrize("scenario,S", [("straight", 3), ("flat_curve", 5), ("stairs", 4)])
 def test_messages_are_the_plan(scenario, S):
     plan = load_plan(scenario, S)
-    check_against_plan(plan, contact_points_msg(plan), trajectory_msg(plan), initial_u_msg(plan))
+    m = plan_messages(plan)
+    check_against_plan(plan, m[names.PLAN_CONTACT_POINTS], m[names.PLAN_TRAJECTORY], m[names.PLAN_INITIAL_U])
+    check_initial_configuration(plan, m)
+
+
+def check_initial_configuration(plan, m) -> None:
+    """The terrain, initial bodies and joints decode to exactly what the plan computes (the bridge's inputs)."""
+    assert plan_msgs.terrain_from_msg(m[names.PLAN_TERRAIN]) == plan.scenario.terrain
+    pos, quat = plan_msgs.initial_bodies_from_msg(m[names.PLAN_INITIAL_BODIES])
+    poses = plan.initial_body_poses()
+    np.testing.assert_array_equal(pos, poses[:, :3, 3])
+    for q, T in zip(quat, poses):
+        np.testing.assert_allclose(quat_to_matrix(q), T[:3, :3], atol=1e-12)
+    assert plan_msgs.initial_joints_from_msg(m[names.PLAN_INITIAL_JOINTS]) == plan.initial_joint_positions()
+    # decoding the CPs and f gives the frames and tangents back
+    np.testing.assert_allclose(plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS]), plan.cp_frames,
+                               atol=1e-12)
+    p, t = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
+    np.testing.assert_array_equal(p, plan.trajectory.positions)
+    np.testing.assert_allclose(t, plan.trajectory.tangents, atol=1e-12)
     # the trajectory's samples are uniform in u from 0 to u_end
     assert plan.trajectory.u_grid[0] == 0.0 and plan.trajectory.u_grid[-1] == pytest.approx(plan.scenario.u_end)
 
@@ -63,9 +82,8 @@ class _Listener:
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node("planner_probe", context=self.ctx)
         self.got = {}
-        for topic, kind in ((names.PLAN_CONTACT_POINTS, PoseArray), (names.PLAN_TRAJECTORY, Path),
-                            (names.PLAN_INITIAL_U, Float64MultiArray)):
-            self.node.create_subscription(kind, topic, lambda m, t=topic: self.got.setdefault(t, m), LATCHED_QOS)
+        for t in catalogue.plan_topics():
+            self.node.create_subscription(t.type, t.name, lambda m, n=t.name: self.got.setdefault(n, m), LATCHED_QOS)
         from rclpy.executors import SingleThreadedExecutor
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -94,10 +112,11 @@ def test_planner_publishes_the_plan_latched(ros_env, spawn, python, monkeypatch,
     time.sleep(3.0)
     lis = _Listener(ros_env)
     try:
-        assert lis.wait(3, 30.0), f"got only {sorted(lis.got)}; planner stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        assert lis.wait(len(catalogue.plan_topics()), 30.0), f"got only {sorted(lis.got)}; planner stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
         check_against_plan(plan, lis.got[names.PLAN_CONTACT_POINTS], lis.got[names.PLAN_TRAJECTORY],
                            lis.got[names.PLAN_INITIAL_U])
-        for topic in (names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY, names.PLAN_INITIAL_U):
+        check_initial_configuration(plan, lis.got)
+        for topic in (t.name for t in catalogue.plan_topics()):
             infos = lis.node.get_publishers_info_by_topic(topic)
             assert [i.node_name for i in infos] == ["planner"]
             assert infos[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL

@@ -3,13 +3,14 @@ import numpy as np
 import pytest
 import yaml
 
+from fcp_common import names
+from fcp_common.cp_frames import cp_axes
+from fcp_common.errors import ConfigError
+from fcp_common.kinematics import in_reachable_area, leg_fk
+from fcp_common.robot import load_robot
+from fcp_common.scenario import load_scenario
+from fcp_common.transforms import apply, invert
 from fcp_planner.plan import PlanError, make_plan, reachable_travel
-from fcp_planner.scenario import load_scenario
-from fcp_segment import names
-from fcp_segment.cp_frames import cp_axes
-from fcp_segment.kinematics import in_reachable_area, leg_fk
-from fcp_segment.robot import ConfigError, load_robot
-from fcp_segment.transforms import apply, invert
 
 S = 5
 ROBOT = load_robot(segments=S)
@@ -159,7 +160,7 @@ def test_flat_curve_trajectory_turns_left_then_right(plans):
     # 0.4 + (1.2 * 60 deg + 0.5) + 0.3 + (1.6 * 45 deg + 0.5) = 4.21 m long; the bend's exit transition would
     # start at 3.71 m): 60 deg - 0.5 / (2 * 1.6) rad - (3.61 - 2.957) / 1.6 rad = 27.6 deg, what the curvature
     # profile gives at 3.61 m
-    from fcp_segment.trajectory import curvature_profile, planar_path
+    from fcp_common.trajectory import curvature_profile, planar_path
     _, kappa = curvature_profile(plan.scenario.path, plan.scenario.trajectory_spacing)
     _, th = planar_path(kappa, plan.scenario.trajectory_spacing)
     k_end = int(round(tr.u_end / plan.scenario.trajectory_spacing))

@@ -25,10 +25,10 @@ from fcp_bringup import bag as bagmod
 from fcp_bringup import synthetic
 from fcp_bringup.bag import BagReader, TruncatedBagError, message_definition
 from fcp_bringup.collector import LiveCollector
+from fcp_bringup.launch.domains import isolated_env, release_domain, reserve_domain
 from fcp_bringup.metrics import WalkSeries, compute_metrics, metrics_json
 from fcp_bringup.recorder import Recorder
-from fcp_segment import names
-from fcp_segment.domains import isolated_env, release_domain, reserve_domain
+from fcp_common import names
 
 PY = sys.executable
 BIN = os.path.dirname(PY)
@@ -45,7 +45,7 @@ META = {"scenario": "synthetic", "segments": synthetic.S, "intersegment": "activ
         "wall_time_s": TICKS / RATE, "segment_pitch_m": synthetic.PITCH}
 
 
-# --- environment: a reserved ROS domain (fcp_segment.domains, as conftest.ros_env) ----------------------------
+# --- environment: a reserved ROS domain (fcp_bringup.launch.domains, as conftest.ros_env) ----------------------------
 _reserve_domain = reserve_domain
 
 

@@ -7,16 +7,16 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from fcp_common import names
+from fcp_common.kinematics import forward_to_rear, in_reachable_area, leg_fk, leg_ik
+from fcp_common.robot import load_robot
+from fcp_common.scenario import load_scenario
+from fcp_common.terrain import stairs_profile
+from fcp_common.transforms import quat_to_matrix, translation
 from fcp_planner.plan import make_plan
-from fcp_planner.scenario import load_scenario
-from fcp_planner.terrain import Terrain
-from fcp_segment import names
-from fcp_segment.kinematics import forward_to_rear, in_reachable_area, leg_fk, leg_ik
-from fcp_segment.robot import load_robot
-from fcp_segment.transforms import quat_to_matrix, translation
 from fcp_sim_bridge import urdf
 from fcp_sim_bridge.anchors import GaitAnchors
-from fcp_sim_bridge.world import World, spring_force, stairs_profile, standing_configuration, tilt_rotation
+from fcp_sim_bridge.world import World, spring_force, standing_configuration, tilt_rotation
 
 ROBOT = load_robot()
 G = 9.81
@@ -70,7 +70,7 @@ def test_urdf_masses_table1(model):
 
 
 def test_urdf_joints_axes_and_names():
-    """Joint names from fcp_segment.names; axes and origins as the kinematics docstring states."""
+    """Joint names from fcp_common.names; axes and origins as the kinematics docstring states."""
     S, h = 4, ROBOT.segment_pitch / 2
     root = ET.fromstring(urdf.single_urdf(ROBOT, S))
     joints = {j.get("name"): j for j in root.findall("joint")}
@@ -109,7 +109,7 @@ def test_single_model_link_limit():
 
 @pytest.mark.parametrize("model", urdf.MODELS)
 def test_forward_kinematics_match_core(model):
-    """Joint values mean the same in the simulator and in fcp_segment.kinematics (both models): random
+    """Joint values mean the same in the simulator and in fcp_common.kinematics (both models): random
     intersegment and leg angles give the bodies ^{B_{s-1}}T_{B_s} = forward_to_rear and the feet leg_fk."""
     S = 4
     rng = np.random.default_rng(7)

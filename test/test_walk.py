@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from fcp_segment import names
+from fcp_common import names
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FCP_WALK = os.path.join(os.path.dirname(sys.executable), "fcp-walk")

@@ -63,6 +63,18 @@ def quat_to_matrix(q) -> np.ndarray:
     ])
 
 
+def quats_to_matrices(q) -> np.ndarray:
+    """(N, 3, 3) rotations from (N, 4) quaternions (x, y, z, w): quat_to_matrix, vectorised."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     """(4,) quaternion (x, y, z, w), w >= 0, from a (3, 3) rotation (Shepperd's method)."""
     R = np.asarray(R, dtype=float)

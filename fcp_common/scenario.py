@@ -5,9 +5,8 @@ from typing import Optional
 
 import yaml
 
-from fcp_segment import paths
-from fcp_segment.robot import ConfigError
-
+from . import paths
+from .errors import ConfigError
 from .terrain import Terrain, terrain_from_dict
 
 KEYS = {"name", "description", "terrain", "path", "du", "u_end", "head_u0", "cp_lateral", "contact_points",

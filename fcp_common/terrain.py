@@ -9,7 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcp_segment.robot import ConfigError
+from .errors import ConfigError
+
+TERRAIN_MARGIN = 100.0          # [m] flat run before and after the stairs (the built terrain and its profile)
 
 
 @dataclass(frozen=True)
@@ -83,3 +85,36 @@ def terrain_from_dict(d: dict) -> Terrain:
     if t.tread <= 0 or t.steps_up < 0 or t.steps_down < 0:
         raise ConfigError("terrain.tread must be > 0 and steps_up/steps_down >= 0")
     return t
+
+
+def terrain_to_dict(t: Terrain) -> dict:
+    """The `terrain:` block that terrain_from_dict turns back into t."""
+    if t.kind == "flat":
+        return {"type": "flat"}
+    return {"type": t.kind, "start_x": t.start_x, "rise": t.rise, "tread": t.tread, "steps_up": t.steps_up,
+            "plateau": t.plateau, "steps_down": t.steps_down, "face_angle_deg": t.face_angle_deg}
+
+
+def stairs_profile(terrain: Terrain) -> np.ndarray:
+    """(M, 2) the (x, z) corner points of the stairs' surface along world x, from terrain.height: the ends of
+    every face and tread, with a flat run of TERRAIN_MARGIN before and after."""
+    xs = [terrain.start_x]
+    x0 = terrain.start_x
+    run = terrain.face_run
+    for _ in range(terrain.steps_up):
+        xs += [x0 + run, x0 + run + terrain.tread]
+        x0 += run + terrain.tread
+    x0 += terrain.plateau - terrain.tread
+    xs.append(x0)
+    for _ in range(terrain.steps_down):
+        xs += [x0 + run, x0 + run + terrain.tread]
+        x0 += run + terrain.tread
+    xs = np.unique(np.round(np.array(xs + [terrain.start_x - TERRAIN_MARGIN, max(xs) + TERRAIN_MARGIN]), 12))
+    zs = terrain.height(xs)
+    keep = [0]
+    for i in range(1, len(xs) - 1):       # drop points inside a straight piece
+        a, b, c = np.array([xs[keep[-1]], zs[keep[-1]]]), np.array([xs[i], zs[i]]), np.array([xs[i + 1], zs[i + 1]])
+        if abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]) > 1e-12:
+            keep.append(i)
+    keep.append(len(xs) - 1)
+    return np.column_stack([xs[keep], zs[keep]])

@@ -1,22 +1,11 @@
-"""Shared rclpy plumbing of the node shells (bridge, planner, segments): typed parameters with ranges,
-QoS profiles, message conversions and the spin_once main loop. The numpy core never imports this module."""
-import signal
+"""Typed node parameters with ranges (ParameterDescriptor), their validation and the --help text."""
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
-import numpy as np
-from geometry_msgs.msg import Pose
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .robot import ConfigError
-from .transforms import matrix_to_quat, quat_to_matrix, homogeneous
-
-SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
-                        durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+from ..errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -104,92 +93,3 @@ def usage(command: str, summary: str, params: Sequence[Param], extra: Sequence[s
         lines.append(f"  {'':<18} {p.description}")
     lines.extend(extra)
     return "\n".join(lines)
-
-
-def stamp(t_ns: int):
-    """(sec, nanosec) of a sim time in integer nanoseconds."""
-    return divmod(int(t_ns), 10 ** 9)
-
-
-def stamp_ns(header) -> int:
-    return header.stamp.sec * 10 ** 9 + header.stamp.nanosec
-
-
-def pose_msg(T: np.ndarray) -> Pose:
-    """geometry_msgs/Pose of a (4, 4) transform."""
-    return pq_msg(T[:3, 3], matrix_to_quat(T[:3, :3]))
-
-
-def pq_msg(pos, quat) -> Pose:
-    """geometry_msgs/Pose of a position (3,) and quaternion (x, y, z, w)."""
-    p = Pose()
-    p.position.x, p.position.y, p.position.z = float(pos[0]), float(pos[1]), float(pos[2])
-    p.orientation.x, p.orientation.y = float(quat[0]), float(quat[1])
-    p.orientation.z, p.orientation.w = float(quat[2]), float(quat[3])
-    return p
-
-
-def pose_to_matrix(p: Pose) -> np.ndarray:
-    """(4, 4) transform of a geometry_msgs/Pose."""
-    q = (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
-    if not any(q):
-        q = (0.0, 0.0, 0.0, 1.0)
-    return homogeneous(quat_to_matrix(q), (p.position.x, p.position.y, p.position.z))
-
-
-def install_stop_handlers(callback) -> None:
-    """Route SIGINT/SIGTERM to `callback(signum)` (call after creating an EventsExecutor, which installs its own
-    handlers); the spin_once loop then ends cleanly."""
-    for sg in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sg, lambda signum, frame: callback(signum))
-
-
-def node_main(argv, command: str, usage_text: str, make_node, exit_config: int = 2, exit_error: int = 1) -> int:
-    """The main() of every node executable: --help, refuse stray arguments, rclpy.init, build the node with
-    `make_node(argv)` (a ConfigError -> logged, exit_config), drive `node.run(executor)` on an EventsExecutor
-    (spin_once loop inside run; SIGINT/SIGTERM routed to node.request_stop), clean up (node.close() if it has
-    one), return the exit code."""
-    import sys
-
-    import rclpy
-    import rclpy.logging
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
-
-    argv = list(sys.argv if argv is None else argv)
-    rest = remove_ros_args(args=argv)[1:]
-    if any(a in ("-h", "--help") for a in rest):
-        print(usage_text)
-        return 0
-    if rest:
-        print(f"{command}: unknown argument(s) {' '.join(rest)}; parameters are given as "
-              f"--ros-args -p NAME:=VALUE\n\n{usage_text}", file=sys.stderr)
-        return exit_config
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = exit_error
-    try:
-        try:
-            node = make_node(argv)
-        except ConfigError as e:
-            rclpy.logging.get_logger(command.replace("-", "_")).error(f"{command}: {e}")
-            return exit_config
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        install_stop_handlers(node.request_stop)      # after the executor, which installs its own handlers
-        executor.add_node(node)
-        try:
-            code = node.run(executor)
-        except ConfigError as e:
-            node.get_logger().error(str(e))
-            code = exit_config
-        executor.remove_node(node)
-        executor.shutdown()
-    finally:
-        if node is not None:
-            if hasattr(node, "close"):
-                node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code

@@ -2,7 +2,7 @@
 exchange in lockstep (own sensors of tick k, neighbours' frames and gait of tick k-1), without ROS.
 
 sensors -> control -> step, in one loop: the reference the distributed run must reproduce, and a fast way to
-study the physics (`python -m fcp_sim_bridge.inprocess --scenario straight --segments 3`).
+study the physics (`python -m fcp_bringup.inprocess --scenario straight --segments 3`).
 """
 import argparse
 import json
@@ -11,14 +11,13 @@ import time
 
 import numpy as np
 
-from fcp_segment import names
-from fcp_segment.controller import NeighbourMsg, SegmentController, SegmentInputs
-from fcp_segment.robot import load_robot
+from fcp_common import names
+from fcp_common.robot import load_robot
+from fcp_common.scenario import load_scenario
 from fcp_planner.plan import make_plan
-from fcp_planner.scenario import load_scenario
-
-from .anchors import GaitAnchors
-from .world import World
+from fcp_segment.controller import NeighbourMsg, SegmentController, SegmentInputs
+from fcp_sim_bridge.anchors import GaitAnchors
+from fcp_sim_bridge.world import World
 
 
 class InProcessWalk:

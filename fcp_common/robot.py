@@ -6,10 +6,7 @@ import numpy as np
 import yaml
 
 from . import names, paths
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing or out of its allowed range; the message names it."""
+from .errors import ConfigError  # noqa: F401 - re-exported for the loaders' callers
 
 
 @dataclass(frozen=True)

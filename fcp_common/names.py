@@ -14,11 +14,15 @@ ROBOT_DESCRIPTION = "/robot_description"
 PLAN_CONTACT_POINTS = "/plan/contact_points"      # PoseArray, poses[i-1] = C_i in world, orientation = Sigma_{C_i}
 PLAN_TRAJECTORY = "/plan/trajectory"              # Path, f(u) sampled uniformly in u, 0 .. u_end (+ the lead-out)
 PLAN_INITIAL_U = "/plan/initial_u"                # Float64MultiArray (latched), data[s-1] = u(s, 0) [m], eq. 16
+PLAN_TERRAIN = "/plan/terrain"                    # String (latched): JSON of the scenario's terrain block
+PLAN_INITIAL_BODIES = "/plan/initial_bodies"      # PoseArray (latched): poses[s-1] = ^W T_{B_s} at t = 0
+PLAN_INITIAL_JOINTS = "/plan/initial_joints"      # JointState (latched): every joint's angle at t = 0 [rad]
 PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
 GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
 GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left
 GROUND_TRUTH_CONTACTS = "/ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
 BRIDGE_STATUS = "/bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
+BRIDGE_START = "/bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
 
 
 def seg_ns(s: int) -> str:
@@ -102,7 +106,13 @@ FRAME_FORWARD_BODY = 2    # ^{B_N}T_{B_{N-1}} from the segment's own joint angle
 # answers, so that a lockstep receiver knows it holds the previous tick's state (Int32MultiArray has no header).
 GAIT_TICK_LABEL = "tick"
 
+# The FCP control modes of Fig. 4 as /segN/gait carries them (fcp_segment.gait runs the automaton).
+SWING_UP, WAIT, DESCEND, STANCE = 1, 2, 3, 4
+MODES = (SWING_UP, WAIT, DESCEND, STANCE)
+
 # Lockstep: a tick's stamp is tick * control_dt of sim time; joint commands carry the same stamp.
+PHYSICS_DT = 1.0 / 240.0          # [s] pybullet's step (the bridge's default physics_dt)
+CONTROL_DT = 5.0 / 240.0          # [s] the default control tick: 5 physics steps
 
 
 # --- recording (fcp_bringup) ---------------------------------------------------------------------------------

@@ -1,0 +1,82 @@
+"""The topic catalogue: every topic of a walk with its message type and QoS, in one table.
+
+Names come from fcp_common.names (the contract); this module adds what crosses the wire with them. The nodes
+create their publishers and subscriptions from it, the launcher announces it, the recorder and the metrics
+read it.
+"""
+from dataclasses import dataclass
+from typing import Dict, List
+
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Path
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Empty, Float64MultiArray, Int32MultiArray, String
+
+from .. import names
+from .qos import LATCHED_QOS, SENSOR_QOS
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: type            # the message class
+    qos: object           # an rclpy QoSProfile
+    publisher: str        # who publishes it: planner, bridge, segment, launcher
+
+    @property
+    def type_name(self) -> str:
+        """'pkg/msg/Type' of the message class."""
+        mod = self.type.__module__.split(".")[0]
+        return f"{mod}/msg/{self.type.__name__}"
+
+    @property
+    def latched(self) -> bool:
+        return self.qos is LATCHED_QOS
+
+
+def plan_topics() -> List[Topic]:
+    P = "planner"
+    return [Topic(names.PLAN_CONTACT_POINTS, PoseArray, LATCHED_QOS, P),
+            Topic(names.PLAN_TRAJECTORY, Path, LATCHED_QOS, P),
+            Topic(names.PLAN_INITIAL_U, Float64MultiArray, LATCHED_QOS, P),
+            Topic(names.PLAN_TERRAIN, String, LATCHED_QOS, P),
+            Topic(names.PLAN_INITIAL_BODIES, PoseArray, LATCHED_QOS, P),
+            Topic(names.PLAN_INITIAL_JOINTS, JointState, LATCHED_QOS, P)]
+
+
+def bridge_topics(S: int) -> List[Topic]:
+    B = "bridge"
+    t = [Topic(names.CLOCK, Clock, SENSOR_QOS, B), Topic(names.ROBOT_DESCRIPTION, String, LATCHED_QOS, B),
+         Topic(names.BRIDGE_STATUS, String, LATCHED_QOS, B),
+         Topic(names.GROUND_TRUTH_BODIES, PoseArray, SENSOR_QOS, B),
+         Topic(names.GROUND_TRUTH_FEET, PoseArray, SENSOR_QOS, B),
+         Topic(names.GROUND_TRUTH_CONTACTS, PoseArray, LATCHED_QOS, B),
+         Topic(names.imu(1), Imu, SENSOR_QOS, B),
+         Topic(names.perception(1), PoseArray, SENSOR_QOS, B), Topic(names.perception(2), PoseArray, SENSOR_QOS, B)]
+    for s in range(1, S + 1):
+        t += [Topic(names.joint_states(s), JointState, SENSOR_QOS, B),
+              Topic(names.foot_contacts(s), JointState, SENSOR_QOS, B)]
+    return t
+
+
+def segment_topics(S: int) -> List[Topic]:
+    """What the segment nodes publish."""
+    G = "segment"
+    return [Topic(n, typ, SENSOR_QOS, G) for s in range(1, S + 1)
+            for n, typ in ((names.joint_commands(s), JointState), (names.frames(s), PoseArray),
+                           (names.gait(s), Int32MultiArray))]
+
+
+def launcher_topics() -> List[Topic]:
+    return [Topic(names.BRIDGE_START, Empty, LATCHED_QOS, "launcher")]
+
+
+def walk_topics(S: int) -> Dict[str, Topic]:
+    """{name: Topic} of every topic of a walk of S segments."""
+    return {t.name: t for t in plan_topics() + bridge_topics(S) + segment_topics(S) + launcher_topics()}
+
+
+def topic(name: str, S: int = names.MAX_SEGMENTS) -> Topic:
+    """The catalogue entry of one topic (KeyError for a topic that is not part of a walk)."""
+    return walk_topics(S)[name]

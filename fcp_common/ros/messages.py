@@ -1,0 +1,36 @@
+"""Message <-> data conversions shared by every node: stamps and poses (pure functions, tested)."""
+import numpy as np
+from geometry_msgs.msg import Pose
+
+from ..transforms import homogeneous, matrix_to_quat, quat_to_matrix
+
+
+def stamp(t_ns: int):
+    """(sec, nanosec) of a sim time in integer nanoseconds."""
+    return divmod(int(t_ns), 10 ** 9)
+
+
+def stamp_ns(header) -> int:
+    return header.stamp.sec * 10 ** 9 + header.stamp.nanosec
+
+
+def pose_msg(T: np.ndarray) -> Pose:
+    """geometry_msgs/Pose of a (4, 4) transform."""
+    return pq_msg(T[:3, 3], matrix_to_quat(T[:3, :3]))
+
+
+def pq_msg(pos, quat) -> Pose:
+    """geometry_msgs/Pose of a position (3,) and quaternion (x, y, z, w)."""
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = float(pos[0]), float(pos[1]), float(pos[2])
+    p.orientation.x, p.orientation.y = float(quat[0]), float(quat[1])
+    p.orientation.z, p.orientation.w = float(quat[2]), float(quat[3])
+    return p
+
+
+def pose_msg_to_matrix(p: Pose) -> np.ndarray:
+    """(4, 4) transform of a geometry_msgs/Pose."""
+    q = (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+    if not any(q):
+        q = (0.0, 0.0, 0.0, 1.0)
+    return homogeneous(quat_to_matrix(q), (p.position.x, p.position.y, p.position.z))
