@@ -55,7 +55,7 @@ class InProcessWalk:
         for s, out in outs.items():
             w.apply_commands(dict(zip(self.names[s], out.q_target)))
             self.anchors.push(k, s, out.gait)
-            for tr in out.info["transitions"]:
+            for tr in out.diagnostics.transitions:
                 self.events.append((k, s) + tuple(tr))
         # as the bridge: the gait of tick k sets spring anchors from tick k + 1 on
         self.anchors.apply(before_tick=k)

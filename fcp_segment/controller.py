@@ -6,7 +6,7 @@ perception stand-in for segments 1 and 2, and the previous tick's messages of th
 (their feet and forward body in their own frames, and their gait states).
 """
 from dataclasses import dataclass, field
-from typing import Dict, Optional
+from typing import Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -65,12 +65,61 @@ class SegmentInputs:
     neighbours: Dict[int, NeighbourMsg] = field(default_factory=dict)
 
 
+class Transition(NamedTuple):
+    """A transition of one leg's automaton this tick: the CP it holds (mode 4) or last held."""
+    side: str
+    old: int
+    new: int
+    cp: int
+
+
+@dataclass
+class StanceFrame:
+    """What eq. 8-29 gave for one stance leg on C_i this tick (all in the leg's CP frame Sigma_{C_i} or Sigma_{B_s}):
+    p_i = ^{B_s}P_{C_i}; R_b_c = ^{B_s}_{C_i}R (eq. 8-13); R_bstar_c = ^{B_s*}_{C_i}R (eq. 20-25 head, 29 rear);
+    p_c_bstar = ^{C_i}P_{B_s*} (eq. 17); angles = (alpha, beta*, gamma*) (eq. 21-23 head, 27-28 rear); x4 = the
+    stance foot target ^{B_s}x_4* (eq. 18)."""
+    cp: int
+    p_i: np.ndarray
+    R_b_c: np.ndarray
+    R_bstar_c: np.ndarray
+    p_c_bstar: np.ndarray
+    angles: Tuple[float, float, float]
+    x4: np.ndarray
+
+
+@dataclass
+class Sensed:
+    """One tick's own state: the intersegment angles (beta_s, gamma_s), the feet by forward kinematics in Sigma_{B_s},
+    ^{B_s}T_{B_{s-1}} through the own joint, ^{B_s}T_{B_n} of the neighbours (Sec. 3.1), u(s, t) (eq. 16) and, for
+    the head, the vertical in Sigma_{B_1} from the gyro (eq. 20)."""
+    t: float
+    beta: float
+    gamma: float
+    feet: Dict[str, np.ndarray]
+    T_self_fwd: np.ndarray
+    T_nb: Dict[int, np.ndarray]
+    u: float
+    e_G: Optional[np.ndarray]
+
+
+@dataclass
+class Diagnostics:
+    """What the step decided besides its outputs (for logs, the kinematic walk and the tests)."""
+    u: float
+    transitions: List[Transition]
+    x_target: Dict[str, np.ndarray]            # foot targets in Sigma_{B_s}, by side
+    reachable: Dict[str, bool]                 # the IK reached them
+    stance: Dict[str, StanceFrame]             # the stance legs' frames, by side
+    intersegment_target: Optional[Tuple[float, float]] = None     # (beta_s*, gamma_s*) sent, s >= 2
+
+
 @dataclass
 class SegmentOutputs:
     q_target: np.ndarray                       # joint targets, names.segment_joint_names order
     frames: np.ndarray                         # (3, 4, 4) for /segN/frames
     gait: np.ndarray                           # (4,) int for /segN/gait
-    info: dict                                 # diagnostics (targets, reachability, desired pose)
+    diagnostics: Diagnostics
 
 
 class SegmentController:
@@ -163,13 +212,21 @@ class SegmentController:
                     return apply(T_nb[n], msg.frames[FRAME_ROW[side]][:3, 3])
         return None
 
-    # -- the control law -----------------------------------------------------------------------------------
+    # -- the control law: one tick, as a pipeline -----------------------------------------------------------
     def step(self, inp: SegmentInputs) -> SegmentOutputs:
-        r = self.robot
-        g = r.gait
+        x = self._sense(inp)                                    # own kinematics, neighbour chain, u, gyro
+        transitions = self._advance_automata(x, inp)            # events -> Fig. 4
+        stance = self._stance_targets(x, inp)                   # mode 4: eq. 8-29, eq. 18
+        x_t = self._foot_targets(x, inp, stance)                # modes 1-3: Fig. 5
+        q_legs, reachable = self._leg_joints(x_t)               # eq. 3 (IK)
+        joint = self._joint_target(x, inp, stance)              # eq. 27-31
+        diag = Diagnostics(u=x.u, transitions=transitions, x_target=x_t, reachable=reachable, stance=stance)
+        return self._outputs(x, q_legs, joint, diag)
+
+    def _sense(self, inp: SegmentInputs) -> Sensed:
         beta, gamma, q_legs = self._split(inp.q)
-        feet = {side: leg_fk(r, side, q_legs[side]) for side in SIDES}
-        T_self_fwd = rear_to_forward(r, beta, gamma) if self.s >= 2 else np.eye(4)
+        feet = {side: leg_fk(self.robot, side, q_legs[side]) for side in SIDES}
+        T_self_fwd = rear_to_forward(self.robot, beta, gamma) if self.s >= 2 else np.eye(4)
         T_nb = self._neighbour_transforms(T_self_fwd, inp.neighbours, inp.t)
         u = u_of(self.u0, self.du, inp.t)                              # eq. 16
         e_G = None
@@ -177,120 +234,153 @@ class SegmentController:
             if inp.imu_orientation is None:
                 raise ValueError("segment 1 needs the head gyro (imu_orientation)")
             e_G = vertical_in_body(quat_to_matrix(inp.imu_orientation))   # eq. 20
-        info = {"u": u, "x_target": {}, "reachable": {}, "transitions": [], "stance_frames": {}}
-        stance = {}          # side -> dict(cp, R_b_c, R_bstar_c, p_c_bstar, angles)
-        targets_leg = {}
+        return Sensed(inp.t, beta, gamma, feet, T_self_fwd, T_nb, u, e_G)
+
+    def _leg_events(self, side: str, x: Sensed, inp: SegmentInputs) -> LegEvents:
+        """The events of Fig. 4 for one leg, from its own sensors and the neighbours' messages."""
+        r = self.robot
+        leg = self.legs[side]
+        other = self.legs["L" if side == "R" else "R"]
+        ev = LegEvents(contralateral_stance=other.mode == STANCE)
+        foot = x.feet[side]
+        if leg.mode == SWING_UP:
+            ev.reached_p_up = np.linalg.norm(foot - r.p_up(side)) < r.gait.p_up_tolerance
+        elif leg.mode == WAIT:
+            j = leg.last_cp + 2
+            if self.s >= 2:
+                ready = self._neighbour_stands_on(self.s - 1, side, j, inp)
+            else:
+                ready = j <= len(self.cp_frames)
+            if ready:
+                p = self._cp_position(j, x.feet, x.T_nb, inp)
+                if p is not None and in_reachable_area(r, side, p):
+                    ev.new_cp = j
+        elif leg.mode == DESCEND:
+            ev.touched = float(inp.foot_force[SIDES.index(side)]) > r.gait.touch_force
+        elif leg.mode == STANCE:
+            if self.s < self.S:
+                ev.rear_on_my_cp = self._neighbour_stands_on(self.s + 1, side, leg.cp, inp)
+            else:
+                # the tail: a virtual rear foot one pitch behind would now reach this CP
+                ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
+        return ev
+
+    def _neighbour_stands_on(self, n: int, side: str, j: int, inp: SegmentInputs) -> bool:
+        """Neighbour n's leg on `side` is in stance on C_j (its gait message of the previous tick)."""
+        msg = inp.neighbours.get(n)
+        mc, cc = GAIT_COL[side]
+        return msg is not None and int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j
+
+    def _advance_automata(self, x: Sensed, inp: SegmentInputs) -> List[Transition]:
+        """Each leg's events, then its automaton (right leg first: the left leg sees the right leg's new mode)."""
+        out = []
         for side in SIDES:
             leg = self.legs[side]
-            other = self.legs["L" if side == "R" else "R"]
-            ev = LegEvents(contralateral_stance=other.mode == STANCE)
-            foot = feet[side]
-            if leg.mode == SWING_UP:
-                ev.reached_p_up = np.linalg.norm(foot - r.p_up(side)) < g.p_up_tolerance
-            elif leg.mode == WAIT:
-                j = leg.last_cp + 2
-                if self.s >= 2:
-                    msg = inp.neighbours.get(self.s - 1)
-                    mc, cc = GAIT_COL[side]
-                    ready = msg is not None and int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j
-                else:
-                    ready = j <= len(self.cp_frames)
-                if ready:
-                    p = self._cp_position(j, feet, T_nb, inp)
-                    if p is not None and in_reachable_area(r, side, p):
-                        ev.new_cp = j
-            elif leg.mode == DESCEND:
-                ev.touched = float(inp.foot_force[SIDES.index(side)]) > g.touch_force
-            elif leg.mode == STANCE:
-                if self.s < self.S:
-                    msg = inp.neighbours.get(self.s + 1)
-                    mc, cc = GAIT_COL[side]
-                    ev.rear_on_my_cp = (msg is not None and int(msg.gait[mc]) == STANCE
-                                        and int(msg.gait[cc]) == leg.cp)
-                else:
-                    # the tail: a virtual rear foot one pitch behind would now reach this CP
-                    ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
-            tr = step_automaton(leg, ev, inp.t, foot)
+            tr = step_automaton(leg, self._leg_events(side, x, inp), inp.t, x.feet[side])
             if tr is not None:
-                info["transitions"].append((side, tr[0], tr[1], leg.cp if leg.mode == STANCE else leg.last_cp))
-        # Stance legs first: eq. 18 for each stance leg in its own CP frame (the desired body B_s* computed in
-        # Sigma_{C_i}, eq. 17-29). When C_{i+1}, C_{i+2} are not known this tick the leg holds its last target.
-        x_t = {}
+                out.append(Transition(side, tr[0], tr[1], leg.cp if leg.mode == STANCE else leg.last_cp))
+        return out
+
+    def _stance_targets(self, x: Sensed, inp: SegmentInputs) -> Dict[str, StanceFrame]:
+        """Eq. 18 for each stance leg in its own CP frame (the desired body B_s* computed in Sigma_{C_i}, eq. 17-29).
+        When C_{i+1}, C_{i+2} are not known this tick the leg holds its last target (self._last_x4)."""
+        stance = {}
         for side in SIDES:
             if self.legs[side].mode != STANCE:
                 continue
-            x4, st = self._stance_target(side, self.legs[side].cp, feet, T_nb, inp, u, beta, gamma, e_G)
+            st = self._stance_target(side, self.legs[side].cp, x, inp)
             if st is not None:
                 stance[side] = st
-            if x4 is None:
-                x4 = self._last_x4[side] if self._last_x4[side] is not None else feet[side]
-            self._last_x4[side] = x4
-            x_t[side] = x4
-        # The mode-3 target below is a world-fixed point seen in the present body frame; the command acts while
-        # the body moves on by one tick, so (latency compensation) it is carried along the body's desired
-        # motion over the tick, like the neighbours' stale frames.
+                self._last_x4[side] = st.x4
+            elif self._last_x4[side] is None:
+                self._last_x4[side] = x.feet[side]
+        return stance
+
+    def _foot_targets(self, x: Sensed, inp: SegmentInputs, stance: Dict[str, StanceFrame]) -> Dict[str, np.ndarray]:
+        """Every foot's target in Sigma_{B_s}: x_4* in stance; the Fig. 5 paths in modes 1-3."""
+        r = self.robot
+        g = r.gait
+        # The mode-3 target is a world-fixed point seen in the present body frame; the command acts while the
+        # body moves on by one tick, so (latency compensation) it is carried along the body's desired motion
+        # over the tick, like the neighbours' stale frames.
         T_ahead = self._moved(self.s, inp.t, inp.t + self.control_dt)
+        x_t = {}
         for side in SIDES:
             leg = self.legs[side]
-            if leg.mode == SWING_UP:
+            if leg.mode == STANCE:
+                x_t[side] = self._last_x4[side]
+            elif leg.mode == SWING_UP:
                 path = swing_up_path(leg.start, r.p_up(side), g.clearance)
                 x_t[side] = point_along(path, g.swing_speed * (inp.t - leg.t_mode))
             elif leg.mode == WAIT:
                 x_t[side] = r.p_up(side)
             elif leg.mode == DESCEND:
-                p = self._cp_position(leg.cp, feet, T_nb, inp)
+                p = self._cp_position(leg.cp, x.feet, x.T_nb, inp)
                 if p is None:
                     p = self._last_cp_pos[side]
                     self.missing_cp_lookups += 1
                 self._last_cp_pos[side] = p
                 path = descend_path(leg.start, p, g.clearance, g.press_depth, g.landing_zone)
-                x = point_along(path, descend_distance(path, inp.t - leg.t_mode, g.swing_speed, g.landing_speed))
-                x_t[side] = apply(T_ahead, x)
+                along = point_along(path, descend_distance(path, inp.t - leg.t_mode, g.swing_speed, g.landing_speed))
+                x_t[side] = apply(T_ahead, along)
+        return x_t
+
+    def _leg_joints(self, x_t: Dict[str, np.ndarray]):
+        """({side: (3,) joint targets}, {side: reachable}) by the leg IK (eq. 3)."""
+        q, ok = {}, {}
         for side in SIDES:
-            ik = leg_ik(r, side, x_t[side])
-            targets_leg[side] = ik.q
-            info["x_target"][side] = x_t[side]
-            info["reachable"][side] = ik.reachable
-        info["stance_frames"] = stance
-        joint = self._intersegment_command(stance, inp, beta, gamma, feet, T_nb, u)
+            ik = leg_ik(self.robot, side, x_t[side])
+            q[side], ok[side] = ik.q, ik.reachable
+        return q, ok
+
+    def _joint_target(self, x: Sensed, inp: SegmentInputs, stance: Dict[str, StanceFrame]):
+        """(beta_s*, gamma_s*) clipped to the joint's range, holding the last target when none is computed this
+        tick; None for the head (it has no joint of its own)."""
+        if self.s == 1:
+            return None
+        joint = self._intersegment_command(stance, inp)
         if joint is not None:
             self._last_joint = joint
-        joint = self._last_joint if self._last_joint is not None else (beta, gamma)
-        if self.s >= 2:
-            b_t = float(np.clip(joint[0], -r.pitch_limit, r.pitch_limit))
-            g_t = float(np.clip(joint[1], -r.yaw_limit, r.yaw_limit))
-            q_t = np.concatenate([[g_t, b_t], targets_leg["R"], targets_leg["L"]])
-            info["intersegment_target"] = (b_t, g_t)
+        b, g = self._last_joint if self._last_joint is not None else (x.beta, x.gamma)
+        r = self.robot
+        return (float(np.clip(b, -r.pitch_limit, r.pitch_limit)), float(np.clip(g, -r.yaw_limit, r.yaw_limit)))
+
+    def _outputs(self, x: Sensed, q_legs, joint, diag: Diagnostics) -> SegmentOutputs:
+        """Joint targets, /segN/frames (feet and ^{B_s}T_{B_{s-1}}) and /segN/gait of this tick."""
+        if joint is not None:
+            b_t, g_t = joint
+            q_t = np.concatenate([[g_t, b_t], q_legs["R"], q_legs["L"]])
+            diag.intersegment_target = (b_t, g_t)
         else:
-            q_t = np.concatenate([targets_leg["R"], targets_leg["L"]])
-        frames = np.array([homogeneous(np.eye(3), feet["R"]), homogeneous(np.eye(3), feet["L"]), T_self_fwd])
+            q_t = np.concatenate([q_legs["R"], q_legs["L"]])
+        frames = np.array([homogeneous(np.eye(3), x.feet["R"]), homogeneous(np.eye(3), x.feet["L"]), x.T_self_fwd])
         gait = np.array([self.legs["R"].mode, self.legs["R"].published_cp(),
                          self.legs["L"].mode, self.legs["L"].published_cp()], dtype=np.int32)
-        return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, info=info)
+        return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, diagnostics=diag)
 
-    def _stance_target(self, side, i, feet, T_nb, inp, u, beta, gamma, e_G):
-        """Mode 4 target x_4* (eq. 18) for the leg standing on C_i, or (None, None) when C_{i+1}, C_{i+2} are
-        not known this tick."""
-        p1 = self._cp_position(i + 1, feet, T_nb, inp)
-        p2 = self._cp_position(i + 2, feet, T_nb, inp)
+    def _stance_target(self, side: str, i: int, x: Sensed, inp: SegmentInputs) -> Optional[StanceFrame]:
+        """Mode 4 for the leg standing on C_i: its CP frame (eq. 8-13), the desired body in it (eq. 17-29) and the
+        foot target x_4* (eq. 18); None when C_{i+1}, C_{i+2} are not known this tick."""
+        p1 = self._cp_position(i + 1, x.feet, x.T_nb, inp)
+        p2 = self._cp_position(i + 2, x.feet, x.T_nb, inp)
         if p1 is None or p2 is None or not (1 <= i <= len(self.cp_frames)):
             self.missing_cp_lookups += 1
-            return None, None
-        p0 = self._cp_position(i, feet, T_nb, inp)
+            return None
+        p0 = self._cp_position(i, x.feet, x.T_nb, inp)
         try:
             T_b_c = cp_frame(p0, p1, p2, index=i)                             # ^{B_s}T_{C_i}, eq. 8-13
         except CollinearCPError:
             self.missing_cp_lookups += 1
-            return None, None
+            return None
         R_b_c = T_b_c[:3, :3]                                             # ^{B_s}_{C_i}R
         T_c_g = self.cp_frames_inv[i - 1]                                 # ^{C_i}T_G (plan)
-        p_c_bstar = T_c_g[:3, :3] @ self.traj.position(u) + T_c_g[:3, 3]  # eq. 17
-        d_c = T_c_g[:3, :3] @ self.traj.tangent(u)                        # eq. 19
+        p_c_bstar = T_c_g[:3, :3] @ self.traj.position(x.u) + T_c_g[:3, 3]  # eq. 17
+        d_c = T_c_g[:3, :3] @ self.traj.tangent(x.u)                      # eq. 19
         if self.s == 1:
-            R_bstar_c, angles = head_desired_posture(R_b_c, d_c, e_G)     # eq. 20-25
+            R_bstar_c, angles = head_desired_posture(R_b_c, d_c, x.e_G)   # eq. 20-25
         else:
-            bt, gt = intersegment_targets(R_b_c.T, d_c, beta, gamma)      # eq. 27-28
-            R_bstar_c = rear_desired_posture(R_b_c, beta, gamma, bt, gt)  # eq. 29
+            bt, gt = intersegment_targets(R_b_c.T, d_c, x.beta, x.gamma)  # eq. 27-28
+            R_bstar_c = rear_desired_posture(R_b_c, x.beta, x.gamma, bt, gt)  # eq. 29
             alpha = 0.0
             if self.robot.gait.level_roll:
                 # eq. 29 keeps the body's present roll (neutral: a walking chain drifts over). Level it as the
@@ -300,21 +390,19 @@ class SegmentController:
                 R_bstar_c = head_rotation(alpha, 0.0, 0.0) @ R_bstar_c
             angles = (alpha, bt, gt)
         x4 = stance_foot_target(R_bstar_c, p_c_bstar)                     # eq. 18
-        return x4, {"cp": i, "p_i": p0, "R_b_c": R_b_c, "R_bstar_c": R_bstar_c, "p_c_bstar": p_c_bstar, "angles": angles,
-                    "x4": x4}
+        return StanceFrame(cp=i, p_i=p0, R_b_c=R_b_c, R_bstar_c=R_bstar_c, p_c_bstar=p_c_bstar, angles=angles, x4=x4)
 
-    def _intersegment_command(self, stance, inp, beta, gamma, feet, T_nb, u):
+    def _intersegment_command(self, stance: Dict[str, StanceFrame], inp: SegmentInputs):
         """(beta_s*, gamma_s*) of the own intersegment joint, or None to hold the previous target.
         s >= 3: eq. 27-28 on the stance leg with the foremost CP. s = 2: eq. 30-31, the head's desired forward
         direction (the tangent of f at u(1, t)) brought into Sigma_{B_2} through a CP frame of segment 2."""
         if self.s == 1 or not stance:
             return None
-        side = max(stance, key=lambda k: stance[k]["cp"])
-        st = stance[side]
+        st = stance[max(stance, key=lambda k: stance[k].cp)]
         if self.s >= 3:
-            _, bt, gt = st["angles"]
+            _, bt, gt = st.angles
             return bt, gt
         u1 = u_of(self.u0_head, self.du, inp.t)
-        R_c_g = self.cp_frames_inv[st["cp"] - 1][:3, :3]                  # ^{C_i}_G R
-        w = st["R_b_c"] @ (R_c_g @ self.traj.tangent(u1))                  # ^{B_2} e_{B_1* x}
+        R_c_g = self.cp_frames_inv[st.cp - 1][:3, :3]                     # ^{C_i}_G R
+        w = st.R_b_c @ (R_c_g @ self.traj.tangent(u1))                    # ^{B_2} e_{B_1* x}
         return solve_intersegment_head(w)                                  # eq. 30-31

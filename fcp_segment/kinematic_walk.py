@@ -101,11 +101,11 @@ class KinematicWalk:
             new_bodies = self.bodies.copy()
             half = self.robot.segment_pitch / 2.0
             for s in range(1, S + 1):
-                st = outs[s].info["stance_frames"]
+                st = outs[s].diagnostics.stance
                 if st:
-                    side = max(st, key=lambda k: st[k]["cp"])
-                    i = st[side]["cp"]
-                    T_bstar_c = homogeneous(st[side]["R_bstar_c"], st[side]["x4"])
+                    side = max(st, key=lambda k: st[k].cp)
+                    i = st[side].cp
+                    T_bstar_c = homogeneous(st[side].R_bstar_c, st[side].x4)
                     T_star = plan.cp_frames[i - 1] @ invert(T_bstar_c)
                     self.desired[s - 1] = T_star
                     new_bodies[s - 1][:3, :3] = T_star[:3, :3]
@@ -114,7 +114,7 @@ class KinematicWalk:
                 if s >= 2:
                     fwd = new_bodies[s - 2]
                     new_bodies[s - 1][:3, 3] = (fwd[:3, 3] - half * fwd[:3, 0] - half * new_bodies[s - 1][:3, 0])
-                u = outs[s].info["u"]
+                u = outs[s].diagnostics.u
                 # distance to f across its tangent at u (first order in the along-track offset)
                 d = new_bodies[s - 1][:3, 3] - plan.trajectory.position(u)
                 tg = plan.trajectory.tangent(u)
@@ -122,8 +122,8 @@ class KinematicWalk:
             self.bodies = new_bodies
             for s in range(1, S + 1):
                 out = outs[s]
-                unreachable += sum(1 for v in out.info["reachable"].values() if not v)
-                for (side, old, new, cp) in out.info["transitions"]:
+                unreachable += sum(1 for v in out.diagnostics.reachable.values() if not v)
+                for (side, old, new, cp) in out.diagnostics.transitions:
                     if new == SWING_UP:
                         self.pinned.pop((s, side), None)
                     events.append((self.tick, s, side, old, new, cp))
@@ -154,7 +154,7 @@ class KinematicWalk:
                     self.q[s][0], self.q[s][1] = g_meas, b_meas
                     # ... and the consistency claim: commanded angles vs the relative posture of B*_{s-1}, B*_s
                     b_des, g_des = relative_joint_angles(self.desired[s - 2], self.desired[s - 1])
-                    b_cmd, g_cmd = out.info["intersegment_target"]
+                    b_cmd, g_cmd = out.diagnostics.intersegment_target
                     consistency = max(consistency, abs(np.degrees(b_cmd - b_des)), abs(np.degrees(g_cmd - g_des)))
                 n_st = sum(1 for side in names.LEGS if self.ctrl[s].legs[side].mode == STANCE)
                 min_feet = min(min_feet, n_st)

@@ -279,7 +279,7 @@ class SegmentNode(Node):
         inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
                             perception=perception, neighbours=self._neighbour_inputs(k))
         out = self.ctrl.step(inp)
-        for side, old, new, cp in out.info["transitions"]:
+        for side, old, new, cp in out.diagnostics.transitions:
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
         sec, nsec = stamp(k * self.dt_ns)
         gait = Int32MultiArray()

@@ -131,6 +131,10 @@ class SimBridge(Node):
         self.control_dt = self.substeps * self.physics_dt
         self.control_dt_ns = int(round(self.control_dt * 1e9))
         robot = load_robot(pv["robot_file"] or None, segments=self.S)
+        try:
+            urdf.check_loadable(self.S, pv["model"])
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
         self.robot = robot
         self.world: Optional[World] = None
         self.cp_frames = np.zeros((0, 4, 4))

@@ -297,3 +297,10 @@ def model_links(S: int, model: str) -> int:
 
 
 MAX_LINKS = 128     # the stock pybullet 3.2.7 wheel: a multibody with more links cannot be read back
+
+
+def check_loadable(S: int, model: str) -> None:
+    """ValueError naming the limit when `model` cannot be loaded for S segments."""
+    if model == "single" and model_links(S, model) > MAX_LINKS:
+        raise ValueError(f"model 'single' at S = {S} has {model_links(S, model)} links; the pybullet wheel takes "
+                         f"at most {MAX_LINKS} (S <= 16): use model 'per_segment'")

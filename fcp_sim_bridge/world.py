@@ -198,9 +198,7 @@ class World:
             raise ValueError(f"intersegment = {intersegment!r}: allowed {' | '.join(INTERSEGMENT_MODES)}")
         self.robot = robot.with_segments(segments) if segments else robot
         self.S = self.robot.segments
-        if model == "single" and urdf.model_links(self.S, model) > urdf.MAX_LINKS:
-            raise ValueError(f"model 'single' at S = {self.S} has {urdf.model_links(self.S, model)} links; the "
-                             f"pybullet wheel takes at most {urdf.MAX_LINKS} (S <= 16): use model 'per_segment'")
+        urdf.check_loadable(self.S, model)
         self.model = model
         self.terrain = terrain or Terrain()
         self.ground_tilt = tuple(float(a) for a in ground_tilt)

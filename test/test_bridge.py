@@ -29,6 +29,8 @@ CONTROL_DT_NS = round(CONTROL_DT * 1e9)
 
 
 def bridge_cmd(python, **params):
+    """The bridge's command line; without a planner unless plan=True is given (the robot then stands)."""
+    params.setdefault("plan", False)
     args = [python, "-m", "fcp_sim_bridge", "--ros-args"]
     for k, v in params.items():
         args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
@@ -218,11 +220,13 @@ def test_signal_stops_cleanly(ros_env, spawn, python, sig):
 
 
 def test_bridge_alone_with_plan_perceives_cps(ros_env, spawn, python, probe):
-    """With a scenario the robot starts from the plan's configuration and /seg1|2/perception carry every planned
-    CP in the body's frame: the CPs under the head's feet are where its feet are (within 2 mm)."""
+    """With the planner's plan the robot starts from the plan's configuration and /seg1|2/perception carry every
+    planned CP in the body's frame: the CPs under the head's feet are where its feet are (within 2 mm)."""
     pr = probe({names.perception(1): (PoseArray, SENSOR_QOS), names.perception(2): (PoseArray, SENSOR_QOS),
                 names.GROUND_TRUTH_FEET: (PoseArray, SENSOR_QOS), names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS)})
-    b = spawn(bridge_cmd(python, num_segments=4, scenario="straight", wait_for_segments=False), env=ros_env)
+    spawn([python, "-m", "fcp_planner.node", "--ros-args", "-p", "scenario:=straight", "-p", "num_segments:=4"],
+          env=ros_env)
+    b = spawn(bridge_cmd(python, num_segments=4, plan=True, wait_for_segments=False), env=ros_env)
     t_end = time.monotonic() + 30.0
     while time.monotonic() < t_end and len(pr.get(names.perception(2))) < 20:
         time.sleep(0.1)
@@ -278,7 +282,8 @@ BAD = [
     (["-p", "timeout:=-1.0"], "parameter timeout = -1.0 is out of range"),
     (["-p", "use_sim_time:=true"], "use_sim_time = true is not allowed"),
     (["-p", "num_segment:=5"], "unknown parameter(s) num_segment"),
-    (["-p", "scenario:=no_such_place"], "scenario 'no_such_place': no file"),
+    (["-p", "plan_timeout:=0.5"], "no plan: /plan/terrain, /plan/contact_points, /plan/initial_bodies, "
+                                  "/plan/initial_joints not received within plan_timeout = 0.5 s"),
     (["-p", "model:=single", "-p", "num_segments:=20"], "model 'single' at S = 20"),
 ]
 

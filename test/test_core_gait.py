@@ -240,7 +240,7 @@ def test_assumption2_only_one_leg_lifts_when_both_cps_are_handed_over(S, s):
     nb = {n: _msg(robot, n, q[n], _stance_gait(plan, n), t - 0.02) for n in (s - 2, s - 1) if n >= 1}
     nb[s + 1] = _msg(robot, s + 1, q[s + 1], [STANCE, my_r, STANCE, my_l], t - 0.02)   # both CPs taken over
     out = ctrl.step(_inputs(robot, plan, poses, q, s, t, nb))
-    lifted = [side for (side, old, new, _) in out.info["transitions"] if old == STANCE and new == SWING_UP]
+    lifted = [side for (side, old, new, _) in out.diagnostics.transitions if old == STANCE and new == SWING_UP]
     assert len(lifted) == 1
     modes = {side: ctrl.legs[side].mode for side in names.LEGS}
     assert sorted(modes.values()) == [SWING_UP, STANCE]
@@ -259,7 +259,7 @@ def test_assumption2_only_one_leg_lifts_when_both_cps_are_handed_over(S, s):
         nb = {n: NeighbourMsg(t - 0.02, m.frames, m.gait) for n, m in nb.items()}
         out = ctrl.step(_inputs(robot, plan, poses, q, s, t, nb))
         assert ctrl.legs[stay].mode == STANCE
-        assert all(not (side == stay and old == STANCE) for (side, old, _, _) in out.info["transitions"])
+        assert all(not (side == stay and old == STANCE) for (side, old, _, _) in out.diagnostics.transitions)
         if k >= 10:
             assert ctrl.legs[lifted[0]].mode == WAIT
 
@@ -279,7 +279,7 @@ def test_assumption2_at_the_tail_both_virtual_hand_overs_true():
                              plan.initial_cp[s - 1], u0_all=plan.u0)
     nb = {n: _msg(robot, n, q[n], _stance_gait(plan, n), -0.02) for n in (s - 2, s - 1)}
     out = ctrl.step(_inputs(robot, plan, poses, q, s, 0.0, nb))
-    lifted = [side for (side, old, new, _) in out.info["transitions"] if new == SWING_UP]
+    lifted = [side for (side, old, new, _) in out.diagnostics.transitions if new == SWING_UP]
     assert len(lifted) == 1
     assert sum(leg.mode == STANCE for leg in ctrl.legs.values()) == 1
 
@@ -296,11 +296,11 @@ def test_a_leg_lifts_only_when_its_own_cp_is_handed_over(handed):
     nb = {n: _msg(robot, n, q[n], _stance_gait(plan, n), -0.02) for n in (s - 2, s - 1)}
     nb[s + 1] = _msg(robot, s + 1, q[s + 1], gait, -0.02)
     out = ctrl.step(_inputs(robot, plan, poses, q, s, 0.0, nb))
-    lifted = [side for (side, old, new, _) in out.info["transitions"] if new == SWING_UP]
+    lifted = [side for (side, old, new, _) in out.diagnostics.transitions if new == SWING_UP]
     assert lifted == ([handed] if handed else [])
     # a rear leg that is not in stance on the CP does not count as a hand-over
     ctrl2 = SegmentController(robot, s, plan.trajectory, plan.cp_frames, plan.u0[s - 1], plan.scenario.du,
                               plan.initial_cp[s - 1], u0_all=plan.u0)
     nb[s + 1] = _msg(robot, s + 1, q[s + 1], [DESCEND, my_r, DESCEND, my_l], -0.02)
     out = ctrl2.step(_inputs(robot, plan, poses, q, s, 0.0, nb))
-    assert out.info["transitions"] == []
+    assert out.diagnostics.transitions == []
