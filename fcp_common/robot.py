@@ -6,7 +6,7 @@ import numpy as np
 import yaml
 
 from . import names, paths
-from .errors import ConfigError  # noqa: F401 - re-exported for the loaders' callers
+from .errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -120,8 +120,15 @@ def _positive(d: dict, key: str, where: str) -> float:
 def load_robot(path: str = None, segments: int = None) -> Robot:
     """Load the robot description from YAML (default config/robot.yaml); `segments` overrides the file."""
     path = path or paths.robot_yaml()
-    with open(path) as f:
-        y = yaml.safe_load(f)
+    try:
+        with open(path) as f:
+            y = yaml.safe_load(f)
+    except OSError as e:
+        raise ConfigError(f"robot file {path}: {e.strerror or e}") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"robot file {path}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(y, dict):
+        raise ConfigError(f"robot file {path}: expected a mapping of the robot's description, got {type(y).__name__}")
     try:
         leg = y["leg"]
         lim = tuple(tuple(float(a) for a in pair) for pair in leg["limits"])
@@ -160,6 +167,10 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
         )
     except KeyError as e:
         raise ConfigError(f"{path}: missing key {e}") from None
+    except (TypeError, ValueError) as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(f"{path}: a value has the wrong type or form ({e})") from None
     check_segments(robot.segments)
     if len(robot.leg.limits) != 3 or any(lo >= hi for lo, hi in robot.leg.limits):
         raise ConfigError("leg.limits must be three [low, high] pairs with low < high")

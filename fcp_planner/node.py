@@ -79,7 +79,7 @@ class PlannerNode(Node):
     """Declares the parameters, makes the plan and publishes it latched. Raises ConfigError / PlanError."""
 
     def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(NODE_NAME, **params.NODE_OPTIONS, **kwargs)
         self.params = params.declare_all(self, PARAMS)
         pv = self.params
         if not pv["scenario"]:

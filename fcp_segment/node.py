@@ -17,13 +17,12 @@ from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Int32MultiArray, MultiArrayDimension
+from std_msgs.msg import Int32MultiArray
 
 from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
-from fcp_common.ros import messages, node_main, params
-from fcp_common.ros.messages import pose_msg_to_matrix, stamp, stamp_ns
+from fcp_common.ros import node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
 from fcp_common.trajectory import Trajectory
@@ -57,13 +56,6 @@ class NeighbourTimeout(RuntimeError):
     pass
 
 
-def _gait_tick(msg: Int32MultiArray) -> Optional[int]:
-    dims = msg.layout.dim
-    if len(dims) and dims[0].label == names.GAIT_TICK_LABEL:
-        return int(dims[0].size)
-    return None
-
-
 def _index_from_args(argv) -> int:
     """segment_index from `-p segment_index:=N` (to name the node segN before parameters exist); 1 if absent."""
     for a in argv:
@@ -79,7 +71,7 @@ class SegmentNode(Node):
     """Node `segS`: one SegmentController between its topics. Raises ConfigError naming a bad parameter."""
 
     def __init__(self, s_hint: int = 1, **kwargs):
-        super().__init__(names.node_name(max(1, s_hint)), **kwargs)
+        super().__init__(names.node_name(max(1, s_hint)), **params.NODE_OPTIONS, **kwargs)
         pv = params.declare_all(self, PARAMS)
         if not self.get_parameter("use_sim_time").value:
             raise ConfigError("use_sim_time must be true: segments run on the bridge's /clock")
@@ -164,23 +156,24 @@ class SegmentNode(Node):
         return True
 
     def _tick_of(self, header) -> int:
-        return int(round(stamp_ns(header) / self.dt_ns))
+        return walk_msgs.tick_of(header, self.dt_ns)
 
     def _store(self, buf: dict, msg) -> None:
         buf[self._tick_of(msg.header)] = msg
 
     def _on_frames(self, n: int, msg: PoseArray) -> None:
-        if len(msg.poses) != 3:
-            self.get_logger().warning(f"{names.frames(n)}: expected 3 poses, got {len(msg.poses)}; ignored")
-            return
-        self._frames[n][self._tick_of(msg.header)] = np.array([pose_msg_to_matrix(p) for p in msg.poses])
+        try:
+            self._frames[n][self._tick_of(msg.header)] = walk_msgs.frames_from_msg(msg)
+        except walk_msgs.MessageError as e:
+            self.get_logger().warning(f"{names.frames(n)}: {e}; ignored")
 
     def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
-        tick = _gait_tick(msg)
-        if tick is None or len(msg.data) != 4:
-            self.get_logger().warning(f"{names.gait(n)}: expected [mode_R, cp_R, mode_L, cp_L] with a tick; ignored")
+        try:
+            tick, gait = walk_msgs.gait_from_msg(msg)
+        except walk_msgs.MessageError as e:
+            self.get_logger().warning(f"{names.gait(n)}: {e}; ignored")
             return
-        self._gait[n][tick] = np.array(msg.data, dtype=int)
+        self._gait[n][tick] = gait
 
     def _on_plan_cps(self, msg: PoseArray) -> None:
         self._plan_cps = msg
@@ -193,9 +186,8 @@ class SegmentNode(Node):
     def _build_controller(self) -> None:
         if self.ctrl is not None or self._plan_cps is None or self._plan_traj is None:
             return
-        frames = np.array([pose_msg_to_matrix(p) for p in self._plan_cps.poses])
-        pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in self._plan_traj.poses])
-        tan = np.array([pose_msg_to_matrix(p.pose)[:3, 0] for p in self._plan_traj.poses])
+        frames = plan_msgs.contact_points_from_msg(self._plan_cps)
+        pos, tan = plan_msgs.trajectory_from_msg(self._plan_traj)
         # u is the horizontal arc length of f, sampled uniformly from 0 to u_end
         u_end = self.pv["u_end"] or float(np.sum(np.linalg.norm(np.diff(pos[:, :2], axis=0), axis=1)))
         traj = Trajectory(u_end, pos, tan)
@@ -259,44 +251,22 @@ class SegmentNode(Node):
         return out
 
     def _answer(self, k: int) -> None:
-        js = self._joints[k]
-        order = {n: i for i, n in enumerate(js.name)}
         try:
-            q = np.array([js.position[order[n]] for n in self.joint_names])
-        except KeyError as e:
-            raise ConfigError(f"{names.joint_states(self.s)} lacks joint {e}") from None
-        c = self._contacts[k]
-        force = np.array([c.effort[0], c.effort[1]]) if len(c.effort) >= 2 else np.zeros(2)
-        imu = None
-        if self.s == 1:
-            o = self._imu[k].orientation
-            imu = np.array([o.x, o.y, o.z, o.w])
-        perception = None
-        if self.s <= 2:
-            perception = np.array([[p.position.x, p.position.y, p.position.z] for p in self._perception[k].poses])
-            if len(perception) == 0:
-                perception = None
+            q = walk_msgs.positions_by_name(self._joints[k], self.joint_names)
+        except walk_msgs.MessageError as e:
+            raise ConfigError(f"{names.joint_states(self.s)}: {e}") from None
+        force = walk_msgs.foot_forces_from_msg(self._contacts[k])
+        imu = walk_msgs.imu_orientation_from_msg(self._imu[k]) if self.s == 1 else None
+        perception = walk_msgs.perception_from_msg(self._perception[k]) if self.s <= 2 else None
         inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
                             perception=perception, neighbours=self._neighbour_inputs(k))
         out = self.ctrl.step(inp)
         for side, old, new, cp in out.diagnostics.transitions:
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
-        sec, nsec = stamp(k * self.dt_ns)
-        gait = Int32MultiArray()
-        gait.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=k, stride=0)]
-        gait.data = [int(v) for v in out.gait]
-        self.pub_gait.publish(gait)
-        fr = PoseArray()
-        fr.header.stamp.sec, fr.header.stamp.nanosec = sec, nsec
-        fr.header.frame_id = names.body_frame(self.s)
-        fr.poses = [messages.pose_msg(T) for T in out.frames]
-        self.pub_frames.publish(fr)
-        cmd = JointState()
-        cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nsec
-        cmd.header.frame_id = names.body_frame(self.s)
-        cmd.name = self.joint_names
-        cmd.position = [float(v) for v in out.q_target]
-        self.pub_cmd.publish(cmd)
+        t_ns = k * self.dt_ns
+        self.pub_gait.publish(walk_msgs.gait_msg(out.gait, k))
+        self.pub_frames.publish(walk_msgs.frames_msg(out.frames, self.s, t_ns))
+        self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, out.q_target, s=self.s, t_ns=t_ns))
         self.ticks_done += 1
         # forget what is no longer needed
         for buf in (self._joints, self._contacts, self._imu, self._perception):

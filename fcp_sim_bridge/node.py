@@ -44,7 +44,7 @@ from std_msgs.msg import Empty, Int32MultiArray, String
 from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
-from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs
+from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
 
@@ -95,9 +95,6 @@ def usage() -> str:
         "Exit codes: 0 done or stopped, 2 bad parameter/configuration, 3 a segment timed out."])
 
 
-_stamp = messages.stamp
-_pose_msg = messages.pose_msg
-_pq_msg = messages.pq_msg
 
 
 # what the bridge takes from the planner (latched)
@@ -113,7 +110,7 @@ class SimBridge(Node):
     Raises ConfigError (the message names the parameter) for a bad parameter or configuration."""
 
     def __init__(self, **kwargs):
-        super().__init__("sim_bridge", **kwargs)
+        super().__init__("sim_bridge", **params.NODE_OPTIONS, **kwargs)
         self.params = self._declare_all()
         pv = self.params
         if self.get_parameter("use_sim_time").value:
@@ -251,19 +248,15 @@ class SimBridge(Node):
     def _on_command(self, s: int, msg: JointState) -> None:
         if self.world is None:
             return
-        t_ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
-        tick = int(round(t_ns / self.control_dt_ns))
-        if len(msg.position) != len(msg.name):
-            self._warn_once(("len", s), f"/seg{s}/joint_commands: {len(msg.name)} names but {len(msg.position)} "
-                                        f"positions; message ignored")
+        tick = walk_msgs.tick_of(msg.header, self.control_dt_ns)
+        try:
+            targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
+        except walk_msgs.MessageError as e:
+            self._warn_once(("len", s), f"{names.joint_commands(s)}: {e}; message ignored")
             return
-        targets = {}
-        for n, q in zip(msg.name, msg.position):
-            if n in self._seg_name_set[s]:
-                targets[n] = float(q)
-            else:
-                self._warn_once(("name", s, n), f"/seg{s}/joint_commands: joint {n!r} is not one of segment {s}'s "
-                                                f"{self._seg_names[s]}; ignored")
+        for n in foreign:
+            self._warn_once(("name", s, n), f"{names.joint_commands(s)}: joint {n!r} is not one of segment {s}'s "
+                                            f"{self._seg_names[s]}; ignored")
         self._last_heard[s] = time.monotonic()
         if self.lockstep and self.wait:
             if tick >= self.world.tick:
@@ -273,13 +266,12 @@ class SimBridge(Node):
     def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
         if self.world is None:
             return
-        dims = msg.layout.dim
-        tick = int(dims[0].size) if len(dims) and dims[0].label == names.GAIT_TICK_LABEL else self.world.tick
-        data = list(msg.data)
-        if len(data) != 4:
-            self._warn_once(("gait", s), f"/seg{s}/gait: expected [mode_R, cp_R, mode_L, cp_L], got {data}")
+        try:
+            tick, gait = walk_msgs.gait_from_msg(msg)
+        except walk_msgs.MessageError as e:
+            self._warn_once(("gait", s), f"{names.gait(s)}: {e}; ignored")
             return
-        self.anchors.push(tick, s, data)
+        self.anchors.push(tick, s, list(gait))
 
     def _apply_gait(self, before_tick: Optional[int]) -> None:
         if self.anchors.apply(before_tick):
@@ -288,7 +280,7 @@ class SimBridge(Node):
     def _publish_taken(self) -> None:
         msg = PoseArray()
         msg.header.frame_id = names.WORLD_FRAME
-        msg.header.stamp.sec, msg.header.stamp.nanosec = _stamp(self.world.tick * self.control_dt_ns)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = messages.stamp(self.world.tick * self.control_dt_ns)
         for p in self.anchors.taken:
             pose = Pose()
             pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
@@ -300,47 +292,22 @@ class SimBridge(Node):
     def publish_sensors(self) -> None:
         """Everything of the current tick, joint states last."""
         w = self.world
-        sec, nsec = _stamp(w.tick * self.control_dt_ns)
+        t_ns = w.tick * self.control_dt_ns
         clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = sec, nsec
+        clock.clock.sec, clock.clock.nanosec = messages.stamp(t_ns)
         self.pub_clock.publish(clock)
-
-        def header(msg, frame):
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
-            msg.header.frame_id = frame
-            return msg
-
-        bodies = header(PoseArray(), names.WORLD_FRAME)
-        bp, bq = w.body_positions_quaternions()
-        bodies.poses = [_pq_msg(p, q) for p, q in zip(bp, bq)]
-        self.pub_bodies.publish(bodies)
-        feet = header(PoseArray(), names.WORLD_FRAME)
-        fp, fq = w.foot_positions_quaternions()
-        feet.poses = [_pq_msg(p, q) for p, q in zip(fp.reshape(-1, 3), fq.reshape(-1, 4))]
-        self.pub_feet.publish(feet)
+        self.pub_bodies.publish(walk_msgs.poses_msg(*w.body_positions_quaternions(), t_ns))
+        self.pub_feet.publish(walk_msgs.poses_msg(*w.foot_positions_quaternions(), t_ns))
         for s in range(1, self.S + 1):
-            c = header(JointState(), names.body_frame(s))
-            c.name = self._foot_names[s]
-            c.effort = [float(f) for f in w.foot_contact_forces(s)]
-            self.pub_contacts[s].publish(c)
+            self.pub_contacts[s].publish(walk_msgs.foot_contacts_msg(s, w.foot_contact_forces(s), t_ns))
         q, omega = w.imu()
-        imu = header(Imu(), names.IMU_FRAME)
-        imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = (float(v) for v in q)
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = (float(v) for v in omega)
-        acc = w.imu_linear_acceleration()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = (float(v) for v in acc)
-        self.pub_imu.publish(imu)
+        self.pub_imu.publish(walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns))
         for s in (1, 2):
-            msg = header(PoseArray(), names.body_frame(s))
-            if len(self.cp_frames):
-                msg.poses = [_pose_msg(T) for T in w.perceive(s, self.cp_frames)]
-            self.pub_perception[s].publish(msg)
+            cps = w.perceive(s, self.cp_frames) if len(self.cp_frames) else None
+            self.pub_perception[s].publish(walk_msgs.perception_msg(s, cps, t_ns))
         for s in range(1, self.S + 1):
             jn, pos, vel, eff = w.read_joint_states(s)
-            js = header(JointState(), names.body_frame(s))
-            js.name = jn
-            js.position, js.velocity, js.effort = pos.tolist(), vel.tolist(), eff.tolist()
-            self.pub_joints[s].publish(js)
+            self.pub_joints[s].publish(walk_msgs.joint_state_msg(jn, pos, vel, eff, s=s, t_ns=t_ns))
 
     def publish_status(self, **extra) -> None:
         tick = self.world.tick if self.world is not None else 0

@@ -8,7 +8,8 @@ per_segment (default): one pybullet multibody per segment. The base of multibody
         body s --[seg{s}_yaw, axis (0,0,-1), origin (L/2,0,0)]--> seg{s}_link (the 0.5 kg intersegment link)
                --[seg{s}_pitch, axis (0,-1,0), origin (0,0,0)]--> seg{s}_glue (frame at the joint point)
     so that ^{B_s}T_{glue} = Trans(L/2) R_z(-gamma_s) R_y(-beta_s) and, with ^{glue}T_{B_{s-1}} = Trans(L/2),
-        ^{B_s}T_{B_{s-1}} = Trans(L/2) R_z(-gamma) R_y(-beta) Trans(L/2) = (Trans(-L/2) R_y(beta) R_z(gamma) Trans(-L/2))^-1,
+        ^{B_s}T_{B_{s-1}} = Trans(L/2) R_z(-gamma) R_y(-beta) Trans(L/2)
+                          = (Trans(-L/2) R_y(beta) R_z(gamma) Trans(-L/2))^-1,
     the inverse of ^{B_{s-1}}T_{B_s} of kinematics.forward_to_rear. The glue link is welded to body s-1 by a
     pybullet JOINT_FIXED constraint (made by fcp_sim_bridge.world). HALF of body s-1's mass and inertia is moved
     into the glue link (its inertial frame sits at the centre of body s-1): the welded pair has the same total
@@ -25,9 +26,9 @@ Legs (side sigma = +1 left, -1 right), as in the kinematics docstring: coxa axis
 (0, sigma hip_y, 0); femur axis (sigma,0,0) at (0, sigma coxa, 0) of the coxa link; tibia axis (sigma,0,0) at
 (0, sigma femur, 0) of the femur link; the foot seg{s}_{R|L}_foot at (0, sigma tibia, 0) of the tibia:
 a sphere of leg.foot_radius whose centre is the "foot point" (in the physics models the sphere is the tibia
-link's collision shape at that point and the foot link is left out, see _leg_xml). The head carries a near-massless IMU link (fixed)
-at imu.position. Collision shapes: the body boxes and the foot spheres only (the leg rods are visual), and
-fcp_sim_bridge.world filters them so that robot links touch the ground and never each other.
+link's collision shape at that point and the foot link is left out, see _leg_xml). The head carries a near-massless
+IMU link (fixed) at imu.position. Collision shapes: the body boxes and the foot spheres only (the leg rods are
+visual), and fcp_sim_bridge.world filters them so that robot links touch the ground and never each other.
 
 Masses (Table 1: 30.5 kg a segment): body 25.0 + 2 legs x 2.5 + intersegment link 0.5; the head has no
 intersegment link, so its body carries the 0.5 kg (25.5 kg).

@@ -29,6 +29,24 @@ import tempfile
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+import pybullet  # prints its build time on stderr
+
+from fcp_common import names
+from fcp_common.kinematics import forward_to_rear, leg_ik
+from fcp_common.robot import Robot, side_sign
+from fcp_common.terrain import Terrain, stairs_profile
+from fcp_common.transforms import (
+    homogeneous,
+    invert,
+    matrix_to_quat,
+    pose_to_matrix,
+    quat_to_matrix,
+    quats_to_matrices,
+    rot_x,
+    rot_y,
+)
+
+from . import urdf
 
 
 @contextlib.contextmanager
@@ -47,26 +65,6 @@ def _quiet_stdout():
         os.dup2(saved, 1)
         os.close(saved)
         os.close(devnull)
-
-
-import pybullet  # noqa: E402  (prints its build time on stderr)
-
-from fcp_common import names
-from fcp_common.kinematics import forward_to_rear, leg_ik
-from fcp_common.robot import Robot, side_sign
-from fcp_common.terrain import Terrain, stairs_profile
-from fcp_common.transforms import (
-    homogeneous,
-    invert,
-    matrix_to_quat,
-    pose_to_matrix,
-    quat_to_matrix,
-    quats_to_matrices,
-    rot_x,
-    rot_y,
-)
-
-from . import urdf
 
 GRAVITY = 9.81                  # [m/s^2]
 ROBOT_GROUP = 2                 # collision filter: robot links collide with the ground only, never with each other
@@ -276,7 +274,7 @@ class World:
         # name -> (uid, index) for joints and links (a link's index is that of the joint leading to it)
         self._joint: Dict[str, Tuple[int, int]] = {}
         self._link: Dict[str, Tuple[int, int]] = {}
-        for i, uid in enumerate(self.uids):
+        for uid in self.uids:
             base = p.getBodyInfo(uid)[0].decode()
             self._link[base] = (uid, -1)
             for j in range(p.getNumJoints(uid)):

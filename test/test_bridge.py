@@ -54,7 +54,8 @@ def finish(p, timeout=60.0):
     except subprocess.TimeoutExpired:
         p.kill()
         out, err = p.communicate()
-        raise AssertionError(f"{' '.join(p.args[:4])} ... still running after {timeout} s; stderr:\n{err[-3000:]}")
+        raise AssertionError(f"{' '.join(p.args[:4])} ... still running after {timeout} s; "
+                             f"stderr:\n{err[-3000:]}") from None
     return p.returncode, out, err
 
 

@@ -103,7 +103,7 @@ def check_walk(res, min_expected_total=None):
             assert all(plan.side_of(cp) == side for cp in seq)
     # follow the contact point: each CP is taken by the segments in order 1, 2, 3, ... (front to rear)
     by_cp = {}
-    for (s, side), lst in downs.items():
+    for (s, _side), lst in downs.items():
         for tick, cp in lst:
             by_cp.setdefault(cp, []).append((tick, s))
     for cp, lst in by_cp.items():

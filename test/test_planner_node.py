@@ -112,7 +112,8 @@ def test_planner_publishes_the_plan_latched(ros_env, spawn, python, monkeypatch,
     time.sleep(3.0)
     lis = _Listener(ros_env)
     try:
-        assert lis.wait(len(catalogue.plan_topics()), 30.0), f"got only {sorted(lis.got)}; planner stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        assert lis.wait(len(catalogue.plan_topics()), 30.0), \
+            f"got only {sorted(lis.got)}; planner stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
         check_against_plan(plan, lis.got[names.PLAN_CONTACT_POINTS], lis.got[names.PLAN_TRAJECTORY],
                            lis.got[names.PLAN_INITIAL_U])
         check_initial_configuration(plan, lis.got)

@@ -95,7 +95,7 @@ def test_urdf_joints_axes_and_names():
     assert sj["seg3_yaw"].find("axis").get("xyz").split() == ["0", "0", "-1"]
     assert sj["seg3_pitch"].find("axis").get("xyz").split() == ["0", "-1", "0"]
     # the description URDF (for viewers) has segN_body at the body centre and the foot frames
-    desc = {l.get("name") for l in ET.fromstring(urdf.description_urdf(ROBOT, S)).findall("link")}
+    desc = {link.get("name") for link in ET.fromstring(urdf.description_urdf(ROBOT, S)).findall("link")}
     assert {names.body_frame(s) for s in range(1, S + 1)} <= desc
     assert {f for s in range(1, S + 1) for f in names.foot_names(s)} <= desc and names.IMU_FRAME in desc
 

@@ -3,7 +3,6 @@ from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 from ..errors import ConfigError
 
@@ -26,7 +25,7 @@ _KIND_NAMES = {int: "int", float: "float", str: "str", bool: "bool", list: "doub
 
 def descriptor(p: Param) -> ParameterDescriptor:
     """ParameterDescriptor with type, description and range (list = double array, tuple = integer array)."""
-    d = ParameterDescriptor(type=_KINDS[p.kind], description=p.description)
+    d = ParameterDescriptor(type=_KINDS[p.kind], description=p.description, read_only=True)
     if p.range and p.kind is int:
         d.integer_range = [IntegerRange(from_value=int(p.range[0]), to_value=int(p.range[1]), step=1)]
     elif p.range and p.kind is float:
@@ -46,41 +45,59 @@ def allowed(p: Param) -> str:
             list: "a list of numbers", tuple: "a list of integers"}[p.kind]
 
 
+# what a node created with NODE_OPTIONS has without any override: rclpy's own parameters
+RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+# every node of the project is created with these: each `-p NAME:=VALUE` (and params-file entry) becomes a
+# parameter at once, so that declare_all can read it, validate it and tell an unknown one by its name
+NODE_OPTIONS = {"automatically_declare_parameters_from_overrides": True}
+
+
+def check_value(p: Param, raw):
+    """The value of parameter p from `raw` (an override or the default), integers accepted where numbers are
+    asked for; ConfigError naming the parameter and its allowed values otherwise."""
+    if p.kind is float and isinstance(raw, int) and not isinstance(raw, bool):
+        raw = float(raw)
+    if p.kind is list and isinstance(raw, (list, tuple)) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                                for x in raw):
+        raw = [float(x) for x in raw]
+    if p.kind is tuple and isinstance(raw, (list, tuple)):
+        raw = list(raw)
+    ok = {int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+          float: lambda v: isinstance(v, float), str: lambda v: isinstance(v, str), bool: lambda v: isinstance(v, bool),
+          list: lambda v: isinstance(v, list) and all(isinstance(x, float) for x in v),
+          tuple: lambda v: isinstance(v, list) and all(isinstance(x, int) and not isinstance(x, bool) for x in v)}
+    if not ok[p.kind](raw):
+        raise ConfigError(f"parameter {p.name} = {raw!r} has the wrong type: expected {allowed(p)} "
+                          f"({_KIND_NAMES[p.kind]})")
+    if p.choices and raw not in p.choices:
+        raise ConfigError(f"parameter {p.name} = {raw!r} is not allowed: allowed {allowed(p)}")
+    if p.range and p.kind in (int, float) and not (p.range[0] <= raw <= p.range[1]):
+        raise ConfigError(f"parameter {p.name} = {raw} is out of range: allowed {allowed(p)}")
+    if p.range and p.kind in (list, tuple) and any(not (p.range[0] <= x <= p.range[1]) for x in raw):
+        raise ConfigError(f"parameter {p.name} = {raw} has an element out of range: allowed {allowed(p)}")
+    return raw
+
+
 def declare_all(node, params: Sequence[Param]) -> dict:
-    """Declare every parameter on `node` and return {name: value}. Raises ConfigError naming the parameter and
-    its allowed range for a value out of range, of the wrong type, not among the choices, or unknown."""
-    from rclpy.parameter import Parameter
+    """Declare every parameter on `node` (created with NODE_OPTIONS) with its descriptor, read-only, and return
+    {name: value}. Raises ConfigError naming the parameter and its allowed values for a value out of range, of the
+    wrong type, not among the choices, or unknown. Public rclpy API only: the overrides were declared as given
+    (auto-declare); each is read, checked, undeclared and declared again with its descriptor."""
     out = {}
-    overrides = node._parameter_overrides
     for p in params:
-        default = list(p.default) if p.kind in (list, tuple) else p.default
-        if p.kind is list and not default:
-            default = Parameter.Type.DOUBLE_ARRAY
-        # accept integers where numbers are asked for (`-p duration:=10`, `-p u0:=[0, 1]`)
-        ov = overrides.get(p.name)
-        if ov is not None and p.kind is float and ov.type_ == Parameter.Type.INTEGER:
-            overrides[p.name] = Parameter(p.name, Parameter.Type.DOUBLE, float(ov.value))
-        elif ov is not None and p.kind is list and ov.type_ == Parameter.Type.INTEGER_ARRAY:
-            overrides[p.name] = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in ov.value])
-        try:
-            node.declare_parameter(p.name, default, descriptor(p))
-        except InvalidParameterValueException:
-            bad = node._parameter_overrides.get(p.name)
-            raise ConfigError(f"parameter {p.name} = {bad.value if bad else '?'} is out of range: allowed "
-                              f"{allowed(p)}") from None
-        except InvalidParameterTypeException:
-            bad = node._parameter_overrides.get(p.name)
-            raise ConfigError(f"parameter {p.name} = {bad.value if bad else '?'!r} has the wrong type: "
-                              f"expected {allowed(p)} ({_KIND_NAMES[p.kind]})") from None
-        v = node.get_parameter(p.name).value
-        if p.choices and v not in p.choices:
-            raise ConfigError(f"parameter {p.name} = {v!r} is not allowed: allowed {allowed(p)}")
-        if p.kind in (list, tuple):
-            v = list(v)
-            if p.range and any(not (p.range[0] <= x <= p.range[1]) for x in v):
-                raise ConfigError(f"parameter {p.name} = {v} has an element out of range: allowed {allowed(p)}")
+        v = list(p.default) if p.kind in (list, tuple) else p.default     # a default is taken as it is
+        if node.has_parameter(p.name):
+            v = check_value(p, node.get_parameter(p.name).value)
+            node.undeclare_parameter(p.name)
+        if v == [] and p.kind in (list, tuple):      # an empty array has no type of its own: declare it unset
+            from rclpy.parameter import Parameter
+            empty = Parameter.Type.DOUBLE_ARRAY if p.kind is list else Parameter.Type.INTEGER_ARRAY
+            node.declare_parameter(p.name, empty, descriptor(p), ignore_override=True)
+        else:
+            node.declare_parameter(p.name, v, descriptor(p), ignore_override=True)
         out[p.name] = v
-    unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+    known = {p.name for p in params} | RCLPY_PARAMETERS
+    unknown = sorted(set(node.get_parameters_by_prefix("")) - known)
     if unknown:
         raise ConfigError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(p.name for p in params)}")
     return out

@@ -1,0 +1,158 @@
+"""The walk's messages and the data they carry: one encode/decode pair per layout of fcp_common.names (pure
+functions, tested), used by the bridge and the segment nodes alike.
+
+Lockstep stamps: tick k is stamped k * control_dt of sim time (integer nanoseconds); tick_of inverts it.
+"""
+from typing import Collection, Dict, Optional, Sequence, Tuple
+
+import numpy as np
+from geometry_msgs.msg import PoseArray
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Int32MultiArray, MultiArrayDimension
+
+from .. import names
+from .messages import pose_msg, pose_msg_to_matrix, pq_msg, stamp, stamp_ns
+
+
+class MessageError(ValueError):
+    """A message that does not have the layout of its topic; the text says what is wrong."""
+
+
+def set_header(msg, t_ns: int, frame_id: str):
+    """Stamp (sim time t_ns [ns]) and frame of a message with a header; returns the message."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp(t_ns)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def tick_of(header, dt_ns: int) -> int:
+    """The lockstep tick a header's stamp stands for."""
+    return int(round(stamp_ns(header) / dt_ns))
+
+
+# --- /segN/gait -----------------------------------------------------------------------------------------------
+def gait_msg(gait: Sequence[int], tick: int) -> Int32MultiArray:
+    """[mode_R, cp_R, mode_L, cp_L] of a tick; the tick rides in layout.dim[0] (Int32MultiArray has no header)."""
+    msg = Int32MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0)]
+    msg.data = [int(v) for v in gait]
+    return msg
+
+
+def gait_from_msg(msg: Int32MultiArray) -> Tuple[int, np.ndarray]:
+    """(tick, gait (4,) int) of a /segN/gait message; MessageError without the tick or with another length."""
+    dims = msg.layout.dim
+    if not (len(dims) and dims[0].label == names.GAIT_TICK_LABEL):
+        raise MessageError("expected [mode_R, cp_R, mode_L, cp_L] with the tick in layout.dim[0]")
+    if len(msg.data) != 4:
+        raise MessageError(f"expected 4 values [mode_R, cp_R, mode_L, cp_L], got {len(msg.data)}")
+    return int(dims[0].size), np.array(msg.data, dtype=int)
+
+
+# --- /segN/frames ---------------------------------------------------------------------------------------------
+def frames_msg(frames: np.ndarray, s: int, t_ns: int) -> PoseArray:
+    """/segN/frames in Sigma_{B_N}: right foot, left foot, ^{B_N}T_{B_{N-1}}."""
+    msg = set_header(PoseArray(), t_ns, names.body_frame(s))
+    msg.poses = [pose_msg(T) for T in frames]
+    return msg
+
+
+def frames_from_msg(msg: PoseArray) -> np.ndarray:
+    """(3, 4, 4) of a /segN/frames message; MessageError unless it has the three poses."""
+    if len(msg.poses) != 3:
+        raise MessageError(f"expected 3 poses (right foot, left foot, forward body), got {len(msg.poses)}")
+    return np.array([pose_msg_to_matrix(p) for p in msg.poses])
+
+
+# --- /segN/joint_states, /segN/joint_commands -----------------------------------------------------------------
+def joint_state_msg(joint_names: Sequence[str], position, velocity=None, effort=None, s: int = 1,
+                    t_ns: int = 0) -> JointState:
+    """A JointState in segN_body: /segN/joint_states (position, velocity, effort) or /segN/joint_commands
+    (position = the targets; the stamp is the tick it answers)."""
+    msg = set_header(JointState(), t_ns, names.body_frame(s))
+    msg.name = list(joint_names)
+    msg.position = [float(v) for v in position]
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
+    if effort is not None:
+        msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def positions_by_name(msg: JointState, joint_names: Sequence[str]) -> np.ndarray:
+    """The positions of `joint_names`, in that order, from a JointState; MessageError naming a missing joint."""
+    if len(msg.position) != len(msg.name):
+        raise MessageError(f"{len(msg.name)} names but {len(msg.position)} positions")
+    order = {n: i for i, n in enumerate(msg.name)}
+    missing = [n for n in joint_names if n not in order]
+    if missing:
+        raise MessageError(f"lacks joint(s) {', '.join(missing)}")
+    return np.array([msg.position[order[n]] for n in joint_names])
+
+
+# --- /segN/foot_contacts --------------------------------------------------------------------------------------
+def foot_contacts_msg(s: int, forces: Sequence[float], t_ns: int) -> JointState:
+    """name = the feet (right, left), effort = the normal contact force [N] averaged over the tick."""
+    msg = set_header(JointState(), t_ns, names.body_frame(s))
+    msg.name = names.foot_names(s)
+    msg.effort = [float(f) for f in forces]
+    return msg
+
+
+def foot_forces_from_msg(msg: JointState) -> np.ndarray:
+    """(2,) [right, left] normal forces [N]; zeros when the message carries none."""
+    return np.array([msg.effort[0], msg.effort[1]]) if len(msg.effort) >= 2 else np.zeros(2)
+
+
+# --- /seg1/imu ------------------------------------------------------------------------------------------------
+def imu_msg(orientation, angular_velocity, linear_acceleration, t_ns: int) -> Imu:
+    """The head's IMU: orientation ^G_{B_1} (x, y, z, w), angular velocity and proper acceleration in its frame."""
+    msg = set_header(Imu(), t_ns, names.IMU_FRAME)
+    o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    o.x, o.y, o.z, o.w = (float(v) for v in orientation)
+    w.x, w.y, w.z = (float(v) for v in angular_velocity)
+    a.x, a.y, a.z = (float(v) for v in linear_acceleration)
+    return msg
+
+
+def imu_orientation_from_msg(msg: Imu) -> np.ndarray:
+    o = msg.orientation
+    return np.array([o.x, o.y, o.z, o.w])
+
+
+# --- /seg1|2/perception ---------------------------------------------------------------------------------------
+def perception_msg(s: int, cp_poses: Optional[np.ndarray], t_ns: int) -> PoseArray:
+    """poses[i-1] = ^{B_s}T_{C_i} of every CP perceived (empty without a plan)."""
+    msg = set_header(PoseArray(), t_ns, names.body_frame(s))
+    if cp_poses is not None and len(cp_poses):
+        msg.poses = [pose_msg(T) for T in cp_poses]
+    return msg
+
+
+def perception_from_msg(msg: PoseArray) -> Optional[np.ndarray]:
+    """(N, 3) CP positions in Sigma_{B_s}, row i-1 = C_i; None when nothing is perceived."""
+    if not msg.poses:
+        return None
+    return np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses])
+
+
+# --- /ground_truth/bodies, /ground_truth/feet -----------------------------------------------------------------
+def poses_msg(positions, quaternions, t_ns: int, frame_id: str = names.WORLD_FRAME) -> PoseArray:
+    """A PoseArray of positions (N, 3) and quaternions (N, 4) x, y, z, w."""
+    msg = set_header(PoseArray(), t_ns, frame_id)
+    msg.poses = [pq_msg(p, q) for p, q in zip(np.reshape(positions, (-1, 3)), np.reshape(quaternions, (-1, 4)))]
+    return msg
+
+
+def joint_targets(msg: JointState, allowed: Collection[str]) -> Tuple[Dict[str, float], list]:
+    """({joint: target} for the names in `allowed`, [names not allowed]) of a /segN/joint_commands message;
+    MessageError when names and positions differ in length."""
+    if len(msg.position) != len(msg.name):
+        raise MessageError(f"{len(msg.name)} names but {len(msg.position)} positions")
+    targets, foreign = {}, []
+    for n, q in zip(msg.name, msg.position):
+        if n in allowed:
+            targets[n] = float(q)
+        else:
+            foreign.append(n)
+    return targets, foreign

@@ -1,0 +1,50 @@
+"""fcp-segment as a process: a bad parameter, file or argument is one line naming it and exit 2, never a traceback;
+--help lists every parameter. (Walks with real segments: test_walk.py, test_launcher.py.)"""
+import subprocess
+
+import pytest
+
+from fcp_segment.node import PARAMS
+
+OK = ["-p", "num_segments:=3", "-p", "u0:=[0.0, -0.4, -0.8]", "-p", "initial_cp:=[1, 2]", "-p", "use_sim_time:=true"]
+
+
+def run(python, env, args, timeout=60):
+    return subprocess.run([python, "-m", "fcp_segment.node"] + args, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("extra,message", [
+    (["-p", "robot_file:=/nonexistent"], "robot file /nonexistent: No such file or directory"),
+    (["-p", "segment_index:=5"], "parameter segment_index = 5 is out of range: allowed 1 .. 3 (num_segments)"),
+    (["-p", "segment_index:=0"], "parameter segment_index = 0 is out of range: allowed 1 .. 40"),
+    (["-p", "u0:=[0.0, 1.0]"], "parameter u0 has 2 values: it needs num_segments = 3"),
+    (["-p", "du:=-1.0"], "parameter du = -1.0 is out of range: allowed 0.0 .. 0.2"),
+    (["-p", "use_sim_time:=false"], "use_sim_time must be true"),
+    (["-p", "intersegment:=floppy"], "parameter intersegment = 'floppy' is not allowed: allowed active | passive"),
+    (["-p", "segment_idx:=2"], "unknown parameter(s) segment_idx"),
+])
+def test_bad_parameters_exit_2_naming_them(ros_env, python, extra, message):
+    r = run(python, ros_env, ["--ros-args"] + OK + extra)
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_bad_robot_file_contents(ros_env, python, tmp_path):
+    bad = tmp_path / "robot.yaml"
+    bad.write_text("segments: [\n")
+    r = run(python, ros_env, ["--ros-args"] + OK + ["-p", f"robot_file:={bad}"])
+    assert r.returncode == 2 and f"robot file {bad}: not valid YAML" in r.stderr and "Traceback" not in r.stderr
+    bad.write_text("segments: 3\n")
+    r = run(python, ros_env, ["--ros-args"] + OK + ["-p", f"robot_file:={bad}"])
+    assert r.returncode == 2 and "missing key" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_stray_argument_and_help(ros_env, python):
+    r = run(python, ros_env, ["stray"])
+    assert r.returncode == 2 and "unknown argument(s) stray" in r.stderr
+    h = run(python, ros_env, ["--help"])
+    assert h.returncode == 0
+    for p in PARAMS:
+        assert p.name in h.stdout

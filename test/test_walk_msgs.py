@@ -1,0 +1,72 @@
+"""fcp_common.ros.walk_msgs and plan_msgs: each message layout of the topic contract survives a round trip, and the
+layouts are those fcp_common.names documents (checked field by field, not through the code under test)."""
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from std_msgs.msg import Header, Int32MultiArray
+
+from fcp_common import names
+from fcp_common.ros import walk_msgs
+from fcp_common.ros.walk_msgs import MessageError
+from fcp_common.transforms import homogeneous, rot_x, rot_z
+
+DT_NS = round(names.CONTROL_DT * 1e9)
+
+
+def test_stamps_and_ticks():
+    h = Header(stamp=Time(sec=2, nanosec=83_333_333))          # tick 100 of 5/240 s
+    assert walk_msgs.tick_of(h, DT_NS) == 100
+    msg = walk_msgs.frames_msg(np.array([np.eye(4)] * 3), 4, 100 * DT_NS)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 83_333_300)
+    assert walk_msgs.tick_of(msg.header, DT_NS) == 100 and msg.header.frame_id == "seg4_body"
+
+
+def test_gait_round_trip_and_layout():
+    msg = walk_msgs.gait_msg([4, 17, 1, -1], 42)
+    assert list(msg.data) == [4, 17, 1, -1]
+    assert msg.layout.dim[0].label == names.GAIT_TICK_LABEL and msg.layout.dim[0].size == 42
+    tick, g = walk_msgs.gait_from_msg(msg)
+    assert tick == 42 and g.tolist() == [4, 17, 1, -1]
+    with pytest.raises(MessageError, match="tick"):
+        walk_msgs.gait_from_msg(Int32MultiArray(data=[4, 17, 1, -1]))
+    bad = walk_msgs.gait_msg([4, 17, 1], 3)
+    with pytest.raises(MessageError, match="4 values"):
+        walk_msgs.gait_from_msg(bad)
+
+
+def test_frames_round_trip():
+    T = homogeneous(rot_z(0.3) @ rot_x(-0.1), [0.2, -0.05, 0.01])
+    frames = np.array([homogeneous(np.eye(3), [0.1, -0.3, -0.2]), homogeneous(np.eye(3), [-0.1, 0.3, -0.2]), T])
+    msg = walk_msgs.frames_msg(frames, 3, 0)
+    assert [p.position.y for p in msg.poses] == [-0.3, 0.3, -0.05]
+    np.testing.assert_allclose(walk_msgs.frames_from_msg(msg), frames, atol=1e-15)
+    msg.poses = msg.poses[:2]
+    with pytest.raises(MessageError, match="3 poses"):
+        walk_msgs.frames_from_msg(msg)
+
+
+def test_joint_states_by_name_and_commands():
+    jn = names.segment_joint_names(2)
+    msg = walk_msgs.joint_state_msg(list(reversed(jn)), np.arange(8.0), np.ones(8), np.zeros(8), s=2, t_ns=DT_NS)
+    assert msg.header.frame_id == "seg2_body" and len(msg.velocity) == 8 and len(msg.effort) == 8
+    q = walk_msgs.positions_by_name(msg, jn)
+    assert q.tolist() == list(reversed(np.arange(8.0).tolist()))         # by name, not by position
+    with pytest.raises(MessageError, match="seg2_pitch"):
+        walk_msgs.positions_by_name(walk_msgs.joint_state_msg(jn[:1] + jn[2:], np.zeros(7)), jn)
+    targets, foreign = walk_msgs.joint_targets(walk_msgs.joint_state_msg(jn[:2] + ["seg9_yaw"], [0.1, 0.2, 0.3]),
+                                               set(jn))
+    assert targets == {"seg2_yaw": 0.1, "seg2_pitch": 0.2} and foreign == ["seg9_yaw"]
+
+
+def test_contacts_imu_perception():
+    c = walk_msgs.foot_contacts_msg(5, [120.5, 0.0], 0)
+    assert c.name == ["seg5_R_foot", "seg5_L_foot"] and list(c.effort) == [120.5, 0.0]
+    assert walk_msgs.foot_forces_from_msg(c).tolist() == [120.5, 0.0]
+    imu = walk_msgs.imu_msg([0.0, 0.0, 0.6, 0.8], [0.1, 0.2, 0.3], [0.0, 0.0, 9.81], 0)
+    assert imu.header.frame_id == names.IMU_FRAME and imu.linear_acceleration.z == 9.81
+    assert walk_msgs.imu_orientation_from_msg(imu).tolist() == [0.0, 0.0, 0.6, 0.8]
+    cps = np.array([homogeneous(np.eye(3), [0.3 * i, 0.32, -0.2]) for i in range(3)])
+    per = walk_msgs.perception_msg(1, cps, 0)
+    assert per.header.frame_id == "seg1_body"
+    np.testing.assert_array_equal(walk_msgs.perception_from_msg(per), cps[:, :3, 3])
+    assert walk_msgs.perception_from_msg(walk_msgs.perception_msg(2, None, 0)) is None
