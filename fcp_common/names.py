@@ -1,4 +1,4 @@
-"""Topic names, frame ids, joint names and message layouts: the contract of DESIGN.md section 3, in one place.
+"""Topic names, frame ids, joint names and message layouts: the contract of docs/DESIGN.md section 3, in one place.
 
 Everything that crosses a process boundary is named here and nowhere else.
 """

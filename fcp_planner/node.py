@@ -1,4 +1,4 @@
-"""`fcp-planner`: the planner node (DESIGN.md sections 1 and 3).
+"""`fcp-planner`: the planner node (docs/DESIGN.md sections 1 and 3).
 
     fcp-planner --ros-args -p scenario:=NAME -p num_segments:=S [-p robot_file:=PATH] [-p use_sim_time:=true]
 

@@ -1,6 +1,6 @@
 """SegmentController: the whole per-segment control law (Sec. 2.2 and 3), one object per segment.
 
-`step(inputs) -> outputs` uses exactly what DESIGN.md section 2 allows: the segment's own joint angles and foot
+`step(inputs) -> outputs` uses exactly what docs/DESIGN.md section 2 allows: the segment's own joint angles and foot
 contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_i}, f(u), u(s, 0), delta_u), the
 perception stand-in for segments 1 and 2, and the previous tick's messages of the neighbours s-2 .. s+1
 (their feet and forward body in their own frames, and their gait states).

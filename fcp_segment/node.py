@@ -1,6 +1,6 @@
 """fcp-segment: the rclpy shell around one SegmentController (one OS process per segment).
 
-Subscriptions, and nothing else (DESIGN.md section 2): its own /segN/joint_states, /segN/foot_contacts, the
+Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_states, /segN/foot_contacts, the
 head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
 the neighbours' /segM/frames and /segM/gait for M in s-2 .. s+1. Publications: /segN/joint_commands (stamp = the
 tick it answers), /segN/frames, /segN/gait.

@@ -1,4 +1,4 @@
-"""`fcp-sim-bridge`: the pybullet bridge node (DESIGN.md sections 3 and 4).
+"""`fcp-sim-bridge`: the pybullet bridge node (docs/DESIGN.md sections 3 and 4).
 
 Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fcp_common.names):
   /clock                       rosgraph_msgs/Clock
@@ -55,7 +55,7 @@ from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_confi
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final /bridge/status to be acknowledged by its readers
 
-PARAM_DESCRIPTION = "The pybullet bridge of fcp_walker (see DESIGN.md)."
+PARAM_DESCRIPTION = "The pybullet bridge of fcp_walker (see docs/DESIGN.md)."
 PARAMS = (
     Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
     Param("plan", bool, True, "take the terrain, the CPs and the initial configuration from the planner's latched "
@@ -106,7 +106,7 @@ class SegmentTimeout(RuntimeError):
 
 
 class SimBridge(Node):
-    """The bridge: owns a fcp_sim_bridge.world.World and the topics of DESIGN.md section 3.
+    """The bridge: owns a fcp_sim_bridge.world.World and the topics of docs/DESIGN.md section 3.
     Raises ConfigError (the message names the parameter) for a bad parameter or configuration."""
 
     def __init__(self, **kwargs):

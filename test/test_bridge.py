@@ -121,7 +121,7 @@ def _wait_discovery(probe_obj, topic, n=1, timeout=10.0):
 
 def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     """Lockstep, S = 3: the bridge publishes joint states for every tick 0 .. 47 (stamp = k control_dt), waits
-    for each segment's command of that tick, and ends after `duration`; the sensors carry what DESIGN.md says."""
+    for each segment's command of that tick, and ends after `duration`; the sensors carry what docs/DESIGN.md says."""
     pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
                 names.foot_contacts(2): (JointState, SENSOR_QOS), names.imu(1): (Imu, SENSOR_QOS),
                 names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS), names.perception(1): (PoseArray, SENSOR_QOS)})
