@@ -24,6 +24,8 @@ class Trajectory:
         n = len(self.positions)
         if n < 2 or self.tangents.shape != self.positions.shape:
             raise ValueError("trajectory needs >= 2 samples of positions and tangents of equal shape")
+        if not u_end > 0:
+            raise ValueError(f"u_end = {u_end} must be > 0 m")
         self.u_end = float(u_end)
         self.du_grid = self.u_end / (n - 1)
         self.u_grid = np.linspace(0.0, self.u_end, n)
@@ -111,41 +113,106 @@ class Trajectory:
         maps a world-fixed point's coordinates in the old body frame to the new one."""
         return invert(self.body_pose(u_to)) @ self.body_pose(u_from)
 
-    # -- metrics helpers -------------------------------------------------------------------------------
+    # -- the nearest point of f -----------------------------------------------------------------------
     def nearest(self, p, u_guess: float = None, window: float = None):
-        """Nearest point of f (lead-in and lead-out included) to a world point p (3,).
+        """Nearest point of f (lead-in and lead-out included) to a world point p (3,): :meth:`nearest_points`
+        for one point. With u_guess the search is local: u_guess - window <= u <= u_guess + window (window
+        1 m unless given).
 
-        Returns (u, point (3,), unit tangent (3,), distance). With u_guess and window the search is local.
+        Returns (u, point (3,), unit tangent (3,), distance [m]).
         """
-        p = np.asarray(p, dtype=float)
         if u_guess is None:
-            lo, hi = -self.u_end - 50.0, 2 * self.u_end + 50.0
-            grid = np.concatenate([np.linspace(lo, 0.0, 400, endpoint=False), self.u_grid,
-                                   np.linspace(self.u_end, hi, 400)[1:]])
+            lo, hi = -np.inf, np.inf
         else:
             w = window if window is not None else 1.0
-            grid = np.linspace(u_guess - w, u_guess + w, 201)
-        pts = self.position(grid)
-        k = int(np.argmin(np.sum((pts - p) ** 2, axis=1)))
-        a = grid[max(k - 1, 0)]
-        b = grid[min(k + 1, len(grid) - 1)]
-        # golden-section refinement on [a, b]
-        g = (np.sqrt(5.0) - 1.0) / 2.0
-        c, d = b - g * (b - a), a + g * (b - a)
-        fc = np.sum((self.position(c) - p) ** 2)
-        fd = np.sum((self.position(d) - p) ** 2)
-        for _ in range(60):
-            if fc < fd:
-                b, d, fd = d, c, fc
-                c = b - g * (b - a)
-                fc = np.sum((self.position(c) - p) ** 2)
-            else:
-                a, c, fc = c, d, fd
-                d = a + g * (b - a)
-                fd = np.sum((self.position(d) - p) ** 2)
-        u = 0.5 * (a + b)
-        q = self.position(u)
-        return u, q, self.tangent(u), float(np.linalg.norm(q - p))
+            lo, hi = u_guess - w, u_guess + w
+        u, dist, tang = self.nearest_points(np.asarray(p, dtype=float).reshape(1, 3), lo, hi)
+        u = float(u[0])
+        return u, self.position(u), tang[0], float(dist[0])
+
+    def nearest_points(self, pts, u_min: float = -np.inf, u_max: float = np.inf):
+        """Nearest points of f, the straight lead-in and lead-out included, to world points (m, 3), over
+        u_min <= u <= u_max.
+
+        Exact on the curve :meth:`position` evaluates: the chord polyline of the samples picks each point's
+        sample interval; Newton's method on the Hermite pieces of that interval and its two neighbours, and the
+        projections on the two straight extensions, give the nearest point. Returns u (m,) [m], distance (m,)
+        [m], unit tangent (m, 3) there.
+        """
+        pts = np.asarray(pts, dtype=float).reshape(-1, 3)
+        h = self.du_grid
+        nseg = len(self.positions) - 1
+        # 1. the chord polyline, each interval restricted to [u_min, u_max]: which interval is nearest
+        s_lo = np.clip((u_min - self.u_grid[:-1]) / h, 0.0, 1.0)
+        s_hi = np.clip((u_max - self.u_grid[:-1]) / h, 0.0, 1.0)
+        empty = ((self.u_grid[1:] < u_min) | (self.u_grid[:-1] > u_max))
+        a = self.positions[:-1]
+        d = self.positions[1:] - a
+        len2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+        k = np.empty(len(pts), dtype=int)
+        step = max(1, 500_000 // nseg)          # ~50 MB of temporaries at most
+        for i0 in range(0, len(pts), step):
+            rel = pts[i0:i0 + step, None, :] - a[None, :, :]                      # (b, nseg, 3)
+            t = np.clip(np.einsum("bkj,kj->bk", rel, d) / len2, s_lo, s_hi)
+            off = rel - t[:, :, None] * d[None, :, :]
+            d2 = np.where(empty, np.inf, np.einsum("bkj,bkj->bk", off, off))
+            k[i0:i0 + step] = np.argmin(d2, axis=1)
+        # 2. candidates: the Hermite pieces k - 1, k, k + 1 (Newton from the chord's foot point, and both ends)
+        best_d2 = np.full(len(pts), np.inf)
+        best_u = np.zeros(len(pts))
+        best_t = np.tile(self.tangents[0], (len(pts), 1))
+        for j in (k - 1, k, k + 1):
+            j = np.clip(j, 0, nseg - 1)
+            ok = ~empty[j]
+            lo, hi = s_lo[j], s_hi[j]
+            s0 = np.clip(np.einsum("ij,ij->i", pts - a[j], d[j]) / len2[j], lo, hi)
+            s = self._newton(j, s0, lo, hi, pts)
+            for sc in (s, lo, hi):
+                c, c1, _ = self._hermite(j, sc)
+                r2 = np.einsum("ij,ij->i", c - pts, c - pts)
+                take = ok & (r2 < best_d2)
+                best_d2[take] = r2[take]
+                best_u[take] = self.u_grid[j[take]] + sc[take] * h
+                best_t[take] = c1[take] / np.linalg.norm(c1[take], axis=1, keepdims=True)
+        # 3. the straight extensions: position(u) = positions[0] + u deriv[0] (u < 0), positions[-1] + ...
+        for end, u_a, u_b, base in ((0, u_min, min(u_max, 0.0), 0.0), (-1, max(u_min, self.u_end), u_max,
+                                                                         self.u_end)):
+            if u_a > u_b:
+                continue
+            D = self._deriv[end]
+            rel = pts - self.positions[end]
+            ue = np.clip(base + rel @ D / (D @ D), u_a, u_b)
+            off = rel - np.outer(ue - base, D)
+            r2 = np.einsum("ij,ij->i", off, off)
+            take = r2 < best_d2
+            best_d2[take] = r2[take]
+            best_u[take] = ue[take]
+            best_t[take] = self.tangents[end]
+        return best_u, np.sqrt(best_d2), best_t
+
+    def _hermite(self, k: np.ndarray, s: np.ndarray):
+        """Points (m, 3), d/ds and d2/ds2 of the Hermite pieces k (m,) at local parameters s (m,) in [0, 1]."""
+        h = self.du_grid
+        p0, p1 = self.positions[k], self.positions[k + 1]
+        m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
+        s = s[:, None]
+        s2, s3 = s * s, s * s * s
+        c = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
+        c1 = (6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * m0 + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * m1
+        c2 = (12 * s - 6) * p0 + (6 * s - 4) * m0 + (-12 * s + 6) * p1 + (6 * s - 2) * m1
+        return c, c1, c2
+
+    def _newton(self, k, s, lo, hi, pts, iterations: int = 8) -> np.ndarray:
+        """Local parameters s (m,) in [lo, hi] where |piece k (s) - pts| is stationary, from Newton's method on
+        its derivative (a Gauss-Newton step where the distance is not convex)."""
+        for _ in range(iterations):
+            c, c1, c2 = self._hermite(k, s)
+            r = c - pts
+            g = np.einsum("ij,ij->i", c1, r)
+            gn = np.einsum("ij,ij->i", c1, c1)
+            gp = np.einsum("ij,ij->i", c2, r) + gn
+            s = np.clip(s - g / np.where(gp > 0, gp, gn), lo, hi)
+        return s
 
     @classmethod
     def from_samples(cls, u_end, positions, tangents) -> "Trajectory":

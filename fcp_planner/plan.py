@@ -153,12 +153,11 @@ def make_plan(robot: Robot, scn: Scenario) -> Plan:
     else:
         pts = np.array([list(p) + [None] * (3 - len(p)) for p in scn.contact_points], dtype=object)
         cps = np.empty((len(pts), 3))
-        cp_u = np.empty(len(pts))
         for i, p in enumerate(pts):
             x, y = float(p[0]), float(p[1])
             z = (float(p[2]) if p[2] is not None else float(scn.terrain.height(x, y))) + robot.leg.foot_radius
             cps[i] = [x, y, z]
-            cp_u[i] = traj.nearest(cps[i])[0]
+        cp_u = traj.nearest_points(cps)[0]
         if len(cps) < 2 * S + 2:
             raise PlanError(f"contact_points: {len(cps)} CPs listed, the robot needs at least 2S + 2 = {2 * S + 2}")
     frames = cp_frames_of(cps)

@@ -114,6 +114,28 @@ def test_nearest_on_known_geometry():
     assert dist == pytest.approx(0.3, abs=1e-8)
 
 
+def test_nearest_points_is_exact_on_the_hermite_curve_and_matches_the_scalar_call():
+    """Between samples f is a cubic (not the chord): the nearest point is where the distance is stationary on the
+    curve position() evaluates, for a batch as for one point; a window bounds u."""
+    tr = circle_trajectory(n=41)                      # coarse: chord and curve differ by ~1 mm
+    rng = np.random.default_rng(3)
+    pts = tr.position(rng.uniform(-0.5, tr.u_end + 0.5, 200)) + rng.normal(0.0, 0.15, (200, 3))
+    u, dist, tang = tr.nearest_points(pts)
+    q = tr.position(u)
+    assert np.allclose(np.linalg.norm(q - pts, axis=1), dist, atol=1e-12)
+    assert np.allclose(tang, [tr.tangent(v) for v in u], atol=1e-9)
+    for p, v, d in zip(pts, u, dist):
+        grid = tr.position(np.linspace(v - 0.05, v + 0.05, 2001))
+        assert d <= np.min(np.linalg.norm(grid - p, axis=1)) + 1e-12       # no point of f nearby is nearer
+        one = tr.nearest(p)
+        assert one[0] == pytest.approx(v, abs=1e-12) and one[3] == pytest.approx(d, abs=1e-12)
+    # the window: searched on [u_guess - window, u_guess + window] only
+    p = np.array([0.0, 2 * R_CIRCLE, 0.22])           # the circle's far side
+    u_all = tr.nearest(p)[0]
+    u_w = tr.nearest(p, u_guess=0.2, window=0.1)[0]
+    assert u_all > 1.0 and u_w == pytest.approx(0.3, abs=1e-12)
+
+
 def test_eq17_eq19_in_a_cp_frame_round_trip():
     tr = circle_trajectory()
     T = cp_frame([0.3, 0.6, 0.015], [0.7, -0.1, 0.015], [0.9, 0.9, 0.015])     # ^G T_{C_i}
