@@ -25,10 +25,10 @@ ENTRY_POINTS = [
     "sim_bridge = fcp_sim_bridge.node:main",
     "fcp-planner = fcp_planner.node:main",
     "planner = fcp_planner.node:main",
-    "fcp-walk = fcp_bringup.launcher:main",
-    "fcp-record = fcp_bringup.recorder:main",
-    "fcp-replay = fcp_bringup.replay:main",
-    "fcp-metrics = fcp_bringup.metrics_cli:main",
+    "fcp-walk = fcp_bringup.launch.cli:main",
+    "fcp-record = fcp_bringup.recording.recorder:main",
+    "fcp-replay = fcp_bringup.recording.replay:main",
+    "fcp-metrics = fcp_bringup.analysis.cli:main",
 ]
 
 setup(

@@ -1,7 +1,7 @@
 """fcp-walk as a real process tree (planner, bridge, N segments) on the test's own ROS domain.
 
 - a real walk (fcp-segment) of S = 3 on a short straight completes, exit 0, every output written;
-- with the stand-in segments (test/stub_segment.py, the robot stands): --duration ends the run (exit 0, reason
+- with the stand-in segments (test/fixtures/stub_segment.py, the robot stands): --duration ends the run (exit 0, reason
   "duration"), the recording holds every tick of every process; SIGINT / SIGTERM to the launcher, a killed
   segment and a SIGKILLed launcher all leave no process behind, and the run ends naming what happened;
 - bad options, a missing scenario and an impossible plan give clear errors and exit 2 before anything starts.
@@ -20,12 +20,11 @@ from pathlib import Path
 
 import pytest
 
-from fcp_bringup import launcher
-from fcp_bringup.launch import domains
+from fcp_bringup.launch import cli, domains, environment, options, run
 from fcp_common import names
 
 HERE = Path(__file__).resolve().parent
-STUB = f"{sys.executable} {HERE / 'stub_segment.py'}"
+STUB = f"{sys.executable} {HERE / 'fixtures' / 'stub_segment.py'}"
 METRICS_KEYS = {"scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
                 "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet"}
 SEGMENT_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
@@ -79,10 +78,10 @@ class Walk:
         self.tag = uuid.uuid4().hex
         env = dict(env, FCP_TEST_TAG=self.tag, **(extra_env or {}))
         if stub:
-            env[launcher.SEGMENT_CMD_ENV] = STUB
+            env[run.SEGMENT_CMD_ENV] = STUB
         else:
-            env.pop(launcher.SEGMENT_CMD_ENV, None)
-        self.proc = subprocess.Popen([sys.executable, "-m", "fcp_bringup.launcher"] + args, env=env,
+            env.pop(run.SEGMENT_CMD_ENV, None)
+        self.proc = subprocess.Popen([sys.executable, "-m", "fcp_bringup.launch.cli"] + args, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      start_new_session=True)
         self.lines = []
@@ -191,7 +190,7 @@ def test_real_walk_completes(ros_env, walks, tmp_path):
 def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path):
     from PIL import Image
 
-    from fcp_bringup.bag import BagReader
+    from fcp_bringup.recording.bag import BagReader
     out = tmp_path / "run"
     w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--duration", "2"], ros_env)
     code = w.wait(90)
@@ -303,7 +302,7 @@ def test_bad_options_exit_2(argv, expect, tmp_path, capsys):
             if a == "--model":
                 extra.append(next(it))
     full = [x for kv in args.items() for x in kv] + extra
-    assert launcher.main(full) == 2
+    assert cli.main(full) == 2
     err = capsys.readouterr().err
     assert expect in err, err
     assert not (tmp_path / "run" / "walk.mcap").exists()
@@ -317,13 +316,13 @@ def test_bad_options_exit_2(argv, expect, tmp_path, capsys):
 ])
 def test_bad_option_syntax_exit_2(argv, expect, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
-        launcher.main(["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)] + argv)
+        cli.main(["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)] + argv)
     assert e.value.code == 2
     assert expect in capsys.readouterr().err
 
 
 def test_missing_required_options_exit_2(ros_env):
-    r = subprocess.run([sys.executable, "-m", "fcp_bringup.launcher", "--segments", "3"], env=ros_env,
+    r = subprocess.run([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", "3"], env=ros_env,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "the following arguments are required: --scenario, --out" in r.stderr
@@ -347,7 +346,7 @@ def test_bad_scenario_or_impossible_plan_exit_2(fname, tmp_path, capsys):
     path = tmp_path / fname
     path.write_text(text)
     out = tmp_path / "run"
-    assert launcher.main(["--segments", "3", "--scenario", str(path), "--out", str(out)]) == 2
+    assert cli.main(["--segments", "3", "--scenario", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     for e in expect:
         assert e in err, (e, err)
@@ -356,7 +355,7 @@ def test_bad_scenario_or_impossible_plan_exit_2(fname, tmp_path, capsys):
 
 def test_bad_scenario_from_the_command_line(ros_env, tmp_path):
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "fcp_bringup.launcher", "--segments", "3", "--scenario", "nope",
+    r = subprocess.run([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", "3", "--scenario", "nope",
                         "--out", str(tmp_path / "run")], env=ros_env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "fcp-walk: --scenario nope: scenario 'nope': no file" in r.stderr
@@ -365,17 +364,17 @@ def test_bad_scenario_from_the_command_line(ros_env, tmp_path):
 
 
 def test_ros_domain_protocol(monkeypatch):
-    env, dom, lock = launcher.ros_environment({"ROS_DOMAIN_ID": "42", "ROS_LOCALHOST_ONLY": "1"})
+    env, dom, lock = environment.ros_environment({"ROS_DOMAIN_ID": "42", "ROS_LOCALHOST_ONLY": "1"})
     assert dom == 42 and lock is None and env["ROS_DOMAIN_ID"] == "42"
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_LOCALHOST_ONLY" not in env
-    env, dom, lock = launcher.ros_environment({})
+    env, dom, lock = environment.ros_environment({})
     try:
         assert domains.DOMAIN_MIN <= dom <= domains.DOMAIN_MAX and env["ROS_DOMAIN_ID"] == str(dom)
         # the same lock files as test/conftest.py: a second reservation gets another id
-        env2, dom2, lock2 = launcher.ros_environment({})
+        env2, dom2, lock2 = environment.ros_environment({})
         assert dom2 != dom
         lock2.close()
     finally:
         lock.close()
-    with pytest.raises(launcher.UsageError, match="ROS_DOMAIN_ID = 'x'"):
-        launcher.ros_environment({"ROS_DOMAIN_ID": "x"})
+    with pytest.raises(options.UsageError, match="ROS_DOMAIN_ID = 'x'"):
+        environment.ros_environment({"ROS_DOMAIN_ID": "x"})

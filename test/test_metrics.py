@@ -4,25 +4,20 @@ import math
 
 import numpy as np
 import pytest
+from fixtures import synthetic
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension, String
 
-from fcp_bringup import synthetic
-from fcp_bringup.markers import plan_markers
-from fcp_bringup.metrics import (
-    Polyline,
-    SeriesBuilder,
-    compute_metrics,
-    foot_events,
-    metrics_json,
-    pose_errors,
-    quat_axes,
-    resolve_control_dt,
-    write_outputs,
-)
+from fcp_bringup.analysis.feet import foot_events, resolve_control_dt
+from fcp_bringup.analysis.geometry import pose_errors, rotations
+from fcp_bringup.analysis.metrics import compute_metrics, metrics_json
+from fcp_bringup.analysis.outputs import write_outputs
+from fcp_bringup.analysis.series import SeriesBuilder
+from fcp_bringup.recording.markers import plan_markers
 from fcp_common import names
+from fcp_common.trajectory import Trajectory
 
 CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
                  "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet"]
@@ -39,23 +34,29 @@ def q_yaw_roll(yaw_deg, roll_deg):
 
 
 # --- geometry ------------------------------------------------------------------------------------------------
-def test_polyline_nearest_straight_and_beyond_the_ends():
-    f = Polyline([[x, 0.0, 0.2] for x in np.linspace(0.0, 2.0, 101)], 2.0)
-    u, d, t = f.nearest([[0.5, 0.01, 0.2], [1.234, -0.03, 0.24], [-0.3, 0.0, 0.2], [2.5, 0.02, 0.2]])
+def straight_f(z, n=101):
+    """f along +x from the origin to x = 2 m at height z, sampled as /plan/trajectory is."""
+    return Trajectory(2.0, [[x, 0.0, z] for x in np.linspace(0.0, 2.0, n)], [[1.0, 0.0, 0.0]] * n)
+
+
+def test_nearest_straight_and_beyond_the_ends():
+    f = straight_f(0.2)
+    u, d, t = f.nearest_points([[0.5, 0.01, 0.2], [1.234, -0.03, 0.24], [-0.3, 0.0, 0.2], [2.5, 0.02, 0.2]])
     assert u == pytest.approx([0.5, 1.234, -0.3, 2.5], abs=1e-12)
     assert d == pytest.approx([0.01, 0.05, 0.0, 0.02], abs=1e-12)
     assert np.allclose(t, [[1, 0, 0]] * 4)
 
 
-def test_polyline_on_an_arc():
-    """Samples of a circle of radius 1.2 m; a body 0.01 m outside it is 0.01 m from f, the tangent is the
-    circle's (the chord's error of half an angular step does not enter)."""
+def test_nearest_on_an_arc():
+    """Samples of a circle of radius 1.2 m with its tangents; a body 0.01 m outside it is 0.01 m from f, the
+    tangent is the circle's (f between samples is a cubic, not the chord)."""
     R, u_end, n = 1.2, 1.2 * math.pi / 2, 80
     phi = np.linspace(0.0, math.pi / 2, n)
-    f = Polyline(np.column_stack([R * np.sin(phi), R - R * np.cos(phi), np.zeros(n)]), u_end)
+    f = Trajectory(u_end, np.column_stack([R * np.sin(phi), R - R * np.cos(phi), np.zeros(n)]),
+                   np.column_stack([np.cos(phi), np.sin(phi), np.zeros(n)]))
     a = 0.6 + 0.37 * (math.pi / 2) / (n - 1)           # between two samples
     p = [(R + 0.01) * math.sin(a), R - (R + 0.01) * math.cos(a), 0.0]
-    u, d, t = f.nearest([p])
+    u, d, t = f.nearest_points([p])
     chord_sag = R * (1 - math.cos((math.pi / 2) / (n - 1) / 2))
     assert d[0] == pytest.approx(0.01, abs=chord_sag + 1e-9)
     assert u[0] == pytest.approx(R * a, abs=1e-3)
@@ -63,11 +64,12 @@ def test_polyline_on_an_arc():
     assert math.degrees(math.acos(min(1.0, float(t[0] @ tangent)))) < 0.05
 
 
-def test_quat_axes_and_pose_errors_by_hand():
-    f = Polyline([[x, 0.0, 0.22] for x in np.linspace(0.0, 2.0, 101)], 2.0)
+def test_body_axes_and_pose_errors_by_hand():
+    f = straight_f(0.22)
     pos = np.array([[1.0, 0.01, 0.22], [1.0, 0.0, 0.25], [3.0, 0.0, 0.22]])
     quat = np.array([q_yaw_roll(2.0, 0.0), q_yaw_roll(0.0, 3.0), q_yaw_roll(-4.0, 1.5)])
-    ex, ey = quat_axes(quat)
+    R = rotations(quat)
+    ex, ey = R[:, :, 0], R[:, :, 1]
     assert ex[0] == pytest.approx([math.cos(math.radians(2)), math.sin(math.radians(2)), 0.0])
     assert ey[1] == pytest.approx([0.0, math.cos(math.radians(3)), math.sin(math.radians(3))])
     u, dist, ori, tilt, on = pose_errors(f, pos, quat)
@@ -78,16 +80,16 @@ def test_quat_axes_and_pose_errors_by_hand():
     assert u[2] == pytest.approx(3.0)
 
 
-def test_polyline_rejects_bad_input():
+def test_f_rejects_bad_input():
     with pytest.raises(ValueError, match="u_end"):
-        Polyline([[0, 0, 0], [1, 0, 0]], 0.0)
+        Trajectory(0.0, [[0, 0, 0], [1, 0, 0]], [[1, 0, 0]] * 2)
     with pytest.raises(ValueError, match=">= 2 samples"):
-        Polyline([[0, 0, 0]], 1.0)
+        Trajectory(1.0, [[0, 0, 0]], [[1, 0, 0]])
 
 
 # --- a series built from messages ----------------------------------------------------------------------------
 def synthetic_messages(ticks):
-    """(topic, message) of the synthetic walk (fcp_bringup.synthetic), in publication order."""
+    """(topic, message) of the synthetic walk (test/fixtures/synthetic.py), in publication order."""
     out = []
     path = Path()
     path.header.frame_id = names.WORLD_FRAME

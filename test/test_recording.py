@@ -1,4 +1,4 @@
-"""Recording, replay and offline metrics on a synthetic graph (fcp_bringup.synthetic) run as real processes.
+"""Recording, replay and offline metrics on a synthetic graph (test/fixtures/synthetic.py) run as real processes.
 
 One synthetic walk is recorded by a real ``fcp-record`` process while an in-process LiveCollector listens;
 then (a) the ``rosbags`` library (an independent reader) reads the bag, (b) ``fcp-replay`` republishes it into a
@@ -20,14 +20,15 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+from fixtures import synthetic
 
-from fcp_bringup import bag as bagmod
-from fcp_bringup import synthetic
-from fcp_bringup.bag import BagReader, TruncatedBagError, message_definition
-from fcp_bringup.collector import LiveCollector
+from fcp_bringup.analysis.metrics import compute_metrics, metrics_json
+from fcp_bringup.analysis.series import WalkSeries
 from fcp_bringup.launch.domains import isolated_env, release_domain, reserve_domain
-from fcp_bringup.metrics import WalkSeries, compute_metrics, metrics_json
-from fcp_bringup.recorder import Recorder
+from fcp_bringup.recording import bag as bagmod
+from fcp_bringup.recording.bag import BagReader, TruncatedBagError, message_definition
+from fcp_bringup.recording.collector import LiveCollector
+from fcp_bringup.recording.recorder import Recorder
 from fcp_common import names
 
 PY = sys.executable
@@ -84,7 +85,7 @@ def _record_cmd(out, *extra):
 
 
 def _publish_cmd(report, ticks=TICKS, subscribers=1, recorders=1):
-    return [PY, "-m", "fcp_bringup.synthetic", "publish", "--report", str(report), "--ticks", str(ticks),
+    return [PY, synthetic.__file__, "publish", "--report", str(report), "--ticks", str(ticks),
             "--rate", str(RATE), "--subscribers", str(subscribers), "--recorders", str(recorders)]
 
 
@@ -286,7 +287,7 @@ def test_replay_delivers_every_message_in_order_on_time(walk, tmp_path):
     try:
         env = _env(dom)
         probe_out = tmp_path / "probe.jsonl"
-        probe = procs.start([PY, "-m", "fcp_bringup.synthetic", "probe", "--bag", str(walk["bag"]),
+        probe = procs.start([PY, synthetic.__file__, "probe", "--bag", str(walk["bag"]),
                              "--out", str(probe_out), "--timeout", "60", "--realtime-priority", "10"], env)
         assert probe.stdout.readline().strip() == "probe ready"
         play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--rate", "1",

@@ -12,6 +12,7 @@ from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Empty, Float64MultiArray, Int32MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
 from .. import names
 from .qos import LATCHED_QOS, SENSOR_QOS
@@ -72,9 +73,17 @@ def launcher_topics() -> List[Topic]:
     return [Topic(names.BRIDGE_START, Empty, LATCHED_QOS, "launcher")]
 
 
+def recorder_topics(S: int) -> List[Topic]:
+    """What the recorder derives for viewers and writes into the bag itself (never published)."""
+    R = "recorder"
+    return ([Topic(names.PLAN_MARKERS, MarkerArray, LATCHED_QOS, R)]
+            + [Topic(names.metrics_errors(s), Float64MultiArray, SENSOR_QOS, R) for s in range(1, S + 1)])
+
+
 def walk_topics(S: int) -> Dict[str, Topic]:
     """{name: Topic} of every topic of a walk of S segments."""
-    return {t.name: t for t in plan_topics() + bridge_topics(S) + segment_topics(S) + launcher_topics()}
+    return {t.name: t for t in plan_topics() + bridge_topics(S) + segment_topics(S) + launcher_topics()
+            + recorder_topics(S)}
 
 
 def topic(name: str, S: int = names.MAX_SEGMENTS) -> Topic:

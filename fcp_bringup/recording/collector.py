@@ -16,8 +16,12 @@ from typing import Iterable, List, Optional, Tuple
 
 import rclpy
 
-from .metrics import SeriesBuilder, WalkSeries, compute_metrics, is_metric_topic, write_outputs
-from .rosutil import SpinThread, TopicFollower, make_executor, wait_until
+from ..analysis.metrics import compute_metrics
+from ..analysis.outputs import write_outputs
+from ..analysis.series import SeriesBuilder, WalkSeries
+from ..analysis.topics import is_metric_topic
+from ..rosutil import SpinThread, make_executor, wait_until
+from .topic_follower import TopicFollower
 
 
 class LiveCollector:

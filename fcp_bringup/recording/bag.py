@@ -186,6 +186,18 @@ def qos_to_dict(qos) -> dict:
     }
 
 
+def offered_qos_dict(qos) -> dict:
+    """qos_to_dict of a profile as the rmw reports a publisher's offer of it: durations left unspecified are
+    infinite and the system-default liveliness is automatic (history and depth as given)."""
+    d = qos_to_dict(qos)
+    for key in ("deadline", "lifespan", "liveliness_lease_duration"):
+        if getattr(qos, key).nanoseconds == 0:
+            d[key] = _dur(RMW_DURATION_INFINITE_NS)
+    if d["liveliness"] == "system_default":
+        d["liveliness"] = "automatic"
+    return d
+
+
 def qos_yaml(profiles: Sequence[dict]) -> str:
     """The ``offered_qos_profiles`` channel metadata string (a YAML sequence, like yaml-cpp's Dump)."""
     if not profiles:

@@ -12,10 +12,11 @@ Standalone: ``fcp-record --out DIR [topics ...]``; SIGINT/SIGTERM finish and ind
 stores a run description (JSON) read at close, ``--report FILE`` writes what was stored (incl. the drop report),
 ``--reindex BAG`` repairs a file whose recorder was killed.
 
-What is written (see fcp_bringup.bag): DIR/walk.mcap (profile ros2, zstd chunks, summary, indexes, log time =
+What is written (see fcp_bringup.recording.bag): DIR/walk.mcap (profile ros2, zstd chunks, summary, indexes, log time =
 receive time, publish time = send time) and DIR/metadata.yaml. The recorder also writes, for viewers,
 ``names.PLAN_MARKERS`` (the plan as a MarkerArray, whenever the plan arrives) and, at close,
-``names.metrics_errors(s)`` (per-sample errors from ground truth, Float64MultiArray, see names.py).
+``names.metrics_errors(s)`` (per-sample errors from ground truth, fcp_bringup.analysis.geometry, see names.py);
+their types and QoS are the catalogue's (fcp_common.ros.catalogue.recorder_topics).
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
 the numbers missing up to the last message it got (also those sent before it was subscribed: ``missed_at_start``).
@@ -30,22 +31,20 @@ import threading
 import time
 from typing import Dict, Iterable, List, Optional
 
+import numpy as np
 import rclpy
 from rclpy.serialization import serialize_message
+from std_msgs.msg import MultiArrayDimension
 
 from fcp_common import names
+from fcp_common.ros import catalogue
 
-from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, reindex
-from .rosutil import SpinThread, TopicFollower, make_executor, split_ros_args, topic_regex, wait_until
-
-MARKER_TYPE = "visualization_msgs/msg/MarkerArray"
-ERRORS_TYPE = "std_msgs/msg/Float64MultiArray"
-_LATCHED_QOS = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local",
-                "deadline": {"sec": 9223372036, "nsec": 854775807},
-                "lifespan": {"sec": 9223372036, "nsec": 854775807}, "liveliness": "automatic",
-                "liveliness_lease_duration": {"sec": 9223372036, "nsec": 854775807},
-                "avoid_ros_namespace_conventions": False}
-_STREAM_QOS = dict(_LATCHED_QOS, depth=10, durability="volatile")
+from ..analysis.geometry import pose_errors, resolve_u_end, trajectory
+from ..analysis.series import SeriesBuilder, pose_arrays
+from ..rosutil import SpinThread, deserialize, make_executor, split_ros_args, wait_until
+from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, offered_qos_dict, reindex
+from .markers import plan_markers_from_bytes
+from .topic_follower import TopicFollower, topic_regex
 
 
 class _SeqTrack:
@@ -182,15 +181,20 @@ class Recorder:
         elif topic == names.GROUND_TRUTH_BODIES and self.derived_errors:
             self._bodies.append((recv, bytes(data)))
 
+    def _add_derived_topic(self, topic: str, S: int = names.MAX_SEGMENTS):
+        """Announce a topic the recorder writes itself, with its catalogue type and QoS; returns the entry."""
+        entry = catalogue.topic(topic, S)
+        self.writer.add_topic(topic, entry.type_name, [offered_qos_dict(entry.qos)])
+        return entry
+
     def _write_markers(self, log_time: int) -> None:
-        from .markers import plan_markers_from_bytes
         try:
             ma = plan_markers_from_bytes(self._plan.get(names.PLAN_CONTACT_POINTS),
                                          self._plan.get(names.PLAN_TRAJECTORY))
         except Exception as exc:  # noqa: BLE001 - a bad plan message must not stop the recording
             self.node.get_logger().warning(f"could not build {names.PLAN_MARKERS}: {exc}")
             return
-        self.writer.add_topic(names.PLAN_MARKERS, MARKER_TYPE, [_LATCHED_QOS])
+        self._add_derived_topic(names.PLAN_MARKERS)
         self.writer.write(names.PLAN_MARKERS, dds_padded(serialize_message(ma)), log_time, log_time)
 
     # -- status ---------------------------------------------------------------------------------------------
@@ -299,12 +303,7 @@ class Recorder:
         return stored
 
     def _write_derived_errors(self, meta: dict) -> None:
-        import numpy as np
-        from geometry_msgs.msg import PoseArray
-        from rclpy.serialization import deserialize_message
-        from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-        from .metrics import Polyline, SeriesBuilder, pose_errors, resolve_u_end
+        """names.metrics_errors(s) of every recorded ground-truth sample, at its log time."""
         traj = self._plan.get(names.PLAN_TRAJECTORY)
         if not traj or not self._bodies:
             return
@@ -314,22 +313,21 @@ class Recorder:
         u_end = resolve_u_end(series, meta)
         if u_end is None or len(series.traj) < 2:
             return
-        f = Polyline(series.traj, u_end)
-        msgs = [(lt, deserialize_message(d, PoseArray)) for lt, d in self._bodies]
+        f = trajectory(series, u_end)
+        bodies_type = catalogue.topic(names.GROUND_TRUTH_BODIES).type_name
+        msgs = [(lt, deserialize(d, bodies_type)) for lt, d in self._bodies]
         S = max(len(m.poses) for _, m in msgs)
-        msgs = [(lt, m) for lt, m in msgs if len(m.poses) == S]
-        pos = np.array([[[p.position.x, p.position.y, p.position.z] for p in m.poses] for _, m in msgs])
-        quat = np.array([[[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
-                          for p in m.poses] for _, m in msgs])
+        msgs = [(lt, pose_arrays(m)) for lt, m in msgs if len(m.poses) == S]
+        pos = np.array([p for _, (p, _) in msgs])
+        quat = np.array([q for _, (_, q) in msgs])
         u, dist, ori, tilt, on = pose_errors(f, pos, quat)
         dim = [MultiArrayDimension(label="field", size=len(names.METRICS_ERRORS_FIELDS),
                                    stride=len(names.METRICS_ERRORS_FIELDS))]
-        for s in range(1, S + 1):
-            self.writer.add_topic(names.metrics_errors(s), ERRORS_TYPE, [_STREAM_QOS])
+        entries = [self._add_derived_topic(names.metrics_errors(s), S) for s in range(1, S + 1)]
         for i, (lt, _) in enumerate(msgs):
             for s in range(1, S + 1):
                 j = s - 1
-                out = Float64MultiArray()
+                out = entries[j].type()
                 out.layout.dim = dim
                 out.data = [float(u[i, j]), float(dist[i, j]), float(ori[i, j]), float(tilt[i, j]),
                             1.0 if on[i, j] else 0.0]

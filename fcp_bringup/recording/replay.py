@@ -18,8 +18,8 @@ from typing import Iterable, List, Optional
 
 import rclpy
 
+from ..rosutil import message_class, split_ros_args
 from .bag import BagError, BagReader, qos_from_dict
-from .rosutil import message_class, split_ros_args
 
 SPIN_WAIT_S = 0.0005       # the last 0.5 ms before a message's time are busy-waited (sleep() is coarser)
 MAX_SLEEP_S = 0.05         # long waits are cut so a stop request is seen within 50 ms
@@ -173,18 +173,17 @@ class _Prefetch:
                     except queue.Full:
                         continue
                 if self._stop.is_set():
-                    return
+                    break
         except BaseException as exc:  # noqa: BLE001 - re-raised in the player thread
             self._error = exc
-        finally:
-            self._done.set()
-            while True:
-                try:
-                    self._q.put(self._END, timeout=0.1)
+        self._done.set()
+        while True:
+            try:
+                self._q.put(self._END, timeout=0.1)
+                return
+            except queue.Full:
+                if self._stop.is_set():
                     return
-                except queue.Full:
-                    if self._stop.is_set():
-                        return
 
     def wait_ready(self, timeout: float = 10.0) -> None:
         """Wait until the queue is full or the whole bag is read (the clock starts after that)."""

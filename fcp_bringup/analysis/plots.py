@@ -7,15 +7,20 @@
 """
 from typing import List, Optional
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .metrics import WalkSeries, body_errors  # noqa: E402
+from .geometry import body_errors
+from .series import WalkSeries
 
 DPI = 120
+
+
+def _pyplot():
+    """matplotlib.pyplot on the Agg backend (imported when a figure is drawn: the summary needs none)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def plotted_segments(S: int) -> List[int]:
@@ -28,6 +33,7 @@ def plotted_segments(S: int) -> List[int]:
 
 def plot_errors(series: WalkSeries, u_end: Optional[float], path: str, title: str = "") -> str:
     """Write errors.png (Fig. 10) to `path`; returns path. An empty figure with a note if there is no data."""
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True)
     ok = u_end is not None and len(series.traj) >= 2 and len(series.body_t) > 0
     if ok:
@@ -60,6 +66,7 @@ def plot_errors(series: WalkSeries, u_end: Optional[float], path: str, title: st
 
 def plot_path(series: WalkSeries, u_end: Optional[float], path: str, title: str = "") -> str:
     """Write path.png (Fig. 9, top view) to `path`; returns path."""
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 6.0))
     if len(series.traj):
         ax.plot(series.traj[:, 0], series.traj[:, 1], "-", color="0.4", lw=1.5, label="desired trajectory f")

@@ -17,19 +17,13 @@ import numpy as np
 
 from fcp_common import names
 from fcp_common.kinematics import leg_ik
+from fcp_common.transforms import quat_to_matrix
 
 DEFAULT_SIZE = (320, 240)
 MAX_FRAMES = 150
 SAMPLE_DT = 0.25          # [s of sim time] between frames (a few fps), widened to keep <= max_frames
 PLAYBACK_FPS = 10.0       # frames per second of the GIF
 TILE = 0.5                # [m] nominal checkerboard square of the flat floor
-
-
-def _quat_matrix(q) -> np.ndarray:
-    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def frame_times(t: np.ndarray, sample_dt: float = SAMPLE_DT, max_frames: int = MAX_FRAMES) -> np.ndarray:
@@ -167,7 +161,7 @@ class _Scene:
     def pose(self, body_pos, body_quat, feet_pos) -> None:
         """Put the robot at one ground-truth sample: body_pos (S, 3), body_quat (S, 4), feet_pos (2S, 3) or None."""
         p = self._call
-        R = [_quat_matrix(q) for q in body_quat]
+        R = [quat_to_matrix(q) for q in body_quat]
         for s in range(1, self.S + 1):
             uid, jm = self.uids[s - 1], self.joint[s - 1]
             p("resetBasePositionAndOrientation", uid, [float(v) for v in body_pos[s - 1]],
@@ -207,9 +201,9 @@ class _Scene:
 def render_gif(series, robot, terrain, path: str, size: Tuple[int, int] = DEFAULT_SIZE,
                max_frames: int = MAX_FRAMES, sample_dt: float = SAMPLE_DT, playback_fps: float = PLAYBACK_FPS,
                title: str = "") -> Optional[dict]:
-    """Render a WalkSeries (fcp_bringup.metrics) to an animated GIF at `path`. robot: fcp_common.robot.Robot with
-    the walk's number of segments; terrain: fcp_common.terrain.Terrain (None = flat). Returns {frames, seconds}
-    or None when the series has no ground truth."""
+    """Render a WalkSeries (fcp_bringup.analysis.series) to an animated GIF at `path`. robot:
+    fcp_common.robot.Robot with the walk's number of segments; terrain: fcp_common.terrain.Terrain (None = flat).
+    Returns {frames, seconds} or None when the series has no ground truth."""
     import time
 
     from PIL import Image, ImageDraw
@@ -227,8 +221,9 @@ def render_gif(series, robot, terrain, path: str, size: Tuple[int, int] = DEFAUL
         length = max(1.5, S * robot.segment_pitch)
         distance = 0.9 * length + 1.2
         kernel = np.ones(min(len(centre), 7)) / min(len(centre), 7)
-        smooth = np.column_stack([np.convolve(np.pad(centre[:, k], (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2),
-                                                     mode="edge"), kernel, mode="valid") for k in range(3)])
+        pad = (len(kernel) // 2, len(kernel) - 1 - len(kernel) // 2)
+        smooth = np.column_stack([np.convolve(np.pad(centre[:, k], pad, mode="edge"), kernel, mode="valid")
+                                  for k in range(3)])
         for n, i in enumerate(idx):
             feet = None
             if len(series.feet_t):

@@ -13,8 +13,9 @@ import os
 import sys
 from typing import List, Optional
 
-from .bag import BagError, TruncatedBagError, resolve_mcap
-from .metrics import WalkSeries, write_outputs
+from ..recording.bag import BagError, TruncatedBagError, resolve_mcap
+from .outputs import write_outputs
+from .series import WalkSeries
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -1,0 +1,90 @@
+"""The errors of the bodies against the desired trajectory f (the paper's Sec. 4.2), from a WalkSeries.
+
+- f is the trajectory the controllers follow: fcp_common.trajectory.Trajectory from the samples of
+  /plan/trajectory (positions, and tangents from their orientations), continued straight beyond both ends. Its
+  nearest point to a body centre (Trajectory.nearest_points) gives u and the *position error* (the distance);
+  the tangent there is f's.
+- *orientation error*: the angle between the body's x axis and that tangent; *tilt*: the inclination of the
+  body's y axis to the horizontal plane (asin |e_y . z|).
+- A segment is *on f* while its nearest-point u is in [0, u_end].
+"""
+from dataclasses import dataclass
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+from fcp_common.trajectory import Trajectory
+from fcp_common.transforms import quats_to_matrices
+
+from .series import WalkSeries
+
+
+@dataclass
+class SegmentErrors:
+    """Per-sample errors of one segment: sim time t [s], u [m], position error [m], orientation error [deg],
+    tilt [deg], on_f (bool)."""
+    t: np.ndarray
+    u: np.ndarray
+    position: np.ndarray
+    orientation_deg: np.ndarray
+    tilt_deg: np.ndarray
+    on_f: np.ndarray
+
+
+def horizontal_length(points) -> float:
+    """Horizontal arc length [m] of a polyline (u is horizontal arc length along f)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(p) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1)))
+
+
+def rotations(q) -> np.ndarray:
+    """(..., 3, 3) rotations of quaternions (..., 4) given as x, y, z, w; an all-zero quaternion is the
+    identity."""
+    q = np.array(q, dtype=float)
+    q[np.linalg.norm(q, axis=-1) == 0] = (0.0, 0.0, 0.0, 1.0)
+    return quats_to_matrices(q)
+
+
+def resolve_u_end(series: WalkSeries, meta: Optional[dict]) -> Optional[float]:
+    """u_end [m]: from the run description, else the horizontal length of the trajectory samples."""
+    if meta and isinstance(meta.get("u_end"), (int, float)) and meta["u_end"] > 0:
+        return float(meta["u_end"])
+    L = horizontal_length(series.traj)
+    return L if L > 0 else None
+
+
+def trajectory(series: WalkSeries, u_end: float) -> Trajectory:
+    """f of the walk: the trajectory samples of the series on [0, u_end], tangents the x axes of their poses."""
+    return Trajectory(u_end, series.traj, rotations(series.traj_quat)[..., :, 0])
+
+
+def pose_errors(f: Trajectory, pos, quat) -> Tuple[np.ndarray, ...]:
+    """Errors of bodies at positions (..., 3) with orientations (..., 4) (x, y, z, w) against f.
+
+    Returns u, position error [m], orientation error [deg], tilt [deg], on_f, each of shape (...)."""
+    pos = np.asarray(pos, dtype=float)
+    shape = pos.shape[:-1]
+    u, dist, tang = f.nearest_points(pos.reshape(-1, 3))
+    R = rotations(np.asarray(quat, dtype=float).reshape(-1, 4))
+    ex, ey = R[:, :, 0], R[:, :, 1]
+    cross = np.linalg.norm(np.cross(ex, tang), axis=-1)
+    dot = np.einsum("nj,nj->n", ex, tang)
+    ori = np.degrees(np.arctan2(cross, dot))
+    tilt = np.degrees(np.arctan2(np.abs(ey[:, 2]), np.hypot(ey[:, 0], ey[:, 1])))
+    on = (u >= 0.0) & (u <= f.u_end)
+    return tuple(a.reshape(shape) for a in (u, dist, ori, tilt, on))
+
+
+def body_errors(series: WalkSeries, u_end: float) -> Dict[int, SegmentErrors]:
+    """Per-sample errors of every segment s = 1..S (see the module docstring)."""
+    S = series.segments
+    out = {}
+    if len(series.body_t) == 0 or S == 0:
+        return out
+    u, dist, ori, tilt, on = pose_errors(trajectory(series, u_end), series.body_pos, series.body_quat)
+    for s in range(1, S + 1):
+        j = s - 1
+        out[s] = SegmentErrors(series.body_t.copy(), u[:, j], dist[:, j], ori[:, j], tilt[:, j], on[:, j])
+    return out

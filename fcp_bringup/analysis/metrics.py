@@ -1,0 +1,128 @@
+"""The walk's metrics (DESIGN.md section 6, the paper's Sec. 4.2) from a WalkSeries, as pure functions: the
+metrics.json dict and its text.
+
+Per segment, the mean and max of the position error, orientation error and tilt (fcp_bringup.analysis.geometry)
+count only the samples where the segment is on f (null when it never was); u_reached head/tail is the
+nearest-point u of body 1 / body S at the last sample; the feet are fcp_bringup.analysis.feet's. SI units,
+angles in degrees, floats rounded to FLOAT_DIGITS decimals.
+"""
+import json
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+
+from .feet import foot_events, resolve_control_dt
+from .geometry import body_errors, resolve_u_end
+from .series import WalkSeries
+
+FLOAT_DIGITS = 6            # metrics.json floats are rounded to 1e-6 (m, deg, s)
+
+
+def _r(x) -> Optional[float]:
+    if x is None:
+        return None
+    x = float(x)
+    if not math.isfinite(x):
+        return None
+    return round(x, FLOAT_DIGITS)
+
+
+def _stats(values: np.ndarray) -> Tuple[Optional[float], Optional[float]]:
+    if len(values) == 0:
+        return None, None
+    return _r(np.mean(values)), _r(np.max(values))
+
+
+def _segment_pitch(meta: dict) -> Optional[float]:
+    for k in ("segment_pitch_m", "segment_pitch"):
+        if isinstance(meta.get(k), (int, float)):
+            return float(meta[k])
+    try:
+        from fcp_common.robot import load_robot
+        return float(load_robot().segment_pitch)
+    except Exception:  # noqa: BLE001 - no robot description available: leave it out
+        return None
+
+
+def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
+    """The metrics.json dict of DESIGN.md section 6 (plus ``recorder`` when the run description has it).
+
+    meta: the run description from the launcher (scenario, segments, intersegment, mode, completed, reason,
+    u_end, sim_time_s, wall_time_s, real_time_factor, segment_pitch_m, control_dt, recorder {dropped, ...}).
+    Missing keys get neutral defaults; values computed from the series are never taken from meta except u_end,
+    control_dt and segment_pitch_m.
+    """
+    meta = dict(meta or {})
+    S = int(meta.get("segments") or series.segments)
+    u_end = resolve_u_end(series, meta)
+    per_segment = {}
+    u_reached = {"head": None, "tail": None}
+    if u_end is not None and len(series.traj) >= 2 and len(series.body_t):
+        errs = body_errors(series, u_end)
+        for s in range(1, S + 1):
+            e = errs.get(s)
+            if e is None:
+                per_segment[str(s)] = _empty_segment()
+                continue
+            on = e.on_f
+            pm, px = _stats(e.position[on])
+            om, ox = _stats(e.orientation_deg[on])
+            tm, tx = _stats(e.tilt_deg[on])
+            per_segment[str(s)] = {"position_error_mean_m": pm, "position_error_max_m": px,
+                                   "orientation_error_mean_deg": om, "orientation_error_max_deg": ox,
+                                   "tilt_mean_deg": tm, "tilt_max_deg": tx}
+        if errs:
+            u_reached = {"head": _r(errs[1].u[-1]), "tail": _r(errs[max(errs)].u[-1])}
+    else:
+        per_segment = {str(s): _empty_segment() for s in range(1, S + 1)}
+
+    dt = resolve_control_dt(series, meta)
+    ev = foot_events(series, dt)
+    land = np.array([e["error_m"] for e in ev.touchdowns if e["error_m"] is not None])
+    slip = np.array([e["slip_m"] for e in ev.stances if e["slip_m"] is not None])
+    lm, lx = _stats(land)
+
+    sim_time = meta.get("sim_time_s")
+    if sim_time is None:
+        if series.clock_range is not None:
+            sim_time = series.clock_range[1]
+        elif len(series.body_t):
+            sim_time = float(series.body_t[-1])
+    wall = meta.get("wall_time_s")
+    rtf = meta.get("real_time_factor")
+    if rtf is None and sim_time is not None and wall:
+        rtf = float(sim_time) / float(wall)
+
+    out = {
+        "scenario": str(meta.get("scenario", "")),
+        "segments": S,
+        "intersegment": str(meta.get("intersegment", "active")),
+        "mode": str(meta.get("mode", "lockstep")),
+        "completed": bool(meta.get("completed", False)),
+        "reason": str(meta.get("reason", "")),
+        "u_end": _r(u_end),
+        "u_reached": u_reached,
+        "sim_time_s": _r(sim_time),
+        "wall_time_s": _r(wall),
+        "real_time_factor": _r(rtf),
+        "falls": int(series.falls),
+        "segment_pitch_m": _r(_segment_pitch(meta)),
+        "per_segment": per_segment,
+        "feet": {"steps": len(ev.touchdowns), "cp_landing_error_mean_m": lm, "cp_landing_error_max_m": lx,
+                 "stance_slip_max_m": _r(np.max(slip)) if len(slip) else None},
+    }
+    rec = meta.get("recorder")
+    if isinstance(rec, dict):
+        out["recorder"] = rec
+    return out
+
+
+def _empty_segment() -> dict:
+    return {"position_error_mean_m": None, "position_error_max_m": None, "orientation_error_mean_deg": None,
+            "orientation_error_max_deg": None, "tilt_mean_deg": None, "tilt_max_deg": None}
+
+
+def metrics_json(metrics: dict) -> str:
+    """metrics.json text (2-space indent, keys in contract order, trailing newline)."""
+    return json.dumps(metrics, indent=2) + "\n"

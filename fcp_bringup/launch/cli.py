@@ -1,0 +1,213 @@
+"""`fcp-walk`: run one walk end to end (DESIGN.md section 5).
+
+    fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
+             [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single]
+
+What it does, in order:
+
+1. Validates the options (a bad one: a message naming it and its allowed values, exit 2), loads the scenario and
+   makes the plan in-process (fcp_planner.plan.make_plan): a bad scenario or an impossible plan fails here, before
+   any process is started, with the planner's message (file, CP indices, assumption), exit 2.
+2. ROS domain: $ROS_DOMAIN_ID when set, else the first free id of 1 .. 100 reserved with the lock-file protocol of
+   test/conftest.py (an exclusive flock on $TMPDIR/fcp_walker_ros_domains/ID.lock, held for the run). Children
+   get that id and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS removed).
+3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
+   monitor node (/bridge/status, /ground_truth/bodies, /plan/initial_u).
+4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
+   publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
+   subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
+5. Starts `fcp-sim-bridge` (plan from the planner's topics, num_segments, model, lockstep, intersegment,
+   control_dt, duration = --duration or the plan's max_sim_time, wait_for_segments, start_gate) and waits for the
+   planner's latched /plan/initial_u and the bridge's publishers; then starts the N `fcp-segment` processes
+   (segment_index, num_segments, u0 = /plan/initial_u, u_end and du of the scenario, initial_cp =
+   plan.initial_cp[s-1], intersegment, control_dt, lockstep, use_sim_time). The bridge waits at its start gate
+   until it has discovered every segment (state "gated"); this process opens the gate (a latched message on
+   /bridge/start) once it, and so the recorder, sees every segment publisher too. Discovery between two
+   processes can take seconds here: the gate makes sure tick 0 is recorded from every process.
+6. Every child runs in its own session (process group) with PR_SET_PDEATHSIG = SIGTERM (it is stopped even when
+   fcp-walk is killed), its output in DIR/logs/NAME.log.
+7. Runs with a progress bar on stderr (u of head and tail: nearest point of f to /ground_truth/bodies; sim time;
+   real-time factor) until
+     - the tail's u(S, t) from ground truth reaches u_end            -> completed, reason "completed";
+     - the bridge ends its --duration (status "done")                 -> reason "duration" (not a failure);
+     - the bridge ends the plan's max_sim_time without completion    -> failure;
+     - head or tail more than LOST_PITCHES segment pitches from f     -> failure, "the robot left f" (fallen);
+     - the bridge reports an error (e.g. a segment timed out)         -> failure, the bridge's error text;
+     - a child exits                                                  -> failure naming it and its exit code;
+     - SIGINT / SIGTERM to fcp-walk                                   -> reason "interrupted by SIGINT" ...
+8. Stops every child (SIGINT to its process group, SIGTERM after STOP_GRACE s, SIGKILL after KILL_GRACE s more)
+   and reaps it, closes the recording, writes DIR/metrics.json, errors.png, path.png (fcp_bringup.analysis, from
+   the recording: the same code as fcp-metrics) and DIR/walk.gif (fcp_bringup.analysis.video, unless --no-video), prints
+   a summary.
+
+Exit codes: 0 completed, or ended by --duration without a failure; 1 the walk failed (reason in metrics.json and
+on stderr); 2 bad option, scenario or plan; 130 / 143 stopped by SIGINT / SIGTERM.
+
+Test hook: FCP_WALK_SEGMENT_CMD (a shell-quoted command prefix) replaces `fcp-segment` for the segment processes;
+the launcher appends the same --ros-args.
+"""
+import os
+import resource
+import signal
+import sys
+import time
+import traceback
+from typing import List, Optional
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from fcp_common.errors import ConfigError
+from fcp_planner.node import load_plan
+
+from ..analysis.video import render_gif
+from . import domains
+from .children import stop_children
+from .environment import ros_environment
+from .monitor import Monitor
+from .options import UsageError, parse_args
+from .run import CONTROL_DT, Stop, Walk
+from .sinks import CollectorSink, RecorderSink
+from .summary import summary
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """fcp-walk: validate, plan, reserve a domain, run the walk, write the outputs; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parse_args(argv)
+    except UsageError as e:
+        print(f"fcp-walk: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        plan = load_plan(args.scenario, args.segments)
+    except ConfigError as e:             # a PlanError is a ConfigError
+        print(f"fcp-walk: --scenario {args.scenario}: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        env, domain, lock = ros_environment(os.environ)
+    except UsageError as e:
+        print(f"fcp-walk: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
+    except OSError as e:
+        print(f"fcp-walk: --out {args.out}: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        return _run(args, plan, env, domain)
+    finally:
+        if lock is not None:
+            domains.release_domain(lock)
+
+
+def _run(args, plan, env, domain) -> int:
+    """Run the walk in this ROS environment, stop every child, write the outputs and the summary; returns the
+    exit code."""
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        os.environ[k] = env[k]
+    for k in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
+        os.environ.pop(k, None)
+    logs = os.path.join(args.out, "logs")
+    stale = ["walk.gif", "metrics.json", "errors.png", "path.png"] + [os.path.join("logs", f) for f in
+                                                                       os.listdir(logs) if f.endswith(".log")]
+    for name in stale:                                   # outputs of an earlier run into the same DIR
+        try:
+            os.unlink(os.path.join(args.out, name))
+        except FileNotFoundError:
+            pass
+    walk = Walk(args, plan, env, domain)
+    # signals: noted from here on; the children are in their own sessions and are stopped by us
+    for sg in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sg, walk.on_signal)
+    print(f"fcp-walk: {plan.scenario.name}, S = {plan.segments}, {args.intersegment}, "
+          f"{'realtime' if args.realtime else 'lockstep'}, ROS_DOMAIN_ID {domain}, output {args.out}",
+          file=sys.stderr, flush=True)
+    rclpy.init(args=["fcp-walk"], signal_handler_options=SignalHandlerOptions.NO)
+    sink = monitor = None
+    stop = None
+    try:
+        sink = (CollectorSink(args.out) if args.no_record else RecorderSink(args.out)).start()
+        monitor = Monitor()
+        for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
+            signal.signal(sg, walk.on_signal)
+        stop = walk.run(sink, monitor)
+        walk.t_stop = time.monotonic()
+    except Exception as exc:  # noqa: BLE001 - never leave children behind, whatever happened
+        traceback.print_exc()
+        stop = Stop(f"fcp-walk internal error: {exc!r}")
+    finally:
+        if walk.bar is not None:
+            walk.progress(force=True)
+            walk.bar.clear()
+        if walk.children:
+            stop_children(walk.children, spin=(monitor.spin if monitor is not None else None))
+        end_wall = time.monotonic()
+        if walk.t_stop is None:
+            walk.t_stop = end_wall
+    # -- outputs ---------------------------------------------------------------------------------------------
+    codes = {c.name: c.returncode for c in walk.children}
+    if stop.failed:
+        walk.note(f"the walk failed: {stop.reason}")
+    fin = (monitor.final_status or monitor.status or {}) if monitor is not None else {}
+    sim_time = fin.get("sim_time") if isinstance(fin.get("sim_time"), (int, float)) else walk.sim_time
+    wall = fin.get("wall_time") if isinstance(fin.get("wall_time"), (int, float)) and fin.get("wall_time") else (
+        end_wall - walk.run_wall_start if walk.run_wall_start else 0.0)
+    meta = {"scenario": plan.scenario.name, "segments": plan.segments, "intersegment": args.intersegment,
+            "mode": "realtime" if args.realtime else "lockstep", "completed": bool(stop.completed),
+            "reason": stop.reason, "u_end": float(plan.scenario.u_end), "sim_time_s": float(sim_time),
+            "wall_time_s": float(wall), "real_time_factor": (float(sim_time) / wall) if wall else None,
+            "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
+            "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
+            "ros_domain_id": domain, "exit_codes": codes, "command": ["fcp-walk"] + sys.argv[1:]}
+    run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    timings = {"start_up_s": round(run0 - walk.wall_start, 3), "walk_s": round(walk.t_stop - run0, 3),
+               "stop_children_s": round(end_wall - walk.t_stop, 3),
+               "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}       # this process (recorder included)
+    meta["launcher_timings"] = timings
+    files = []
+    m = None
+    series = None
+    try:
+        m, series = sink.finish(meta, args.out)
+        timings["outputs_s"] = round(time.monotonic() - end_wall, 3)
+        files = (["walk.mcap", "metadata.yaml"] if not args.no_record else []) + ["metrics.json", "errors.png",
+                                                                                   "path.png"]
+    except Exception as exc:  # noqa: BLE001 - report, keep going to close everything
+        walk.note(f"could not write the metrics: {exc!r}")
+    finally:
+        try:
+            sink.close()
+        except Exception:  # noqa: BLE001
+            pass
+        if monitor is not None:
+            monitor.close()
+        if rclpy.ok():
+            rclpy.shutdown()
+    if len(walk.signals) > 1:
+        walk.note("a second signal: walk.gif skipped")
+    elif not args.no_video and series is not None:
+        try:
+            t_video = time.monotonic()
+            info = render_gif(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.gif"),
+                              title=f"{plan.scenario.name} S={plan.segments}")
+            if info:
+                files.append("walk.gif")
+                timings["video_s"] = round(time.monotonic() - t_video, 3)
+            else:
+                walk.note("no ground truth recorded: walk.gif not written")
+        except Exception as exc:  # noqa: BLE001
+            walk.note(f"could not render walk.gif: {exc!r}")
+    if m is not None:
+        print(summary(m, args.out, files, timings), file=sys.stderr, flush=True)
+    if stop.signum is not None:
+        return EXIT_SIGNAL.get(stop.signum, EXIT_FAILED)
+    return EXIT_FAILED if stop.failed or m is None else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""The launcher's own node: the bridge's status, the latest ground-truth bodies, the planner's /plan/initial_u,
+the idle publishers that announce the walk's topics to the recorder, and the bridge's start gate."""
+import json
+import time
+from typing import Dict, List, Optional
+
+import numpy as np
+import rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from fcp_common import names
+from fcp_common.ros import catalogue
+
+from ..rosutil import make_executor
+
+_STATUS, _BODIES, _INITIAL_U, _START = (catalogue.topic(t) for t in (
+    names.BRIDGE_STATUS, names.GROUND_TRUTH_BODIES, names.PLAN_INITIAL_U, names.BRIDGE_START))
+
+
+class Monitor:
+    """The launcher's own node: the bridge status, the latest ground-truth body positions, /plan/initial_u; and the
+    idle 'announce' publishers of step 5."""
+
+    def __init__(self, context=None):
+        self.node = rclpy.create_node("fcp_walk", context=context, start_parameter_services=False)
+        self.executor = make_executor("events", context=context)
+        self.executor.add_node(self.node)
+        self.status: Optional[dict] = None
+        self.final_status: Optional[dict] = None
+        self.first_running_wall: Optional[float] = None
+        self._bodies_raw: Optional[bytes] = None     # the latest /ground_truth/bodies, deserialized on demand
+        self.initial_u: Optional[List[float]] = None
+        self._announce = []
+        self._gate = None
+        latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(_STATUS.type, _STATUS.name, self._on_status, _STATUS.qos)
+        self.node.create_subscription(_BODIES.type, _BODIES.name, self._on_bodies, latest, raw=True)
+        self.node.create_subscription(_INITIAL_U.type, _INITIAL_U.name, self._on_initial_u, _INITIAL_U.qos)
+
+    def _on_status(self, msg) -> None:
+        try:
+            d = json.loads(msg.data)
+        except ValueError:
+            return
+        if not isinstance(d, dict):
+            return
+        self.status = d
+        if d.get("state") == "running" and self.first_running_wall is None:
+            self.first_running_wall = time.monotonic()
+        if d.get("state") in ("done", "stopped", "error"):
+            self.final_status = d
+
+    def _on_bodies(self, data: bytes) -> None:
+        self._bodies_raw = data
+
+    @property
+    def bodies(self):
+        """(stamp [s], positions (S, 3)) of the latest /ground_truth/bodies, or None."""
+        if self._bodies_raw is None:
+            return None
+        msg = deserialize_message(self._bodies_raw, _BODIES.type)
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        return t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]).reshape(-1, 3)
+
+    def _on_initial_u(self, msg) -> None:
+        self.initial_u = [float(v) for v in msg.data]
+
+    def spin(self, duration: float = 0.05) -> None:
+        """Handle the node's events for `duration` s. (EventsExecutor.spin_once returns after each event; at S = 10
+        the status and ground truth arrive ~100 times a second, and the launcher shares its GIL with the recorder:
+        callbacks stay trivial and everything else runs once per slice.)"""
+        end = time.monotonic() + duration
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            self.executor.spin_once(timeout_sec=left)
+
+    def announce(self, topics: Dict[str, tuple]) -> None:
+        """Idle publishers {topic: (msg type, qos)}: they make the topics known to the recorder's discovery."""
+        for topic, (msg_type, qos) in topics.items():
+            self._announce.append(self.node.create_publisher(msg_type, topic, qos))
+
+    def has_publishers(self, topics) -> bool:
+        """True when this process knows a publisher (not its own) on every topic."""
+        me = self.node.get_name()
+        for t in topics:
+            if not any(i.node_name != me for i in self.node.get_publishers_info_by_topic(t)):
+                return False
+        return True
+
+    def open_gate(self) -> None:
+        """Latched message on /bridge/start: the bridge starts ticking."""
+        self._gate = self.node.create_publisher(_START.type, _START.name, _START.qos)
+        self._gate.publish(_START.type())
+
+    def withdraw(self) -> None:
+        """Remove the idle publishers of announce()."""
+        for pub in self._announce:
+            self.node.destroy_publisher(pub)
+        self._announce = []
+
+    def close(self) -> None:
+        """Shut the executor down and destroy the node."""
+        try:
+            self.executor.remove_node(self.node)
+            self.executor.shutdown()
+        except Exception:  # noqa: BLE001 - the context may be shut down already
+            pass
+        self.node.destroy_node()

@@ -1,0 +1,66 @@
+"""fcp-walk's command line: the options, their allowed values and their validation."""
+import argparse
+import math
+import os
+from typing import List, Optional
+
+from fcp_common import names
+
+INTERSEGMENT = ("active", "passive")
+MODELS = ("per_segment", "single")
+MAX_DURATION = 1e7              # the bridge's range for `duration`
+
+
+class UsageError(Exception):
+    """A bad option or configuration: exit 2 with this message."""
+
+
+def _parser():
+    p = argparse.ArgumentParser(
+        prog="fcp-walk",
+        description="Run one walk of the fcp_walker robot: planner, pybullet bridge and one process per segment; "
+                    "records the walk and writes metrics, plots and a video into --out.",
+        epilog="Exit codes: 0 completed (or --duration ended a run that had not failed), 1 the walk failed, "
+               "2 bad option/scenario/plan, 130/143 stopped by SIGINT/SIGTERM.")
+    p.add_argument("--segments", type=int, required=True, metavar="N",
+                   help=f"number of segments S ({names.MIN_SEGMENTS} .. {names.MAX_SEGMENTS})")
+    p.add_argument("--scenario", required=True, metavar="NAME",
+                   help="scenario: config/scenarios/NAME.yaml, or a path to a scenario YAML")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created; outputs replaced)")
+    p.add_argument("--intersegment", choices=INTERSEGMENT, default="active",
+                   help="intersegment joints servoed (active, default) or free (passive)")
+    p.add_argument("--realtime", action="store_true",
+                   help="the bridge steps on the wall clock with the latest commands (default: lockstep)")
+    p.add_argument("--duration", type=float, metavar="SECONDS",
+                   help=f"stop after this much sim time (0 < SECONDS <= {MAX_DURATION:g}); not a failure")
+    p.add_argument("--no-record", action="store_true",
+                   help="no walk.mcap: metrics from live subscriptions instead")
+    p.add_argument("--no-video", action="store_true", help="no walk.gif")
+    p.add_argument("--model", choices=MODELS, default="per_segment",
+                   help="physics model of the bridge (single: S <= 16)")
+    return p
+
+
+def parse_args(argv: Optional[List[str]] = None):
+    """Parsed and validated options (--out made absolute); UsageError names the bad option and its allowed
+    values."""
+    from fcp_sim_bridge import urdf
+    p = _parser()
+    args = p.parse_args(argv)          # unknown options / bad types / choices: argparse's message, exit 2
+    if not (names.MIN_SEGMENTS <= args.segments <= names.MAX_SEGMENTS):
+        raise UsageError(f"--segments {args.segments} is out of range: allowed {names.MIN_SEGMENTS} .. "
+                         f"{names.MAX_SEGMENTS}")
+    if args.duration is not None and not (0.0 < args.duration <= MAX_DURATION and math.isfinite(args.duration)):
+        raise UsageError(f"--duration {args.duration:g} is out of range: allowed 0 < SECONDS <= {MAX_DURATION:g} "
+                         "(seconds of sim time)")
+    if args.model == "single" and urdf.model_links(args.segments, "single") > urdf.MAX_LINKS:
+        raise UsageError(f"--model single cannot load S = {args.segments} ({urdf.model_links(args.segments, 'single')}"
+                         f" links > {urdf.MAX_LINKS}): allowed --segments <= 16 with --model single, or --model "
+                         "per_segment")
+    if not args.scenario.strip():
+        raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
+    out = os.path.abspath(args.out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise UsageError(f"--out {args.out}: exists and is not a directory")
+    args.out = out
+    return args

@@ -1,0 +1,65 @@
+"""Where a walk's messages go and how its outputs are written: :class:`RecorderSink` records the whole graph
+(walk.mcap) and computes the metrics from the recording; :class:`CollectorSink` (--no-record) collects the metric
+topics live. Both write metrics.json, errors.png and path.png with fcp_bringup.analysis.outputs."""
+from ..analysis.outputs import write_outputs
+from ..analysis.series import WalkSeries
+from ..recording.collector import LiveCollector
+from ..recording.recorder import Recorder
+
+
+class RecorderSink:
+    """The Recorder into out_dir; the metrics from the closed recording (the same bytes fcp-metrics reads)."""
+    kind = "recorder"
+
+    def __init__(self, out_dir: str):
+        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1)
+
+    def start(self):
+        """Start recording (a spinning thread); returns self."""
+        self.rec.start(spin=True)
+        return self
+
+    def matched(self, topics) -> bool:
+        """True when the recorder is subscribed to every topic and matched to a publisher."""
+        return self.rec.follower.matched(topics)
+
+    def finish(self, meta: dict, out_dir: str, plots: bool = True):
+        """Close the recording with the run description `meta`, write the outputs; returns (metrics dict,
+        series)."""
+        stored = self.rec.close(meta)
+        series = WalkSeries.from_bag(out_dir)
+        return write_outputs(series, stored, out_dir, plots=plots), series
+
+    def close(self) -> None:
+        """Close the recording if finish() did not."""
+        try:
+            self.rec.close()
+        except Exception:  # noqa: BLE001 - best effort on the error path
+            pass
+
+
+class CollectorSink:
+    """The LiveCollector of the metric topics; the metrics from what it received."""
+    kind = "collector"
+
+    def __init__(self, out_dir: str):
+        self.col = LiveCollector(discovery_period=0.1)
+
+    def start(self):
+        """Start collecting (a spinning thread); returns self."""
+        self.col.start(spin=True)
+        return self
+
+    def matched(self, topics) -> bool:
+        """True when the collector is subscribed to every topic and matched to a publisher."""
+        return self.col.follower.matched(topics)
+
+    def finish(self, meta: dict, out_dir: str, plots: bool = True):
+        """Stop collecting, write the outputs with the run description `meta`; returns (metrics dict, series)."""
+        self.col.stop()
+        series = self.col.series()
+        return write_outputs(series, meta, out_dir, plots=plots), series
+
+    def close(self) -> None:
+        """Destroy the collector's node."""
+        self.col.close()
