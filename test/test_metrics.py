@@ -320,3 +320,43 @@ def test_foxglove_layout_shows_the_scene_and_the_error_plots():
                                                                "tilt_deg")}
     assert {int(v.split("[")[1].rstrip("]")) for v in plotted} == fields
     assert {v.split(".")[0] for v in plotted} == {names.metrics_errors(s) for s in (1, 5, 10)}
+
+
+def test_bringup_modules_import_each_other_without_a_circle():
+    """The modules of fcp_bringup form no import circle (the metrics never import the plots that draw them)."""
+    import ast
+    import os
+
+    import fcp_bringup
+    root = os.path.dirname(fcp_bringup.__file__)
+    deps = {}
+    for folder, _, files in os.walk(root):
+        for f in files:
+            if not f.endswith(".py"):
+                continue
+            rel = os.path.relpath(os.path.join(folder, f), os.path.dirname(root))[:-3].replace(os.sep, ".")
+            mod = rel[:-len(".__init__")] if rel.endswith(".__init__") else rel
+            pkg = mod if f == "__init__.py" else mod.rsplit(".", 1)[0]
+            out = deps.setdefault(mod, set())
+            for node in ast.walk(ast.parse(open(os.path.join(folder, f)).read())):
+                if isinstance(node, ast.ImportFrom) and node.level:
+                    base = pkg.rsplit(".", node.level - 1)[0] if node.level > 1 else pkg
+                    target = f"{base}.{node.module}" if node.module else base
+                    out.update({target} if node.module else {f"{base}.{a.name}" for a in node.names})
+                elif isinstance(node, ast.ImportFrom) and node.module.startswith("fcp_bringup"):
+                    out.add(node.module)
+    state = {}
+
+    def visit(m, path):
+        if state.get(m) == "done":
+            return
+        assert state.get(m) != "open", "import circle: " + " -> ".join(path + [m])
+        state[m] = "open"
+        for d in deps.get(m, ()):
+            visit(d, path + [m])
+        state[m] = "done"
+
+    for m in deps:
+        visit(m, [])
+    plots = deps["fcp_bringup.analysis.plots"]
+    assert "fcp_bringup.analysis.geometry" in plots and "fcp_bringup.analysis.metrics" not in plots

@@ -47,7 +47,7 @@ class CollectorSink:
 
     def start(self):
         """Start collecting (a spinning thread); returns self."""
-        self.col.start(spin=True)
+        self.col.start()
         return self
 
     def matched(self, topics) -> bool:
