@@ -24,6 +24,7 @@ demo: $(STAMP)
 	$(VENV)/bin/fcp-walk --segments 10 --scenario flat_curve --out $(DEMO_OUT)
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
 	$(VENV)/bin/python -m pytest -q test
 
 bench: $(STAMP)

@@ -226,7 +226,8 @@ def test_signal_to_the_launcher_stops_everything(ros_env, walks, tmp_path, sig, 
     w.wait_for_line("running: first tick", 90)
     time.sleep(1.0)
     kids = children_of(w.proc.pid)
-    assert len(kids) == 5, kids                            # planner, bridge, 3 segments
+    assert len(kids) == 6, kids                            # discovery server, planner, bridge, 3 segments
+    assert sum("fast-discovery-server" in cmd for cmd in kids.values()) == 1, kids
     t0 = time.monotonic()
     w.proc.send_signal(sig)
     assert w.wait(40) == code, w.stderr
@@ -274,7 +275,7 @@ def test_a_killed_launcher_leaves_no_child(ros_env, walks, tmp_path):
     out = tmp_path / "run"
     w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video"], ros_env)
     w.wait_for_line("running: first tick", 90)
-    assert len(children_of(w.proc.pid)) == 5
+    assert len(children_of(w.proc.pid)) == 6           # discovery server, planner, bridge, 3 segments
     w.proc.send_signal(signal.SIGKILL)
     w.proc.wait(10)
     assert w.leftovers(timeout=20) == []

@@ -1,4 +1,4 @@
-"""Metrics (DESIGN.md section 6) as pure functions, against hand-computed numbers. No ROS graph."""
+"""Metrics (docs/DESIGN.md section 6) as pure functions, against hand-computed numbers. No ROS graph."""
 import json
 import math
 

@@ -6,9 +6,11 @@ orientation error <= 5 deg, head tilt max <= 3 deg, mean CP landing error <= 2 c
 """
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -52,7 +54,7 @@ def test_straight_walk_completes_within_the_bounds(ros_env, tmp_path, segments):
 
 
 def _allowed_subscriptions(s: int, S: int) -> set:
-    """DESIGN.md section 2: own sensors, the plan, perception for s = 1, 2, the neighbours s-2 .. s+1."""
+    """docs/DESIGN.md section 2: own sensors, the plan, perception for s = 1, 2, the neighbours s-2 .. s+1."""
     allowed = {names.joint_states(s), names.foot_contacts(s), names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY,
                names.CLOCK, "/parameter_events"}
     if s == 1:
@@ -66,7 +68,7 @@ def _allowed_subscriptions(s: int, S: int) -> set:
 
 
 def test_segments_subscribe_to_nothing_but_what_the_decentralisation_rule_allows(ros_env, tmp_path):
-    """Inspect the live graph: every segment node's subscriptions are within DESIGN.md section 2's set, and the
+    """Inspect the live graph: every segment node's subscriptions are within docs/DESIGN.md section 2's set, and the
     neighbour links it needs are all there."""
     import rclpy
     from rclpy.context import Context
@@ -75,10 +77,22 @@ def test_segments_subscribe_to_nothing_but_what_the_decentralisation_rule_allows
     proc = subprocess.Popen([FCP_WALK, "--segments", str(S), "--scenario", "straight", "--out", str(out),
                              "--no-video", "--no-record", "--duration", "30"], env=ros_env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    # fcp-walk runs its own discovery server and says where: inspect the graph as a super client of it
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)   # never let the pipe fill
+    reader.start()
+    server, deadline = None, time.monotonic() + 60
+    while server is None and time.monotonic() < deadline and proc.poll() is None:
+        found = [m.group(1) for m in (re.search(r"discovery server (\d+\.\d+\.\d+\.\d+:\d+)", x)
+                                      for x in list(lines)) if m]
+        server = found[0] if found else None
+        time.sleep(0.1)
+    assert server, f"fcp-walk did not name its discovery server: {lines[-5:]}"
     ctx = Context()
-    old = os.environ.get("ROS_DOMAIN_ID"), os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
-    os.environ["ROS_DOMAIN_ID"] = ros_env["ROS_DOMAIN_ID"]
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DISCOVERY_SERVER", "ROS_SUPER_CLIENT")
+    old = [os.environ.get(k) for k in keys]
+    os.environ.update(ROS_DOMAIN_ID=ros_env["ROS_DOMAIN_ID"], ROS_AUTOMATIC_DISCOVERY_RANGE="SYSTEM_DEFAULT",
+                      ROS_DISCOVERY_SERVER=server, ROS_SUPER_CLIENT="TRUE")
     rclpy.init(context=ctx)
     try:
         node = rclpy.create_node("graph_inspector", context=ctx)
@@ -96,11 +110,11 @@ def test_segments_subscribe_to_nothing_but_what_the_decentralisation_rule_allows
         assert sorted(seen) == list(range(1, S + 1)), f"segment nodes seen: {sorted(seen)}"
         for s, topics in seen.items():
             extra = topics - _allowed_subscriptions(s, S)
-            assert not extra, f"seg{s} subscribes to {sorted(extra)}, outside DESIGN.md section 2"
+            assert not extra, f"seg{s} subscribes to {sorted(extra)}, outside docs/DESIGN.md section 2"
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
-        for k, v in zip(("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"), old):
+        for k, v in zip(keys, old):
             if v is None:
                 os.environ.pop(k, None)
             else:

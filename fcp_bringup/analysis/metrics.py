@@ -1,4 +1,4 @@
-"""The walk's metrics (DESIGN.md section 6, the paper's Sec. 4.2) from a WalkSeries, as pure functions: the
+"""The walk's metrics (docs/DESIGN.md section 6, the paper's Sec. 4.2) from a WalkSeries, as pure functions: the
 metrics.json dict and its text.
 
 Per segment, the mean and max of the position error, orientation error and tilt (fcp_bringup.analysis.geometry)
@@ -46,7 +46,7 @@ def _segment_pitch(meta: dict) -> Optional[float]:
 
 
 def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
-    """The metrics.json dict of DESIGN.md section 6 (plus ``recorder`` when the run description has it).
+    """The metrics.json dict of docs/DESIGN.md section 6 (plus ``recorder`` when the run description has it).
 
     meta: the run description from the launcher (scenario, segments, intersegment, mode, completed, reason,
     u_end, sim_time_s, wall_time_s, real_time_factor, segment_pitch_m, control_dt, recorder {dropped, ...}).

@@ -1,4 +1,4 @@
-"""`fcp-walk`: run one walk end to end (DESIGN.md section 5).
+"""`fcp-walk`: run one walk end to end (docs/DESIGN.md section 5).
 
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
              [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single]
@@ -46,6 +46,7 @@ on stderr); 2 bad option, scenario or plan; 130 / 143 stopped by SIGINT / SIGTER
 Test hook: FCP_WALK_SEGMENT_CMD (a shell-quoted command prefix) replaces `fcp-segment` for the segment processes;
 the launcher appends the same --ros-args.
 """
+import contextlib
 import os
 import resource
 import signal
@@ -61,9 +62,9 @@ from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
 from ..analysis.video import render_gif
-from . import domains
+from . import discovery, domains
 from .children import stop_children
-from .environment import ros_environment
+from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
 from .options import UsageError, parse_args
 from .run import CONTROL_DT, Stop, Walk
@@ -98,7 +99,20 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"fcp-walk: --out {args.out}: {e}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        return _run(args, plan, env, domain)
+        with contextlib.ExitStack() as stack:
+            server = None
+            if args.discovery == "server":
+                try:
+                    server = stack.enter_context(discovery.DiscoveryServer(args.discovery_address))
+                except discovery.DiscoveryError as e:
+                    print(f"fcp-walk: --discovery server: {e}", file=sys.stderr)
+                    return EXIT_FAILED
+            children_env = with_discovery(env, domain, args.discovery, server)
+            apply_to_this_process(with_discovery(env, domain, args.discovery, server, super_client=True))
+            if server is not None:
+                print(f"fcp-walk: discovery server {server.locator} (ROS_DISCOVERY_SERVER={server.locator}; tools "
+                      "that inspect the graph need ROS_SUPER_CLIENT=TRUE too)", file=sys.stderr, flush=True)
+            return _run(args, plan, children_env, domain)
     finally:
         if lock is not None:
             domains.release_domain(lock)
@@ -107,10 +121,6 @@ def main(argv: Optional[List[str]] = None) -> int:
 def _run(args, plan, env, domain) -> int:
     """Run the walk in this ROS environment, stop every child, write the outputs and the summary; returns the
     exit code."""
-    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        os.environ[k] = env[k]
-    for k in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
-        os.environ.pop(k, None)
     logs = os.path.join(args.out, "logs")
     stale = ["walk.gif", "metrics.json", "errors.png", "path.png"] + [os.path.join("logs", f) for f in
                                                                        os.listdir(logs) if f.endswith(".log")]
@@ -162,7 +172,8 @@ def _run(args, plan, env, domain) -> int:
             "wall_time_s": float(wall), "real_time_factor": (float(sim_time) / wall) if wall else None,
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
-            "ros_domain_id": domain, "exit_codes": codes, "command": ["fcp-walk"] + sys.argv[1:]}
+            "ros_domain_id": domain, "discovery": args.discovery, "exit_codes": codes,
+            "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop
     ru = resource.getrusage(resource.RUSAGE_SELF)
     timings = {"start_up_s": round(run0 - walk.wall_start, 3), "walk_s": round(walk.t_stop - run0, 3),

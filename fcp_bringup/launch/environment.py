@@ -1,8 +1,9 @@
 """The ROS environment of a walk: its domain (given, or reserved with fcp_bringup.launch.domains) and the
 variables every child process and fcp-walk itself run with."""
+import os
 from typing import Dict
 
-from . import domains
+from . import discovery, domains
 from .options import UsageError
 
 
@@ -16,7 +17,8 @@ def reserve_domain():
 
 def ros_environment(env: Dict[str, str]):
     """(env for the children and this process, domain id, lock file or None): $ROS_DOMAIN_ID of `env` when set
-    (UsageError when it is not 0 .. 232), else a reserved domain; localhost-only discovery, unbuffered output."""
+    (UsageError when it is not 0 .. 232), else a reserved domain; localhost-only discovery (with_discovery then
+    sets the run's discovery), unbuffered output."""
     lock = None
     raw = env.get("ROS_DOMAIN_ID", "").strip()
     if raw:
@@ -31,3 +33,21 @@ def ros_environment(env: Dict[str, str]):
     env = domains.isolated_env(dom, env)
     env["PYTHONUNBUFFERED"] = "1"
     return env, dom, lock
+
+
+def with_discovery(env: Dict[str, str], domain: int, mode: str, server=None, super_client: bool = False):
+    """`env` with the discovery set-up `mode` (fcp_bringup.launch.discovery): for "server" the run's server, and
+    super_client for a process that must see the whole graph (fcp-walk's monitor and recorder)."""
+    out = discovery.discovery_env(mode, env, domain, server=server if mode == "server" else None,
+                                  super_client=super_client and mode == "server")
+    out["PYTHONUNBUFFERED"] = env.get("PYTHONUNBUFFERED", "1")
+    return out
+
+
+def apply_to_this_process(env: Dict[str, str]) -> None:
+    """Make this process's own ROS participants (monitor, recorder) use `env`'s domain and discovery."""
+    for k in discovery.DISCOVERY_VARS + ("ROS_DOMAIN_ID",):
+        if k in env:
+            os.environ[k] = env[k]
+        else:
+            os.environ.pop(k, None)

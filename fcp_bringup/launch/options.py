@@ -9,6 +9,7 @@ from fcp_common import names
 INTERSEGMENT = ("active", "passive")
 MODELS = ("per_segment", "single")
 MAX_DURATION = 1e7              # the bridge's range for `duration`
+DISCOVERY = ("server", "localhost", "subnet")
 
 
 class UsageError(Exception):
@@ -38,6 +39,14 @@ def _parser():
     p.add_argument("--no-video", action="store_true", help="no walk.gif")
     p.add_argument("--model", choices=MODELS, default="per_segment",
                    help="physics model of the bridge (single: S <= 16)")
+    p.add_argument("--discovery", choices=DISCOVERY, default="server",
+                   help="how the processes find each other: a Fast DDS discovery server of this run on 127.0.0.1 "
+                        "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
+                        "RANGE=LOCALHOST: loses participants beyond about 32), subnet (multicast on the network: "
+                        "for segments on other hosts)")
+    p.add_argument("--discovery-address", default="127.0.0.1", metavar="IPV4",
+                   help="with --discovery server: the address the server listens on (default 127.0.0.1; an "
+                        "address the other hosts reach for segments started there)")
     return p
 
 
@@ -59,6 +68,13 @@ def parse_args(argv: Optional[List[str]] = None):
                          "per_segment")
     if not args.scenario.strip():
         raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
+    import socket
+    try:
+        socket.inet_aton(args.discovery_address)
+    except OSError:
+        raise UsageError(f"--discovery-address {args.discovery_address!r} is not an IPv4 address") from None
+    if args.discovery_address != "127.0.0.1" and args.discovery != "server":
+        raise UsageError("--discovery-address goes with --discovery server")
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise UsageError(f"--out {args.out}: exists and is not a directory")
