@@ -214,8 +214,11 @@ def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path
     assert gif.size == (320, 240) and 2 <= gif.n_frames <= 150
     for f in ("errors.png", "path.png", "metadata.yaml"):
         assert (out / f).exists()
-    assert sorted(p.name for p in (out / "logs").iterdir()) == ["bridge.log", "planner.log", "seg1.log",
+    assert sorted(p.name for p in (out / "logs").iterdir()) == ["bridge.log", "planner.log", "ros", "seg1.log",
                                                                 "seg2.log", "seg3.log"]
+    # every process's ROS log (ROS_LOG_DIR) is in DIR/logs/ros, none in the home folder
+    ros_logs = list((out / "logs" / "ros").iterdir())
+    assert len(ros_logs) >= 6 and all(p.suffix == ".log" for p in ros_logs), ros_logs   # fcp-walk + 5 children
     assert w.leftovers() == []
 
 

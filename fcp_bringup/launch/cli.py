@@ -107,6 +107,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 except discovery.DiscoveryError as e:
                     print(f"fcp-walk: --discovery server: {e}", file=sys.stderr)
                     return EXIT_FAILED
+            env = dict(env, ROS_LOG_DIR=os.path.join(args.out, "logs", "ros"))   # every ROS log of the run in DIR
             children_env = with_discovery(env, domain, args.discovery, server)
             apply_to_this_process(with_discovery(env, domain, args.discovery, server, super_client=True))
             if server is not None:

@@ -46,7 +46,7 @@ def with_discovery(env: Dict[str, str], domain: int, mode: str, server=None, sup
 
 def apply_to_this_process(env: Dict[str, str]) -> None:
     """Make this process's own ROS participants (monitor, recorder) use `env`'s domain and discovery."""
-    for k in discovery.DISCOVERY_VARS + ("ROS_DOMAIN_ID",):
+    for k in discovery.DISCOVERY_VARS + ("ROS_DOMAIN_ID", "ROS_LOG_DIR"):
         if k in env:
             os.environ[k] = env[k]
         else:

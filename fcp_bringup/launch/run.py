@@ -35,6 +35,15 @@ def walk_topics(S: int) -> Dict[str, tuple]:
     return {t.name: (t.type, t.qos) for t in catalogue.bridge_topics(S) + catalogue.segment_topics(S)}
 
 
+def eta_text(sim_left: float, rtf: float) -> str:
+    """Wall time left, as m:ss, for `sim_left` s of sim time at real-time factor `rtf` ('--:--' before it is
+    known)."""
+    if rtf <= 0 or sim_left != sim_left:
+        return "--:--"
+    secs = max(0, int(round(sim_left / rtf)))
+    return f"{secs // 60}:{secs % 60:02d}"
+
+
 class Stop(Exception):
     """Ends the run: reason text, whether the walk completed, whether it is a failure."""
 
@@ -180,9 +189,14 @@ class Walk:
         rtf = self.sim_time / wall if wall > 0 else 0.0
         text = (f"head u {self.u_head:6.2f}  tail u {self.u_tail:6.2f} / {u_end:.2f} m  sim {self.sim_time:6.1f} s"
                 f"  RTF {rtf:4.2f}")
+        # the end in sim time: the plan's schedule brings the tail to u_end at tail_time() (eq. 16), unless
+        # --duration ends the run first
+        end = self.plan.tail_time()
         if self.args.duration is not None:
             text += f"  (duration {self.args.duration:g} s)"
             frac = max(frac, self.sim_time / self.args.duration)
+            end = min(end, self.args.duration)
+        text += f"  ETA {eta_text(end - self.sim_time, rtf)}"
         self.bar.update(frac, text, force=force)
 
     # -- the whole thing -------------------------------------------------------------------------------------
