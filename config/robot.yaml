@@ -77,3 +77,7 @@ virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
   max_force: 300.0
 imu:
   position: [0.0, 0.0, 0.045]  # on top of the head body
+perception:                    # assumption 5: what segments 1 and 2 see (the bridge simulates the sensor)
+  cps_per_leg: 3               # the next CPs on each head leg's side after the CP it holds or last held (2 .. 3)
+  range: 2.0                   # [m] a CP farther than this from the perceiving body's centre is not seen
+  # Gaussian noise on the seen positions is a run option: the bridge's perception_noise / perception_seed

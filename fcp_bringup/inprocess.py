@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from fcp_common import names
+from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.scenario import load_scenario
 from fcp_planner.plan import make_plan
@@ -21,7 +22,8 @@ from fcp_sim_bridge.world import World
 
 
 class InProcessWalk:
-    def __init__(self, robot, plan, model="per_segment", intersegment="active", virtual_spring=True, **world_kw):
+    def __init__(self, robot, plan, model="per_segment", intersegment="active", virtual_spring=True,
+                 perception_noise=0.0, perception_seed=0, **world_kw):
         self.robot, self.plan = robot, plan
         S = robot.segments
         self.S = S
@@ -33,10 +35,19 @@ class InProcessWalk:
                                           plan.scenario.du, plan.initial_cp[s - 1], intersegment=intersegment,
                                           u0_all=plan.u0, control_dt=dt) for s in range(1, S + 1)}
         self.anchors = GaitAnchors(self.world, len(plan.cps))
+        pp = robot.perception
+        self.perception = PerceptionSensor(plan.cps, held_at_start(plan.initial_cp[0]), pp.cps_per_leg, pp.range,
+                                           perception_noise, perception_seed)
+        self.anchors.listeners.append(lambda s, gait: self.perception.head_gait(gait) if s == 1 else None)
         self.msgs = {}
         self.names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
         self.log = []        # per tick: body positions (S, 3)
         self.events = []
+
+    def _perceive(self, s: int) -> dict:
+        """As the bridge: segment s (1 or 2) sees the CPs ahead of the head's legs, in its body frame."""
+        idx, pos = self.perception.observe(self.world.body_pose(s))
+        return dict(zip(idx.tolist(), pos))
 
     def tick(self):
         w = self.world
@@ -49,7 +60,7 @@ class InProcessWalk:
             q = np.array([pos[order[n]] for n in self.names[s]])
             inp = SegmentInputs(t=t, q=q, foot_force=np.array(w.foot_contact_forces(s)),
                                 imu_orientation=np.asarray(w.imu()[0]) if s == 1 else None,
-                                perception=(w.perceive(s, self.plan.cp_frames)[:, :3, 3] if s <= 2 else None),
+                                perception=self._perceive(s) if s <= 2 else None,
                                 neighbours={n: self.msgs[n] for n in (s - 2, s - 1, s + 1) if n in self.msgs})
             outs[s] = self.ctrl[s].step(inp)
         for s, out in outs.items():

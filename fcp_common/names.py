@@ -17,6 +17,7 @@ PLAN_INITIAL_U = "/plan/initial_u"                # Float64MultiArray (latched),
 PLAN_TERRAIN = "/plan/terrain"                    # String (latched): JSON of the scenario's terrain block
 PLAN_INITIAL_BODIES = "/plan/initial_bodies"      # PoseArray (latched): poses[s-1] = ^W T_{B_s} at t = 0
 PLAN_INITIAL_JOINTS = "/plan/initial_joints"      # JointState (latched): every joint's angle at t = 0 [rad]
+PLAN_INITIAL_CPS = "/plan/initial_cps"            # Int32MultiArray (latched): [R_1, L_1, R_2, ...] CPs at t = 0
 PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
 GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
 GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left

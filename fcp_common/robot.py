@@ -45,6 +45,14 @@ class GaitParams:
 
 
 @dataclass(frozen=True)
+class PerceptionParams:
+    """Assumption 5: segments 1 and 2 see the next `cps_per_leg` CPs on each head leg's side beyond the CP that
+    leg holds or last held, within `range` [m] of the perceiving body's centre."""
+    cps_per_leg: int = 3
+    range: float = 2.0
+
+
+@dataclass(frozen=True)
 class Robot:
     """Geometry, masses and servo parameters of the segmented robot (SI units)."""
     segments: int
@@ -71,6 +79,7 @@ class Robot:
     spring_stiffness: float
     spring_max_force: float
     imu_position: Tuple[float, float, float]
+    perception: PerceptionParams = PerceptionParams()
     source: str = field(default="", compare=False)
 
     # -- derived quantities -------------------------------------------------------------------------------
@@ -105,6 +114,20 @@ def check_segments(n: int) -> None:
     if not (names.MIN_SEGMENTS <= int(n) <= names.MAX_SEGMENTS):
         raise ConfigError(f"segments (num_segments) = {n} is out of range: allowed "
                           f"{names.MIN_SEGMENTS} .. {names.MAX_SEGMENTS}")
+
+
+def _perception(d: dict) -> PerceptionParams:
+    n = d.get("cps_per_leg", PerceptionParams.cps_per_leg)
+    if not (isinstance(n, int) and 2 <= n <= 3):
+        raise ConfigError(f"perception.cps_per_leg = {n!r}: allowed 2 .. 3 (at least two CPs ahead of each head leg, "
+                          "assumption 5; at most 6 in all)")
+    r = d.get("range", PerceptionParams.range)
+    if not (isinstance(r, (int, float)) and 0.5 <= float(r) <= 10.0):
+        raise ConfigError(f"perception.range = {r!r}: allowed 0.5 .. 10.0 m")
+    unknown = set(d) - {"cps_per_leg", "range"}
+    if unknown:
+        raise ConfigError(f"perception: unknown keys {sorted(unknown)}; allowed cps_per_leg, range")
+    return PerceptionParams(cps_per_leg=n, range=float(r))
 
 
 def _positive(d: dict, key: str, where: str) -> float:
@@ -163,6 +186,7 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),
             spring_max_force=_positive(y["virtual_spring"], "max_force", "virtual_spring"),
             imu_position=tuple(float(a) for a in y["imu"]["position"]),
+            perception=_perception(y.get("perception", {})),
             source=path,
         )
     except KeyError as e:

@@ -1,9 +1,9 @@
 """SegmentController: the whole per-segment control law (Sec. 2.2 and 3), one object per segment.
 
-`step(inputs) -> outputs` uses exactly what DESIGN.md section 2 allows: the segment's own joint angles and foot
-contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_i}, f(u), u(s, 0), delta_u), the
-perception stand-in for segments 1 and 2, and the previous tick's messages of the neighbours s-2 .. s+1
-(their feet and forward body in their own frames, and their gait states).
+`step(inputs) -> outputs` uses exactly what docs/DESIGN.md section 2 allows: the segment's own joint angles and
+foot contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_i}, f(u), u(s, 0), delta_u), for
+segments 1 and 2 the perception of the CPs ahead of the head's legs (assumption 5), and the previous tick's
+messages of the neighbours s-2 .. s+1 (their feet and forward body in their own frames, and their gait states).
 """
 from dataclasses import dataclass, field
 from typing import Dict, List, NamedTuple, Optional, Tuple
@@ -61,7 +61,7 @@ class SegmentInputs:
     q: np.ndarray                              # own joint positions, names.segment_joint_names order
     foot_force: np.ndarray                     # (2,) normal contact force [N], [right, left]
     imu_orientation: Optional[np.ndarray] = None    # head only: ^G_{B_1} quaternion (x, y, z, w)
-    perception: Optional[np.ndarray] = None         # segments 1, 2: (N, 3) C_i in Sigma_{B_s}, row i-1
+    perception: Optional[Dict[int, np.ndarray]] = None   # segments 1, 2: {i: (3,) C_i in Sigma_{B_s}} seen ahead
     neighbours: Dict[int, NeighbourMsg] = field(default_factory=dict)
 
 
@@ -191,16 +191,12 @@ class SegmentController:
         return T
 
     def _cp_position(self, j, feet, T_nb, inp: SegmentInputs):
-        """^{B_s}P_{C_j} (3,) or None. Segments 1 and 2 see every CP with their perception (assumption 5);
-        the others take it from their own stance foot on C_j, else from the stance foot of a neighbour
-        standing on C_j, through the chain of transforms (Sec. 3.1)."""
-        if inp.perception is not None:
-            if 1 <= j <= len(inp.perception):
-                return np.asarray(inp.perception[j - 1], dtype=float)
-            return None
+        """^{B_s}P_{C_j} (3,) or None: from the segment's own stance foot on C_j, else from the stance foot of a
+        neighbour standing on C_j through the chain of transforms (Sec. 3.1), else, for segments 1 and 2, from
+        their perception of the CPs ahead of the head's legs (assumption 5)."""
         for side in SIDES:
             leg = self.legs[side]
-            if leg.mode == STANCE and leg.cp == j:
+            if leg.mode == STANCE and leg.cp == j and self._loaded(side, inp):
                 return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
             msg = inp.neighbours.get(n)
@@ -210,6 +206,8 @@ class SegmentController:
                 mc, cc = GAIT_COL[side]
                 if int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j:
                     return apply(T_nb[n], msg.frames[FRAME_ROW[side]][:3, 3])
+        if inp.perception is not None and j in inp.perception:
+            return np.asarray(inp.perception[j], dtype=float)
         return None
 
     # -- the control law: one tick, as a pipeline -----------------------------------------------------------
@@ -264,6 +262,11 @@ class SegmentController:
                 # the tail: a virtual rear foot one pitch behind would now reach this CP
                 ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
         return ev
+
+    def _loaded(self, side: str, inp: SegmentInputs) -> bool:
+        """The foot carries load (its contact force above the touch-down threshold): only then does its forward
+        kinematics measure the CP it stands on."""
+        return float(inp.foot_force[SIDES.index(side)]) > self.robot.gait.touch_force
 
     def _neighbour_stands_on(self, n: int, side: str, j: int, inp: SegmentInputs) -> bool:
         """Neighbour n's leg on `side` is in stance on C_j (its gait message of the previous tick)."""

@@ -12,6 +12,7 @@ import numpy as np
 
 from fcp_common import names
 from fcp_common.kinematics import leg_fk, leg_ik
+from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.transforms import apply, homogeneous, invert, matrix_to_quat
 
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
@@ -63,6 +64,13 @@ class KinematicWalk:
         self.msgs = {}
         self.desired = self.bodies.copy()     # the controllers' desired poses B_s* (world)
         self.tick = 0
+        pp = self.robot.perception
+        self.perception = PerceptionSensor(plan.cps, held_at_start(plan.initial_cp[0]), pp.cps_per_leg, pp.range)
+
+    def _perceive(self, s: int) -> dict:
+        """What segment s (1 or 2) sees of the CPs ahead of the head's legs (assumption 5), in its own frame."""
+        idx, pos = self.perception.observe(self.bodies[s - 1])
+        return dict(zip(idx.tolist(), pos))
 
     def _leg_q(self, s, side):
         q = self.q[s]
@@ -91,7 +99,7 @@ class KinematicWalk:
                 inp = SegmentInputs(
                     t=t, q=self.q[s].copy(), foot_force=force,
                     imu_orientation=matrix_to_quat(self.bodies[0][:3, :3]) if s == 1 else None,
-                    perception=(plan.cps @ T_b_g[:3, :3].T + T_b_g[:3, 3]) if s <= 2 else None,
+                    perception=self._perceive(s) if s <= 2 else None,
                     neighbours={n: self.msgs[n] for n in (s - 2, s - 1, s + 1) if n in self.msgs})
                 outs[s] = self.ctrl[s].step(inp)
             # move the world to the controllers' answers: every body takes the orientation of its desired
@@ -159,6 +167,7 @@ class KinematicWalk:
                 n_st = sum(1 for side in names.LEGS if self.ctrl[s].legs[side].mode == STANCE)
                 min_feet = min(min_feet, n_st)
             self.msgs = {s: NeighbourMsg(t, outs[s].frames, outs[s].gait) for s in range(1, S + 1)}
+            self.perception.head_gait(outs[1].gait)
             self.tick += 1
             u_tail = plan.u0[-1] + plan.scenario.du * t
             if u_tail >= plan.scenario.u_end:

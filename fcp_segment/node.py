@@ -16,7 +16,7 @@ import numpy as np
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Int32MultiArray
 
 from fcp_common import names
@@ -123,7 +123,7 @@ class SegmentNode(Node):
         if s == 1:
             self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m), SENSOR_QOS))
         if s <= 2:
-            self.subs.append(sub(PoseArray, names.perception(s), lambda m: self._store(self._perception, m),
+            self.subs.append(sub(PointCloud2, names.perception(s), lambda m: self._store(self._perception, m),
                                  SENSOR_QOS))
         for n in self.neighbours:
             self.subs.append(sub(PoseArray, names.frames(n), lambda m, n=n: self._on_frames(n, m), SENSOR_QOS))
@@ -257,7 +257,11 @@ class SegmentNode(Node):
             raise ConfigError(f"{names.joint_states(self.s)}: {e}") from None
         force = walk_msgs.foot_forces_from_msg(self._contacts[k])
         imu = walk_msgs.imu_orientation_from_msg(self._imu[k]) if self.s == 1 else None
-        perception = walk_msgs.perception_from_msg(self._perception[k]) if self.s <= 2 else None
+        try:
+            perception = walk_msgs.perception_from_msg(self._perception[k]) if self.s <= 2 else None
+        except walk_msgs.MessageError as e:
+            self.get_logger().warning(f"{names.perception(self.s)}: {e}; nothing perceived this tick")
+            perception = {}
         inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
                             perception=perception, neighbours=self._neighbour_inputs(k))
         out = self.ctrl.step(inp)

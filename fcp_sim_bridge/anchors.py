@@ -24,6 +24,7 @@ class GaitAnchors:
         self.state: Dict[int, List[int]] = {s: [0, -1, 0, -1] for s in range(1, self.S + 1)}
         self.queue: List[Tuple[int, int, List[int]]] = []
         self.taken = np.full((int(n_cps), 3), np.nan)
+        self.listeners = []          # callables (s, gait) told of every message as it is applied, in order
 
     def push(self, tick: int, s: int, data) -> None:
         """Queue the gait message of segment s answering `tick`."""
@@ -67,4 +68,6 @@ class GaitAnchors:
                 elif mode != STANCE_MODE and was == STANCE_MODE:
                     w.set_spring_anchor(s, side, None)
             self.state[s] = list(data)
+            for listener in self.listeners:
+                listener(s, data)
         return changed

@@ -7,8 +7,9 @@ Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fc
   /segN/foot_contacts          sensor_msgs/JointState, name = names.foot_names(N), effort = normal force [N]
   /seg1/imu                    sensor_msgs/Imu, frame names.IMU_FRAME: orientation in world, angular velocity and
                                proper acceleration in the head body frame
-  /seg1/perception, /seg2/perception  geometry_msgs/PoseArray in segN_body: poses[i-1] = ^{B_N}T_{C_i} of every
-                               planned CP (the perception stand-in of assumption 5); empty without a plan
+  /seg1/perception, /seg2/perception  sensor_msgs/PointCloud2 in segN_body: the CPs ahead of the head's legs
+                               (assumption 5, fcp_sim_bridge.perception): x, y, z and the CP index; empty
+                               without a plan
   /ground_truth/bodies, /ground_truth/feet, /ground_truth/contacts   geometry_msgs/PoseArray (world)
   /bridge/status               std_msgs/String (JSON), transient_local: state, tick, sim_time, falls, error ...
 Subscribes:
@@ -38,11 +39,12 @@ from geometry_msgs.msg import Pose, PoseArray
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Empty, Int32MultiArray, String
 
 from fcp_common import names
 from fcp_common.errors import ConfigError
+from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
@@ -84,6 +86,10 @@ PARAMS = (
     Param("duration", float, 0.0, "stop (exit 0) after this much sim time [s]; 0 = run until stopped",
           (0.0, 1e7)),
     Param("virtual_spring", bool, True, "the anti-slip virtual spring of Sec. 4.1 on stance feet"),
+    Param("perception_noise", float, 0.0, "Gaussian noise [m] on each coordinate of a CP that segments 1 and 2 "
+          "perceive (assumption 5)", (0.0, 0.1)),
+    Param("perception_seed", int, 0, "seed of the perception noise (a lockstep run stays deterministic)",
+          (0, 2 ** 31 - 1)),
     Param("intersegment", str, "active", "intersegment joints servoed ('active') or free ('passive', motors off)",
           choices=INTERSEGMENT_MODES),
 )
@@ -98,7 +104,8 @@ def usage() -> str:
 
 
 # what the bridge takes from the planner (latched)
-PLAN_INPUTS = (names.PLAN_TERRAIN, names.PLAN_CONTACT_POINTS, names.PLAN_INITIAL_BODIES, names.PLAN_INITIAL_JOINTS)
+PLAN_INPUTS = (names.PLAN_TERRAIN, names.PLAN_CONTACT_POINTS, names.PLAN_INITIAL_BODIES, names.PLAN_INITIAL_JOINTS,
+               names.PLAN_INITIAL_CPS)
 
 
 class SegmentTimeout(RuntimeError):
@@ -198,6 +205,13 @@ class SimBridge(Node):
         except ValueError as e:
             raise ConfigError(str(e)) from None
         self.anchors = GaitAnchors(self.world, len(self.cp_frames))
+        self.perception = None
+        if pv["plan"]:
+            head_cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])[0]
+            self.perception = PerceptionSensor(self.cp_frames[:, :3, 3], held_at_start(head_cps),
+                                               robot.perception.cps_per_leg, robot.perception.range,
+                                               pv["perception_noise"], pv["perception_seed"])
+            self.anchors.listeners.append(lambda s, gait: self.perception.head_gait(gait) if s == 1 else None)
         self._publish_taken()
         self.get_logger().info(
             f"S = {self.S}, model {pv['model']}, terrain {self.world.terrain.kind}, "
@@ -221,7 +235,7 @@ class SimBridge(Node):
         self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
         self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
         self.pub_imu = self.create_publisher(Imu, names.imu(1), SENSOR_QOS)
-        self.pub_perception = {s: self.create_publisher(PoseArray, names.perception(s), SENSOR_QOS) for s in (1, 2)}
+        self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), SENSOR_QOS) for s in (1, 2)}
         self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), SENSOR_QOS)
                            for s in range(1, S + 1)}
         self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), SENSOR_QOS)
@@ -303,8 +317,8 @@ class SimBridge(Node):
         q, omega = w.imu()
         self.pub_imu.publish(walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns))
         for s in (1, 2):
-            cps = w.perceive(s, self.cp_frames) if len(self.cp_frames) else None
-            self.pub_perception[s].publish(walk_msgs.perception_msg(s, cps, t_ns))
+            idx, pos = self.perception.observe(w.body_pose(s)) if self.perception is not None else ((), ())
+            self.pub_perception[s].publish(walk_msgs.perception_msg(s, idx, pos, t_ns))
         for s in range(1, self.S + 1):
             jn, pos, vel, eff = w.read_joint_states(s)
             self.pub_joints[s].publish(walk_msgs.joint_state_msg(jn, pos, vel, eff, s=s, t_ns=t_ns))

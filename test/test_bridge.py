@@ -14,11 +14,12 @@ import pytest
 import rclpy
 from geometry_msgs.msg import PoseArray
 from rclpy.executors import SingleThreadedExecutor
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import String
 
 from fcp_common import names
 from fcp_common.robot import load_robot
+from fcp_common.ros import walk_msgs
 from fcp_common.scenario import load_scenario
 from fcp_common.transforms import invert, quat_to_matrix
 from fcp_planner.plan import make_plan
@@ -124,7 +125,7 @@ def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     for each segment's command of that tick, and ends after `duration`; the sensors carry what DESIGN.md says."""
     pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
                 names.foot_contacts(2): (JointState, SENSOR_QOS), names.imu(1): (Imu, SENSOR_QOS),
-                names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS), names.perception(1): (PoseArray, SENSOR_QOS)})
+                names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS), names.perception(1): (PointCloud2, SENSOR_QOS)})
     log = tmp_path / "cmd.json"
     b = spawn(bridge_cmd(python, num_segments=3, duration=1.0, timeout=5.0), env=ros_env)
     _wait_discovery(pr, names.BRIDGE_STATUS)
@@ -152,7 +153,7 @@ def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     bodies = pr.get(names.GROUND_TRUTH_BODIES)
     assert bodies and len(bodies[-1].poses) == 3 and bodies[-1].header.frame_id == names.WORLD_FRAME
     per = pr.get(names.perception(1))
-    assert per and len(per[-1].poses) == 0                        # no plan: nothing perceived
+    assert per and per[-1].width == 0                              # no plan: nothing perceived
 
 
 def test_two_lockstep_runs_are_bit_identical(ros_env, spawn, python, tmp_path):
@@ -221,10 +222,11 @@ def test_signal_stops_cleanly(ros_env, spawn, python, sig):
 
 
 def test_bridge_alone_with_plan_perceives_cps(ros_env, spawn, python, probe):
-    """With the planner's plan the robot starts from the plan's configuration and /seg1|2/perception carry every
-    planned CP in the body's frame: the CPs under the head's feet are where its feet are (within 2 mm)."""
-    pr = probe({names.perception(1): (PoseArray, SENSOR_QOS), names.perception(2): (PoseArray, SENSOR_QOS),
-                names.GROUND_TRUTH_FEET: (PoseArray, SENSOR_QOS), names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS)})
+    """With the planner's plan the robot starts from the plan's configuration, and /seg1|2/perception carry the CPs
+    ahead of the head's legs (assumption 5: the next 3 on each side after the head's initial CPs, nothing under
+    or behind them), each where the plan puts it, seen from the body's ground-truth pose."""
+    pr = probe({names.perception(1): (PointCloud2, SENSOR_QOS), names.perception(2): (PointCloud2, SENSOR_QOS),
+                names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS)})
     spawn([python, "-m", "fcp_planner.node", "--ros-args", "-p", "scenario:=straight", "-p", "num_segments:=4"],
           env=ros_env)
     b = spawn(bridge_cmd(python, num_segments=4, plan=True, wait_for_segments=False), env=ros_env)
@@ -235,27 +237,24 @@ def test_bridge_alone_with_plan_perceives_cps(ros_env, spawn, python, probe):
     assert finish(b)[0] == 0
     robot = load_robot(segments=4)
     plan = make_plan(robot, load_scenario("straight"))
-    for s in (1, 2):
-        msg = pr.get(names.perception(s))[-1]
-        assert msg.header.frame_id == names.body_frame(s) and len(msg.poses) == len(plan.cps)
-    # the same tick of perception, feet and bodies (the robot stands still, but be exact anyway)
+    cr, cl = (int(c) for c in plan.initial_cp[0])
+    expect = sorted([cr + 2, cr + 4, cr + 6, cl + 2, cl + 4, cl + 6])
     stamp = lambda m: (m.header.stamp.sec, m.header.stamp.nanosec)
-    feet = {stamp(m): m for m in pr.get(names.GROUND_TRUTH_FEET)}
     bodies = {stamp(m): m for m in pr.get(names.GROUND_TRUTH_BODIES)}
-    per = [m for m in pr.get(names.perception(1)) if stamp(m) in feet and stamp(m) in bodies]
-    assert per
-    msg = per[-1]
-    bp = bodies[stamp(msg)].poses[0]
-    T = np.eye(4)
-    T[:3, :3] = quat_to_matrix([bp.orientation.x, bp.orientation.y, bp.orientation.z, bp.orientation.w])
-    T[:3, 3] = [bp.position.x, bp.position.y, bp.position.z]
-    Ti = invert(T)
-    for col in (0, 1):
-        i = int(plan.initial_cp[0, col])
-        p = msg.poses[i - 1].position
-        f = feet[stamp(msg)].poses[col].position
-        foot_in_body = Ti[:3, :3] @ np.array([f.x, f.y, f.z]) + Ti[:3, 3]
-        assert np.linalg.norm(np.array([p.x, p.y, p.z]) - foot_in_body) < 2e-3
+    for s in (1, 2):
+        msgs = [m for m in pr.get(names.perception(s)) if stamp(m) in bodies]
+        assert msgs
+        msg = msgs[-1]
+        assert msg.header.frame_id == names.body_frame(s)
+        seen = walk_msgs.perception_from_msg(msg)
+        assert sorted(seen) == expect                      # the head stands still: its initial CPs held
+        bp = bodies[stamp(msg)].poses[s - 1]
+        T = np.eye(4)
+        T[:3, :3] = quat_to_matrix([bp.orientation.x, bp.orientation.y, bp.orientation.z, bp.orientation.w])
+        T[:3, 3] = [bp.position.x, bp.position.y, bp.position.z]
+        Ti = invert(T)
+        for i, p in seen.items():
+            np.testing.assert_allclose(p, Ti[:3, :3] @ plan.cps[i - 1] + Ti[:3, 3], atol=1e-6)
 
 
 def test_realtime_mode_follows_the_wall_clock(ros_env, spawn, python, tmp_path):

@@ -6,6 +6,7 @@ import pytest
 
 from fcp_common import names
 from fcp_common.kinematics import leg_fk, leg_ik, rear_to_forward
+from fcp_common.perception import held_at_start, seen_indices
 from fcp_common.robot import load_robot
 from fcp_common.scenario import load_scenario
 from fcp_common.transforms import homogeneous, invert, matrix_to_quat
@@ -218,12 +219,18 @@ def _stance_gait(plan, n):
     return [STANCE, cr, STANCE, cl]
 
 
+def _seen(robot, plan, T_b_g):
+    """Perception at t = 0: the CPs ahead of the head's initial CPs, in the body frame (assumption 5)."""
+    idx = seen_indices(held_at_start(plan.initial_cp[0]), len(plan.cps), robot.perception.cps_per_leg)
+    return {i: T_b_g[:3, :3] @ plan.cps[i - 1] + T_b_g[:3, 3] for i in idx}
+
+
 def _inputs(robot, plan, poses, q, s, t, neighbours):
     T_b_g = invert(poses[s - 1])
     return SegmentInputs(
         t=t, q=q[s].copy(), foot_force=np.array([100.0, 100.0]),
         imu_orientation=matrix_to_quat(poses[0][:3, :3]) if s == 1 else None,
-        perception=(plan.cps @ T_b_g[:3, :3].T + T_b_g[:3, 3]) if s <= 2 else None,
+        perception=_seen(robot, plan, T_b_g) if s <= 2 else None,
         neighbours=neighbours)
 
 

@@ -8,7 +8,7 @@ from std_msgs.msg import Header, Int32MultiArray
 from fcp_common import names
 from fcp_common.ros import walk_msgs
 from fcp_common.ros.walk_msgs import MessageError
-from fcp_common.transforms import homogeneous, rot_x, rot_z
+from fcp_common.transforms import homogeneous, rot_x, rot_z  # noqa: F401
 
 DT_NS = round(names.CONTROL_DT * 1e9)
 
@@ -65,8 +65,17 @@ def test_contacts_imu_perception():
     imu = walk_msgs.imu_msg([0.0, 0.0, 0.6, 0.8], [0.1, 0.2, 0.3], [0.0, 0.0, 9.81], 0)
     assert imu.header.frame_id == names.IMU_FRAME and imu.linear_acceleration.z == 9.81
     assert walk_msgs.imu_orientation_from_msg(imu).tolist() == [0.0, 0.0, 0.6, 0.8]
-    cps = np.array([homogeneous(np.eye(3), [0.3 * i, 0.32, -0.2]) for i in range(3)])
-    per = walk_msgs.perception_msg(1, cps, 0)
-    assert per.header.frame_id == "seg1_body"
-    np.testing.assert_array_equal(walk_msgs.perception_from_msg(per), cps[:, :3, 3])
-    assert walk_msgs.perception_from_msg(walk_msgs.perception_msg(2, None, 0)) is None
+    pos = np.array([[0.3 * i + 0.1, 0.32, -0.2 - 1e-3 * i] for i in range(3)])
+    per = walk_msgs.perception_msg(1, [7, 9, 8], pos, 0)
+    assert per.header.frame_id == "seg1_body" and per.width == 3 and per.height == 1
+    assert [f.name for f in per.fields] == ["x", "y", "z", "index"] and per.point_step == 28
+    got = walk_msgs.perception_from_msg(per)
+    assert sorted(got) == [7, 8, 9]
+    np.testing.assert_array_equal(got[9], pos[1])                      # float64 end to end
+    # the bytes are what a PointCloud2 reader expects: little-endian x, y, z doubles then an int32
+    import struct
+    assert struct.unpack_from("<dddi", bytes(per.data), 28) == (pos[1][0], pos[1][1], pos[1][2], 9)
+    assert walk_msgs.perception_from_msg(walk_msgs.perception_msg(2, [], None, 0)) == {}
+    per.fields = per.fields[:3]
+    with pytest.raises(MessageError, match="fields"):
+        walk_msgs.perception_from_msg(per)

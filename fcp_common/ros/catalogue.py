@@ -10,7 +10,7 @@ from typing import Dict, List
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Empty, Float64MultiArray, Int32MultiArray, String
 
 from .. import names
@@ -42,7 +42,8 @@ def plan_topics() -> List[Topic]:
             Topic(names.PLAN_INITIAL_U, Float64MultiArray, LATCHED_QOS, P),
             Topic(names.PLAN_TERRAIN, String, LATCHED_QOS, P),
             Topic(names.PLAN_INITIAL_BODIES, PoseArray, LATCHED_QOS, P),
-            Topic(names.PLAN_INITIAL_JOINTS, JointState, LATCHED_QOS, P)]
+            Topic(names.PLAN_INITIAL_JOINTS, JointState, LATCHED_QOS, P),
+            Topic(names.PLAN_INITIAL_CPS, Int32MultiArray, LATCHED_QOS, P)]
 
 
 def bridge_topics(S: int) -> List[Topic]:
@@ -53,7 +54,8 @@ def bridge_topics(S: int) -> List[Topic]:
          Topic(names.GROUND_TRUTH_FEET, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_CONTACTS, PoseArray, LATCHED_QOS, B),
          Topic(names.imu(1), Imu, SENSOR_QOS, B),
-         Topic(names.perception(1), PoseArray, SENSOR_QOS, B), Topic(names.perception(2), PoseArray, SENSOR_QOS, B)]
+         Topic(names.perception(1), PointCloud2, SENSOR_QOS, B),
+         Topic(names.perception(2), PointCloud2, SENSOR_QOS, B)]
     for s in range(1, S + 1):
         t += [Topic(names.joint_states(s), JointState, SENSOR_QOS, B),
               Topic(names.foot_contacts(s), JointState, SENSOR_QOS, B)]

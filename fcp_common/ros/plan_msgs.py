@@ -11,7 +11,7 @@ import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension, String
 
 from .. import names
 from ..terrain import Terrain, terrain_from_dict, terrain_to_dict
@@ -95,6 +95,24 @@ def initial_bodies_from_msg(msg: PoseArray) -> Tuple[np.ndarray, np.ndarray]:
     quat = np.array([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
                      for p in msg.poses]).reshape(-1, 4)
     return pos, quat
+
+
+def initial_cps_msg(initial_cp) -> Int32MultiArray:
+    """/plan/initial_cps: data = [right_1, left_1, right_2, left_2, ...], the CP index under each foot at t = 0."""
+    cp = np.asarray(initial_cp, dtype=int).reshape(-1, 2)
+    msg = Int32MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=INITIAL_U_LABEL, size=len(cp), stride=2),
+                      MultiArrayDimension(label="side", size=2, stride=1)]
+    msg.data = [int(v) for v in cp.reshape(-1)]
+    return msg
+
+
+def initial_cps_from_msg(msg: Int32MultiArray) -> np.ndarray:
+    """(S, 2) [right, left] CP index of each segment's feet at t = 0."""
+    from ..errors import ConfigError
+    if len(msg.data) % 2:
+        raise ConfigError(f"{names.PLAN_INITIAL_CPS}: {len(msg.data)} values, expected 2 per segment")
+    return np.array(msg.data, dtype=int).reshape(-1, 2)
 
 
 def initial_joints_msg(joint_positions: Dict[str, float]) -> JointState:

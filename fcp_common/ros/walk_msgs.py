@@ -3,11 +3,11 @@ functions, tested), used by the bridge and the segment nodes alike.
 
 Lockstep stamps: tick k is stamped k * control_dt of sim time (integer nanoseconds); tick_of inverts it.
 """
-from typing import Collection, Dict, Optional, Sequence, Tuple
+from typing import Collection, Dict, Sequence, Tuple
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
 from .. import names
@@ -120,20 +120,43 @@ def imu_orientation_from_msg(msg: Imu) -> np.ndarray:
     return np.array([o.x, o.y, o.z, o.w])
 
 
-# --- /seg1|2/perception ---------------------------------------------------------------------------------------
-def perception_msg(s: int, cp_poses: Optional[np.ndarray], t_ns: int) -> PoseArray:
-    """poses[i-1] = ^{B_s}T_{C_i} of every CP perceived (empty without a plan)."""
-    msg = set_header(PoseArray(), t_ns, names.body_frame(s))
-    if cp_poses is not None and len(cp_poses):
-        msg.poses = [pose_msg(T) for T in cp_poses]
+# --- /seg1|2/perception -------------------------------------------------------------------------------------
+_CLOUD_FIELDS = (("x", 0, PointField.FLOAT64), ("y", 8, PointField.FLOAT64), ("z", 16, PointField.FLOAT64),
+                 ("index", 24, PointField.INT32))
+_CLOUD_DTYPE = np.dtype({"names": ["x", "y", "z", "index"], "formats": ["<f8", "<f8", "<f8", "<i4"],
+                         "offsets": [0, 8, 16, 24], "itemsize": 28})
+
+
+def perception_msg(s: int, indices, positions, t_ns: int) -> PointCloud2:
+    """sensor_msgs/PointCloud2 in segN_body: one point per seen CP, fields x, y, z (float64, [m]) and index (int32,
+    the plan's CP index i of C_i). Empty when nothing is seen."""
+    pts = np.zeros(len(indices), dtype=_CLOUD_DTYPE)
+    if len(indices):
+        p = np.asarray(positions, dtype=float).reshape(-1, 3)
+        pts["x"], pts["y"], pts["z"] = p[:, 0], p[:, 1], p[:, 2]
+        pts["index"] = np.asarray(indices, dtype=np.int32)
+    msg = set_header(PointCloud2(), t_ns, names.body_frame(s))
+    msg.height, msg.width = 1, len(pts)
+    msg.fields = [PointField(name=n, offset=o, datatype=d, count=1) for n, o, d in _CLOUD_FIELDS]
+    msg.is_bigendian = False
+    msg.point_step = _CLOUD_DTYPE.itemsize
+    msg.row_step = msg.point_step * msg.width
+    msg.data = pts.tobytes()
+    msg.is_dense = True
     return msg
 
 
-def perception_from_msg(msg: PoseArray) -> Optional[np.ndarray]:
-    """(N, 3) CP positions in Sigma_{B_s}, row i-1 = C_i; None when nothing is perceived."""
-    if not msg.poses:
-        return None
-    return np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses])
+def perception_from_msg(msg: PointCloud2) -> Dict[int, np.ndarray]:
+    """{CP index i: (3,) position of C_i in Sigma_{B_s}} of a /segN/perception message; MessageError for another
+    layout."""
+    got = [(f.name, f.offset, f.datatype) for f in msg.fields]
+    if got != list(_CLOUD_FIELDS) or msg.point_step != _CLOUD_DTYPE.itemsize or msg.is_bigendian:
+        raise MessageError(f"expected little-endian points (x, y, z float64, index int32), got fields {got}")
+    n = msg.width * msg.height
+    if len(msg.data) != n * msg.point_step:
+        raise MessageError(f"{len(msg.data)} bytes for {n} points of {msg.point_step} bytes")
+    pts = np.frombuffer(bytes(msg.data), dtype=_CLOUD_DTYPE, count=n)
+    return {int(i): np.array([x, y, z]) for x, y, z, i in zip(pts["x"], pts["y"], pts["z"], pts["index"])}
 
 
 # --- /ground_truth/bodies, /ground_truth/feet -----------------------------------------------------------------
