@@ -36,7 +36,10 @@ leg:
   femur: 0.28
   tibia: 0.32
   link_masses: [0.6, 1.2, 0.7]   # coxa, femur, tibia (+ foot) [kg]; 2.5 kg a leg
-  foot_radius: 0.015    # the foot is a small sphere: the "foot point" is its centre
+  foot_radius: 0.003    # the foot is a small sphere: the "foot point" is its centre. Small, like the paper's rod
+                        # foot: the sphere is rigid on the tibia, so holding its centre while the tibia turns
+                        # (~0.4 rad a stance) makes it spin on the ground, i.e. slide by r * angle (6 mm at
+                        # r = 15 mm, 1.2 mm at 3 mm; README "Stance slip")
   # joint limits [rad]: coxa yaw, femur pitch (+ lifts the leg), tibia pitch (knee, <= 0 keeps it above)
   limits: [[-1.3, 1.3], [-1.2, 1.5], [-2.9, -0.05]]
   knee: up              # IK branch: the knee above the line hip -> foot

@@ -196,7 +196,7 @@ class SegmentController:
         their perception of the CPs ahead of the head's legs (assumption 5)."""
         for side in SIDES:
             leg = self.legs[side]
-            if leg.mode == STANCE and leg.cp == j and self._loaded(side, inp):
+            if leg.mode == STANCE and leg.cp == j:
                 return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
             msg = inp.neighbours.get(n)
@@ -262,11 +262,6 @@ class SegmentController:
                 # the tail: a virtual rear foot one pitch behind would now reach this CP
                 ev.rear_on_my_cp = in_reachable_area(r, side, foot + np.array([r.segment_pitch, 0.0, 0.0]))
         return ev
-
-    def _loaded(self, side: str, inp: SegmentInputs) -> bool:
-        """The foot carries load (its contact force above the touch-down threshold): only then does its forward
-        kinematics measure the CP it stands on."""
-        return float(inp.foot_force[SIDES.index(side)]) > self.robot.gait.touch_force
 
     def _neighbour_stands_on(self, n: int, side: str, j: int, inp: SegmentInputs) -> bool:
         """Neighbour n's leg on `side` is in stance on C_j (its gait message of the previous tick)."""

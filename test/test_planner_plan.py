@@ -50,7 +50,7 @@ def test_cp_heights_are_on_the_terrain_plus_the_foot_radius(plans, name):
     h = terrain.height(plan.cps[:, 0], plan.cps[:, 1])
     assert np.allclose(plan.cps[:, 2], h + ROBOT.leg.foot_radius, atol=1e-12)
     if terrain.kind == "flat":
-        assert np.allclose(plan.cps[:, 2], 0.015)
+        assert np.allclose(plan.cps[:, 2], ROBOT.leg.foot_radius)
 
 
 def test_flat_stations_are_half_a_pitch_apart(plans):
