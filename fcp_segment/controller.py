@@ -401,6 +401,31 @@ class SegmentController:
             _, bt, gt = st.angles
             return bt, gt
         u1 = u_of(self.u0_head, self.du, inp.t)
-        R_c_g = self.cp_frames_inv[st.cp - 1][:3, :3]                     # ^{C_i}_G R
-        w = st.R_b_c @ (R_c_g @ self.traj.tangent(u1))                    # ^{B_2} e_{B_1* x}
+        j, R_b_c = self._perceived_frame(inp)
+        if R_b_c is None:
+            j, R_b_c = st.cp, st.R_b_c
+        R_c_g = self.cp_frames_inv[j - 1][:3, :3]                         # ^{C_j}_G R
+        w = R_b_c @ (R_c_g @ self.traj.tangent(u1))                       # ^{B_2} e_{B_1* x}
         return solve_intersegment_head(w)                                  # eq. 30-31
+
+    def _perceived_frame(self, inp: SegmentInputs):
+        """(j, ^{B_s}_{C_j}R) of the first CP frame whose three CPs C_j, C_{j+1}, C_{j+2} (eq. 8-10) are all seen by
+        the perception (assumption 5), or (None, None).
+
+        Segment 2 brings the head's desired direction into Sigma_{B_2} (eq. 30-31) through such a frame, not
+        through its own stance frame: C_{i+1}, C_{i+2} of that frame are the head's feet, which segment 2 sees
+        through its own intersegment joint (Sec. 3.1). When the head's feet are not loaded (they do not stand
+        still, assumption 1 fails) the frame turns with the joint, and so does the command: measured
+        d beta_2* / d beta_2 = 1.2 with segment 2's and the head's feet in the air (/work/notes/honest_walk.md),
+        a runaway of the joint. The perceived CPs are measured from B_2 itself, independent of the joint."""
+        if not inp.perception:
+            return None, None
+        seen = inp.perception
+        for j in sorted(seen):
+            if j + 1 in seen and j + 2 in seen and 1 <= j <= len(self.cp_frames):
+                try:
+                    T = cp_frame(seen[j], seen[j + 1], seen[j + 2], index=j)
+                except CollinearCPError:
+                    continue
+                return j, T[:3, :3]
+        return None, None
