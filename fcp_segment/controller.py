@@ -1,9 +1,9 @@
 """SegmentController: the whole per-segment control law (Sec. 2.2 and 3), one object per segment.
 
-`step(inputs) -> outputs` uses exactly what docs/DESIGN.md section 2 allows: the segment's own joint angles and foot
-contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_i}, f(u), u(s, 0), delta_u), the
-perception stand-in for segments 1 and 2, and the previous tick's messages of the neighbours s-2 .. s+1
-(their feet and forward body in their own frames, and their gait states).
+`step(inputs) -> outputs` uses exactly what docs/DESIGN.md section 2 allows: the segment's own joint angles and
+foot contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_i}, f(u), u(s, 0), delta_u), for
+segments 1 and 2 the perception of the CPs ahead of the head's legs (assumption 5), and the previous tick's
+messages of the neighbours s-2 .. s+1 (their feet and forward body in their own frames, and their gait states).
 """
 from dataclasses import dataclass, field
 from typing import Dict, List, NamedTuple, Optional, Tuple
@@ -61,7 +61,7 @@ class SegmentInputs:
     q: np.ndarray                              # own joint positions, names.segment_joint_names order
     foot_force: np.ndarray                     # (2,) normal contact force [N], [right, left]
     imu_orientation: Optional[np.ndarray] = None    # head only: ^G_{B_1} quaternion (x, y, z, w)
-    perception: Optional[np.ndarray] = None         # segments 1, 2: (N, 3) C_i in Sigma_{B_s}, row i-1
+    perception: Optional[Dict[int, np.ndarray]] = None   # segments 1, 2: {i: (3,) C_i in Sigma_{B_s}} seen ahead
     neighbours: Dict[int, NeighbourMsg] = field(default_factory=dict)
 
 
@@ -191,13 +191,9 @@ class SegmentController:
         return T
 
     def _cp_position(self, j, feet, T_nb, inp: SegmentInputs):
-        """^{B_s}P_{C_j} (3,) or None. Segments 1 and 2 see every CP with their perception (assumption 5);
-        the others take it from their own stance foot on C_j, else from the stance foot of a neighbour
-        standing on C_j, through the chain of transforms (Sec. 3.1)."""
-        if inp.perception is not None:
-            if 1 <= j <= len(inp.perception):
-                return np.asarray(inp.perception[j - 1], dtype=float)
-            return None
+        """^{B_s}P_{C_j} (3,) or None: from the segment's own stance foot on C_j, else from the stance foot of a
+        neighbour standing on C_j through the chain of transforms (Sec. 3.1), else, for segments 1 and 2, from
+        their perception of the CPs ahead of the head's legs (assumption 5)."""
         for side in SIDES:
             leg = self.legs[side]
             if leg.mode == STANCE and leg.cp == j:
@@ -210,6 +206,8 @@ class SegmentController:
                 mc, cc = GAIT_COL[side]
                 if int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j:
                     return apply(T_nb[n], msg.frames[FRAME_ROW[side]][:3, 3])
+        if inp.perception is not None and j in inp.perception:
+            return np.asarray(inp.perception[j], dtype=float)
         return None
 
     # -- the control law: one tick, as a pipeline -----------------------------------------------------------
@@ -403,6 +401,31 @@ class SegmentController:
             _, bt, gt = st.angles
             return bt, gt
         u1 = u_of(self.u0_head, self.du, inp.t)
-        R_c_g = self.cp_frames_inv[st.cp - 1][:3, :3]                     # ^{C_i}_G R
-        w = st.R_b_c @ (R_c_g @ self.traj.tangent(u1))                    # ^{B_2} e_{B_1* x}
+        j, R_b_c = self._perceived_frame(inp)
+        if R_b_c is None:
+            j, R_b_c = st.cp, st.R_b_c
+        R_c_g = self.cp_frames_inv[j - 1][:3, :3]                         # ^{C_j}_G R
+        w = R_b_c @ (R_c_g @ self.traj.tangent(u1))                       # ^{B_2} e_{B_1* x}
         return solve_intersegment_head(w)                                  # eq. 30-31
+
+    def _perceived_frame(self, inp: SegmentInputs):
+        """(j, ^{B_s}_{C_j}R) of the first CP frame whose three CPs C_j, C_{j+1}, C_{j+2} (eq. 8-10) are all seen by
+        the perception (assumption 5), or (None, None).
+
+        Segment 2 brings the head's desired direction into Sigma_{B_2} (eq. 30-31) through such a frame, not
+        through its own stance frame: C_{i+1}, C_{i+2} of that frame are the head's feet, which segment 2 sees
+        through its own intersegment joint (Sec. 3.1). When the head's feet are not loaded (they do not stand
+        still, assumption 1 fails) the frame turns with the joint, and so does the command: measured
+        d beta_2* / d beta_2 = 1.2 with segment 2's and the head's feet in the air (/work/notes/honest_walk.md),
+        a runaway of the joint. The perceived CPs are measured from B_2 itself, independent of the joint."""
+        if not inp.perception:
+            return None, None
+        seen = inp.perception
+        for j in sorted(seen):
+            if j + 1 in seen and j + 2 in seen and 1 <= j <= len(self.cp_frames):
+                try:
+                    T = cp_frame(seen[j], seen[j + 1], seen[j + 2], index=j)
+                except CollinearCPError:
+                    continue
+                return j, T[:3, :3]
+        return None, None

@@ -685,12 +685,6 @@ class World:
             ae[s - 2] = np.arccos(np.clip((np.trace(Rrel) - 1.0) / 2.0, -1.0, 1.0))
         return pe, ae
 
-    def perceive(self, s: int, cp_poses: np.ndarray) -> np.ndarray:
-        """Perception stand-in (assumption 5): the CP poses (N, 4, 4) of world expressed in Sigma_{B_s},
-        ^{B_s}T_{C_i} = (^W T_{B_s})^-1 ^W T_{C_i}; (N, 4, 4)."""
-        Tinv = invert(self.body_pose(s))
-        return np.einsum("ij,njk->nik", Tinv, np.asarray(cp_poses, dtype=float))
-
     def ray_test(self, starts, ends):
         """Terrain probe for tests: [(hit fraction, hit point (3,), hit normal (3,))] of rays starts -> ends."""
         out = []

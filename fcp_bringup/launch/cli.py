@@ -173,7 +173,8 @@ def _run(args, plan, env, domain) -> int:
             "wall_time_s": float(wall), "real_time_factor": (float(sim_time) / wall) if wall else None,
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
-            "ros_domain_id": domain, "discovery": args.discovery, "exit_codes": codes,
+            "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
+            "exit_codes": codes,
             "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop
     ru = resource.getrusage(resource.RUSAGE_SELF)

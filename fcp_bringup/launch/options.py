@@ -39,6 +39,9 @@ def _parser():
     p.add_argument("--no-video", action="store_true", help="no walk.gif")
     p.add_argument("--model", choices=MODELS, default="per_segment",
                    help="physics model of the bridge (single: S <= 16)")
+    p.add_argument("--perception-noise", type=float, default=0.0, metavar="SIGMA_M",
+                   help="Gaussian noise [m] on each coordinate of the CPs that segments 1 and 2 perceive "
+                        "(assumption 5; seeded, the run stays deterministic; 0 .. 0.1, default 0)")
     p.add_argument("--discovery", choices=DISCOVERY, default="server",
                    help="how the processes find each other: a Fast DDS discovery server of this run on 127.0.0.1 "
                         "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
@@ -68,6 +71,8 @@ def parse_args(argv: Optional[List[str]] = None):
                          "per_segment")
     if not args.scenario.strip():
         raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
+    if not (0.0 <= args.perception_noise <= 0.1):
+        raise UsageError(f"--perception-noise {args.perception_noise:g} is out of range: allowed 0 .. 0.1 m")
     import socket
     try:
         socket.inet_aton(args.discovery_address)
