@@ -37,7 +37,6 @@ from fcp_common.robot import Robot, side_sign
 from fcp_common.terrain import Terrain, stairs_profile
 from fcp_common.transforms import (
     homogeneous,
-    invert,
     matrix_to_quat,
     pose_to_matrix,
     quat_to_matrix,
