@@ -12,10 +12,12 @@ import subprocess
 import sys
 import time
 
+# the floors and the goals of the accuracy issue (stairs: twice these)
 FLOORS = {"position_error_mean_frac": 0.05, "position_error_max_frac": 0.15, "orientation_error_mean_deg": 5.0,
           "head_tilt_max_deg": 3.0, "cp_landing_error_mean_m": 0.02}
 GOALS = {"position_error_mean_frac": 0.03, "position_error_max_frac": 0.10, "orientation_error_mean_deg": 3.0,
-         "head_tilt_max_deg": 2.0, "cp_landing_error_mean_m": 0.01}
+         "head_tilt_max_deg": 2.0, "cp_landing_error_mean_m": 0.01, "cp_landing_error_max_m": 0.025,
+         "stance_slip_max_m": 0.005}
 DEFAULT_RUNS = ("flat_curve:active", "stairs:active", "stairs:passive")
 
 
@@ -32,7 +34,9 @@ def summarise(m: dict) -> dict:
             "position_error_max_frac": max(e["position_error_max_m"] for e in seg) / L,
             "orientation_error_mean_deg": max(e["orientation_error_mean_deg"] for e in seg),
             "head_tilt_max_deg": m["per_segment"]["1"]["tilt_max_deg"],
-            "cp_landing_error_mean_m": m["feet"]["cp_landing_error_mean_m"]})
+            "cp_landing_error_mean_m": m["feet"]["cp_landing_error_mean_m"],
+            "cp_landing_error_max_m": m["feet"]["cp_landing_error_max_m"],
+            "stance_slip_max_m": m["feet"]["stance_slip_max_m"]})
     factor = 2.0 if m["scenario"] == "stairs" else 1.0
     out["within_floors"] = bool(m["completed"] and m["falls"] == 0 and seg and all(
         out[k] <= v * factor for k, v in FLOORS.items()))
@@ -46,6 +50,7 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", type=int, default=10)
     ap.add_argument("--runs", nargs="*", default=list(DEFAULT_RUNS), help="SCENARIO:active|passive ...")
     ap.add_argument("--from-existing", action="store_true", help="only collect the metrics.json already in --out")
+    ap.add_argument("--video", action="store_true", help="also render each run's walk.gif")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
@@ -56,7 +61,7 @@ def main(argv=None) -> int:
         if not a.from_existing:
             t0 = time.monotonic()
             p = subprocess.run([walk, "--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode,
-                                "--out", d, "--no-video"])
+                                "--out", d] + ([] if a.video else ["--no-video"]))
             print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
         path = os.path.join(d, "metrics.json")
         if not os.path.isfile(path):

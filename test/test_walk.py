@@ -50,7 +50,41 @@ def test_straight_walk_completes_within_the_bounds(ros_env, tmp_path, segments):
     assert m["segments"] == segments and m["mode"] == "lockstep" and m["intersegment"] == "active"
     for f in ("walk.mcap", "metadata.yaml", "errors.png", "path.png"):
         assert (out / f).is_file(), f
+    check_perception(out)
     print(json.dumps({k: m[k] for k in ("per_segment", "feet", "real_time_factor")}, indent=1))
+
+
+def check_perception(out) -> None:
+    """Assumption 5 in a recorded walk: every /seg1|2/perception message carries 2 .. 6 CPs, each labelled with its
+    CP index, none behind the CP that the head's leg on its side holds or last held (from /seg1/gait; C_i with odd
+    i on the left), and nothing is a pose of the robot."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Int32MultiArray
+
+    from fcp_bringup.recording.bag import BagReader
+    from fcp_common.ros import plan_msgs, walk_msgs
+    reader = BagReader(str(out))
+    first = next(reader.messages([names.PLAN_INITIAL_CPS]))
+    r0, l0 = plan_msgs.initial_cps_from_msg(deserialize_message(first.data, Int32MultiArray))[0]
+    held = {"R": int(r0), "L": int(l0)}
+    side_of = {int(r0) % 2: "R", int(l0) % 2: "L"}
+    dt_ns = round(names.CONTROL_DT * 1e9)
+    seen = 0
+    for m in reader.messages([names.gait(1), names.perception(1), names.perception(2)]):
+        if m.topic == names.gait(1):
+            _, g = walk_msgs.gait_from_msg(deserialize_message(m.data, Int32MultiArray))
+            for col, side in enumerate(names.LEGS):
+                if g[2 * col] == names.STANCE:
+                    held[side] = int(g[2 * col + 1])
+            continue
+        msg = deserialize_message(m.data, PointCloud2)
+        cps = walk_msgs.perception_from_msg(msg)
+        assert 2 <= len(cps) <= 6, (m.topic, walk_msgs.tick_of(msg.header, dt_ns), sorted(cps))
+        for j in cps:
+            assert j >= held[side_of[j % 2]], (m.topic, j, held)          # nothing behind the head's legs
+        seen += 1
+    assert seen > 100
 
 
 def _allowed_subscriptions(s: int, S: int) -> set:

@@ -1,8 +1,8 @@
 """The topic catalogue: every topic of a walk with its message type and QoS, in one table.
 
-Names come from fcp_common.names (the contract); this module adds what crosses the wire with them. The nodes
-create their publishers and subscriptions from it, the launcher announces it, the recorder and the metrics
-read it.
+Names come from fcp_common.names (the contract); this module adds what crosses the wire with them. The planner
+and the bridge's plan subscriptions are made from it, the launcher announces it, the recorder and the metrics
+read it; test_catalogue.py checks that the bridge and the segment nodes offer exactly these types and QoS.
 """
 from dataclasses import dataclass
 from typing import Dict, List
