@@ -18,6 +18,7 @@ PLAN_TERRAIN = "/plan/terrain"                    # String (latched): JSON of th
 PLAN_INITIAL_BODIES = "/plan/initial_bodies"      # PoseArray (latched): poses[s-1] = ^W T_{B_s} at t = 0
 PLAN_INITIAL_JOINTS = "/plan/initial_joints"      # JointState (latched): every joint's angle at t = 0 [rad]
 PLAN_INITIAL_CPS = "/plan/initial_cps"            # Int32MultiArray (latched): [R_1, L_1, R_2, ...] CPs at t = 0
+PLAN_SCHEDULE = "/plan/schedule"                  # Float64MultiArray (latched): [delta_u, u_end] of eq. 16
 PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
 GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
 GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left

@@ -16,6 +16,7 @@ stays up (latched data lives with its publisher) until SIGINT/SIGTERM:
   /plan/initial_bodies  geometry_msgs/PoseArray, frame `world`: poses[s-1] = ^W T_{B_s} at t = 0
   /plan/initial_joints  sensor_msgs/JointState: every joint's angle at t = 0 (the bridge's initial configuration)
   /plan/initial_cps     std_msgs/Int32MultiArray: [right_1, left_1, right_2, ...] the CP under each foot at t = 0
+  /plan/schedule        std_msgs/Float64MultiArray: [delta_u, u_end] (eq. 16; where f ends), labelled in the layout
 
 Stamps are 0 (the plan does not depend on time). A bad scenario file or a plan that breaks an assumption of the
 paper is reported on the ROS logger with the file, the CP indices and the assumption, and the node exits with
@@ -60,7 +61,8 @@ def plan_messages(plan: Plan) -> dict:
             names.PLAN_TERRAIN: plan_msgs.terrain_msg(plan.scenario.terrain),
             names.PLAN_INITIAL_BODIES: plan_msgs.initial_bodies_msg(plan.initial_body_poses()),
             names.PLAN_INITIAL_JOINTS: plan_msgs.initial_joints_msg(plan.initial_joint_positions()),
-            names.PLAN_INITIAL_CPS: plan_msgs.initial_cps_msg(plan.initial_cp)}
+            names.PLAN_INITIAL_CPS: plan_msgs.initial_cps_msg(plan.initial_cp),
+            names.PLAN_SCHEDULE: plan_msgs.schedule_msg(plan.scenario.du, plan.scenario.u_end)}
 
 
 def load_plan(scenario: str, segments: int, robot_file: str = "") -> Plan:

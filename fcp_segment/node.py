@@ -14,7 +14,6 @@ from typing import Dict, Optional
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
-from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Int32MultiArray
@@ -22,7 +21,7 @@ from std_msgs.msg import Int32MultiArray
 from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
-from fcp_common.ros import node_main, params, plan_msgs, walk_msgs
+from fcp_common.ros import catalogue, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
 from fcp_common.trajectory import Trajectory
@@ -34,10 +33,13 @@ EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 PARAMS = (
     Param("segment_index", int, 1, "this segment s (1 = head, num_segments = tail)", (1, names.MAX_SEGMENTS)),
     Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
-    Param("u0", list, [], "u(n, 0) of every segment n = 1..S (eq. 16; plan data from the planner)", (-1e4, 1e4)),
-    Param("u_end", float, 0.0, "u at the end of f (the scenario's u_end); 0 = its sampled length", (0.0, 1e4)),
-    Param("du", float, 0.03, "delta_u of eq. 16 [m of u per s of sim time]", (0.0, 0.2)),
-    Param("initial_cp", tuple, [0, 0], "1-based CP indices under the [right, left] foot at t = 0", (1, 100000)),
+    Param("u0", list, [], "u(n, 0) of every segment n = 1..S (eq. 16); [] = from the planner's /plan/initial_u",
+          (-1e4, 1e4)),
+    Param("u_end", float, 0.0, "u at the end of f; 0 = from the planner's /plan/schedule", (0.0, 1e4)),
+    Param("du", float, 0.0, "delta_u of eq. 16 [m of u per s of sim time]; 0 = from the planner's /plan/schedule",
+          (0.0, 0.2)),
+    Param("initial_cp", tuple, [0, 0], "1-based CP indices under the [right, left] foot at t = 0; [0, 0] = from "
+          "the planner's /plan/initial_cps", (0, 100000)),
     Param("intersegment", str, "active", "intersegment joints 'active' (the paper) or 'passive' (motors off at "
           "the bridge; the targets are still published)", choices=("active", "passive")),
     Param("control_dt", float, names.CONTROL_DT, "control tick [s] (the bridge's)", (1e-3, 0.2)),
@@ -79,19 +81,20 @@ class SegmentNode(Node):
         if not (1 <= self.s <= self.S):
             raise ConfigError(f"parameter segment_index = {self.s} is out of range: allowed 1 .. {self.S} "
                               f"(num_segments)")
-        if len(pv["u0"]) != self.S:
+        if pv["u0"] and len(pv["u0"]) != self.S:
             raise ConfigError(f"parameter u0 has {len(pv['u0'])} values: it needs num_segments = {self.S} "
-                              f"(u(n, 0) of every segment)")
-        if len(pv["initial_cp"]) != 2 or min(pv["initial_cp"]) < 1:
-            raise ConfigError(f"parameter initial_cp = {pv['initial_cp']}: needs [right, left] CP indices >= 1")
+                              f"(u(n, 0) of every segment), or none (from the planner)")
+        if len(pv["initial_cp"]) != 2 or (min(pv["initial_cp"]) < 1 and pv["initial_cp"] != [0, 0]):
+            raise ConfigError(f"parameter initial_cp = {pv['initial_cp']}: needs [right, left] CP indices >= 1, or "
+                              "[0, 0] (from the planner)")
         self.pv = pv
         self.robot = load_robot(pv["robot_file"] or None, segments=self.S)
         self.dt_ns = int(round(pv["control_dt"] * 1e9))
         self.lockstep = pv["lockstep"]
         self.neighbours = [n for n in (self.s - 2, self.s - 1, self.s + 1) if 1 <= n <= self.S]
         self.ctrl: Optional[SegmentController] = None
-        self._plan_cps: Optional[PoseArray] = None
-        self._plan_traj: Optional[Path] = None
+        self._plan: Dict[str, object] = {}       # the latched /plan/* messages received
+        self._plan_needed = self._plan_topics(pv)
         # buffers, by tick
         self._joints: Dict[int, JointState] = {}
         self._contacts: Dict[int, JointState] = {}
@@ -107,17 +110,30 @@ class SegmentNode(Node):
         self.ticks_done = 0
         self._make_topics()
         self.get_logger().info(
-            f"segment {self.s}/{self.S}: u(s,0) = {pv['u0'][self.s - 1]:.3f} m, du = {pv['du']} m/s, initial CPs "
-            f"R C_{pv['initial_cp'][0]} L C_{pv['initial_cp'][1]}, intersegment {pv['intersegment']}, "
-            f"{'lockstep' if self.lockstep else 'real time'}, neighbours {self.neighbours}")
+            f"segment {self.s}/{self.S}: intersegment {pv['intersegment']}, "
+            f"{'lockstep' if self.lockstep else 'real time'}, neighbours {self.neighbours}; waiting for "
+            f"{', '.join(self._plan_needed)}")
+
+    @staticmethod
+    def _plan_topics(pv) -> list:
+        """The latched plan topics this segment needs: the CPs and f always; u(s, 0), the schedule and the
+        initial CPs unless given as parameters."""
+        need = [names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY]
+        if not pv["u0"]:
+            need.append(names.PLAN_INITIAL_U)
+        if not (pv["du"] and pv["u_end"]):
+            need.append(names.PLAN_SCHEDULE)
+        if pv["initial_cp"] == [0, 0]:
+            need.append(names.PLAN_INITIAL_CPS)
+        return need
 
     # -- topics ----------------------------------------------------------------------------------------------
     def _make_topics(self):
         s = self.s
         sub = self.create_subscription
         self.subs = [
-            sub(PoseArray, names.PLAN_CONTACT_POINTS, self._on_plan_cps, LATCHED_QOS),
-            sub(Path, names.PLAN_TRAJECTORY, self._on_plan_traj, LATCHED_QOS),
+            *[sub(catalogue.topic(t).type, t, lambda m, t=t: self._on_plan(t, m), LATCHED_QOS)
+              for t in self._plan_needed],
             sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m), SENSOR_QOS),
         ]
         if s == 1:
@@ -175,28 +191,38 @@ class SegmentNode(Node):
             return
         self._gait[n][tick] = gait
 
-    def _on_plan_cps(self, msg: PoseArray) -> None:
-        self._plan_cps = msg
-        self._build_controller()
-
-    def _on_plan_traj(self, msg: Path) -> None:
-        self._plan_traj = msg
+    def _on_plan(self, topic: str, msg) -> None:
+        self._plan.setdefault(topic, msg)
         self._build_controller()
 
     def _build_controller(self) -> None:
-        if self.ctrl is not None or self._plan_cps is None or self._plan_traj is None:
+        """The SegmentController, once every plan topic it needs is in (ConfigError for a plan that does not fit
+        num_segments)."""
+        if self.ctrl is not None or any(t not in self._plan for t in self._plan_needed):
             return
-        frames = plan_msgs.contact_points_from_msg(self._plan_cps)
-        pos, tan = plan_msgs.trajectory_from_msg(self._plan_traj)
-        # u is the horizontal arc length of f, sampled uniformly from 0 to u_end
-        u_end = self.pv["u_end"] or float(np.sum(np.linalg.norm(np.diff(pos[:, :2], axis=0), axis=1)))
+        pv, m = self.pv, self._plan
+        frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
+        pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
+        u0 = pv["u0"] or [float(u) for u in plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U])]
+        du, u_end = pv["du"], pv["u_end"]
+        if names.PLAN_SCHEDULE in m:
+            plan_du, plan_u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
+            du, u_end = du or plan_du, u_end or plan_u_end
+        initial_cp = pv["initial_cp"]
+        if initial_cp == [0, 0]:
+            cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])
+            if len(cps) != self.S:
+                raise ConfigError(f"{names.PLAN_INITIAL_CPS} has {len(cps)} segments but num_segments = {self.S}")
+            initial_cp = [int(c) for c in cps[self.s - 1]]
+        if len(u0) != self.S:
+            raise ConfigError(f"{names.PLAN_INITIAL_U} has {len(u0)} values but num_segments = {self.S}")
         traj = Trajectory(u_end, pos, tan)
-        pv = self.pv
-        self.ctrl = SegmentController(self.robot, self.s, traj, frames, pv["u0"][self.s - 1], pv["du"],
-                                      pv["initial_cp"], intersegment=pv["intersegment"], u0_all=pv["u0"],
-                                      latency_compensation=pv["latency_compensation"],
-                                      control_dt=pv["control_dt"])
-        self.get_logger().info(f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m")
+        self.ctrl = SegmentController(self.robot, self.s, traj, frames, u0[self.s - 1], du, initial_cp,
+                                      intersegment=pv["intersegment"], u0_all=u0,
+                                      latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
+        self.get_logger().info(
+            f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m; u(s,0) = "
+            f"{u0[self.s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
 
     # -- the control step ------------------------------------------------------------------------------------
     def _ready(self, k: int) -> bool:
@@ -291,7 +317,8 @@ class SegmentNode(Node):
                 if self._connect():
                     self.poll()
                 if self.pub_cmd is None and self._plan_wait_expired():
-                    what = (f"no plan on {names.PLAN_CONTACT_POINTS} / {names.PLAN_TRAJECTORY}" if self.ctrl is None
+                    missing = [t for t in self._plan_needed if t not in self._plan]
+                    what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
                             else f"neighbours {self.neighbours} not connected")
                     raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "
                                            f"{self.pv['plan_timeout']} s")

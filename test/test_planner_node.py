@@ -66,6 +66,8 @@ def check_initial_configuration(plan, m) -> None:
         np.testing.assert_allclose(quat_to_matrix(q), T[:3, :3], atol=1e-12)
     assert plan_msgs.initial_joints_from_msg(m[names.PLAN_INITIAL_JOINTS]) == plan.initial_joint_positions()
     np.testing.assert_array_equal(plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS]), plan.initial_cp)
+    assert plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE]) == (plan.scenario.du, plan.scenario.u_end)
+    np.testing.assert_array_equal(plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U]), plan.u0)
     # decoding the CPs and f gives the frames and tangents back
     np.testing.assert_allclose(plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS]), plan.cp_frames,
                                atol=1e-12)

@@ -48,3 +48,25 @@ def test_stray_argument_and_help(ros_env, python):
     assert h.returncode == 0
     for p in PARAMS:
         assert p.name in h.stdout
+
+
+def test_a_segment_with_three_parameters_takes_the_rest_from_the_planner(ros_env, python, spawn):
+    """`fcp-segment --ros-args -p segment_index:=k -p num_segments:=S -p use_sim_time:=true` needs nothing else:
+    u(s, 0), delta_u, u_end and its initial CPs come from the planner's latched topics."""
+    from fcp_common.robot import load_robot
+    from fcp_common.scenario import load_scenario
+    from fcp_planner.plan import make_plan
+    spawn([python, "-m", "fcp_planner.node", "--ros-args", "-p", "scenario:=flat_curve", "-p", "num_segments:=4"],
+          env=ros_env)
+    seg = spawn([python, "-m", "fcp_segment.node", "--ros-args", "-p", "segment_index:=3", "-p", "num_segments:=4",
+                 "-p", "use_sim_time:=true"], env=ros_env)
+    plan = make_plan(load_robot(segments=4), load_scenario("flat_curve"))
+    line = ""
+    for line in seg.stderr:
+        if "plan received" in line:
+            break
+    else:
+        raise AssertionError("the segment never received the plan")
+    r, left = plan.initial_cp[2]
+    assert f"u(s,0) = {plan.u0[2]:.3f} m, du = {plan.scenario.du} m/s, initial CPs R C_{r} L C_{left}" in line
+    assert f"u_end {plan.scenario.u_end:.3f} m" in line and f"{len(plan.cps)} CPs" in line

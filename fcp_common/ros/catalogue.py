@@ -44,7 +44,8 @@ def plan_topics() -> List[Topic]:
             Topic(names.PLAN_TERRAIN, String, LATCHED_QOS, P),
             Topic(names.PLAN_INITIAL_BODIES, PoseArray, LATCHED_QOS, P),
             Topic(names.PLAN_INITIAL_JOINTS, JointState, LATCHED_QOS, P),
-            Topic(names.PLAN_INITIAL_CPS, Int32MultiArray, LATCHED_QOS, P)]
+            Topic(names.PLAN_INITIAL_CPS, Int32MultiArray, LATCHED_QOS, P),
+            Topic(names.PLAN_SCHEDULE, Float64MultiArray, LATCHED_QOS, P)]
 
 
 def bridge_topics(S: int) -> List[Topic]:

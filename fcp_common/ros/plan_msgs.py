@@ -64,6 +64,32 @@ def initial_u_msg(u0: Sequence[float]) -> Float64MultiArray:
     return msg
 
 
+SCHEDULE_FIELDS = ("du", "u_end")
+
+
+def schedule_msg(du: float, u_end: float) -> Float64MultiArray:
+    """/plan/schedule: [delta_u (m of u per s, eq. 16), u_end (m, where f ends)], each labelled in the layout."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label in SCHEDULE_FIELDS]
+    msg.data = [float(du), float(u_end)]
+    return msg
+
+
+def schedule_from_msg(msg: Float64MultiArray) -> Tuple[float, float]:
+    """(delta_u, u_end) of /plan/schedule; ConfigError for another layout."""
+    from ..errors import ConfigError
+    labels = tuple(d.label for d in msg.layout.dim)
+    if labels != SCHEDULE_FIELDS or len(msg.data) != 2:
+        raise ConfigError(f"{names.PLAN_SCHEDULE}: expected data [du, u_end] labelled {SCHEDULE_FIELDS}, got "
+                          f"{labels} with {len(msg.data)} values")
+    return float(msg.data[0]), float(msg.data[1])
+
+
+def initial_u_from_msg(msg: Float64MultiArray) -> np.ndarray:
+    """u(s, 0) of every segment from /plan/initial_u."""
+    return np.array(msg.data, dtype=float)
+
+
 def terrain_msg(terrain: Terrain) -> String:
     """/plan/terrain: the terrain block of the scenario as JSON ({"type": "flat"} or the stairs' parameters)."""
     return String(data=json.dumps(terrain_to_dict(terrain), sort_keys=True))
