@@ -18,12 +18,6 @@ from fcp_segment.gait import DESCEND, STANCE
 from fcp_segment.kinematic_walk import KinematicWalk, relative_joint_angles
 
 LANDING_TOL = 1e-3          # [m] every foot on its planned CP
-# On the stairs the bodies pitch over the steps, and the one-tick-old neighbour frames are carried along the
-# desired motion on f only: each hand-over adds a fraction of a millimetre. Since segment 2 takes the head's CPs
-# through the head's frames (the paper's rule for s = 2..S) instead of from a global perception, the chain is one
-# link longer: the tail's worst landing measured 1.14 mm at S = 5 (it was under 1 mm with segment 2 perceiving
-# every CP). The flat walks keep LANDING_TOL.
-STAIRS_LANDING_TOL = 1.5e-3
 CONSISTENCY_TOL = 2.0       # [deg] commanded intersegment angles vs the relative posture of the desired bodies
 LEFT_BEHIND_SLACK = 0.05    # [m] beyond reach_x behind the hip: a CP there cannot still be held
 
@@ -75,7 +69,7 @@ def touchdowns(result):
     return out
 
 
-def check_walk(res, min_expected_total=None, landing_tol=LANDING_TOL):
+def check_walk(res, min_expected_total=None):
     """Every claim of issue 3 on one kinematic walk result. The schedule u(s, t) of eq. 16 runs on regardless of
     the feet, so `completed` alone cannot show a deadlock: a leg stuck in mode 2 or 3 shows as missing steps
     (expected_steps) and as unreachable stance feet once the bodies have moved on."""
@@ -89,7 +83,7 @@ def check_walk(res, min_expected_total=None, landing_tol=LANDING_TOL):
     assert r.min_feet_on_ground >= 1
     # every foot landed on its planned CP
     assert len(r.landing_errors) == r.steps > 0
-    assert max(r.landing_errors) <= landing_tol, f"max landing error {1000 * max(r.landing_errors):.3f} mm"
+    assert max(r.landing_errors) <= LANDING_TOL, f"max landing error {1000 * max(r.landing_errors):.3f} mm"
     # every IK target reachable (commanded targets and pinned stance feet)
     assert r.unreachable_targets == 0
     # the consistency claim
@@ -196,7 +190,7 @@ def test_s3_straight_walk(straight3):
 def test_stairs_s5_walk():
     """The stairs scenario (faces at pi/3): S = 5 completes with every claim of the curved walk."""
     res = _walk("stairs", 5)
-    check_walk(res, min_expected_total=100, landing_tol=STAIRS_LANDING_TOL)
+    check_walk(res, min_expected_total=100)
     plan, r = res["plan"], res["result"]
     # it really climbed: the tail's last CPs are beyond the stairs, and feet landed on raised treads
     terrain = plan.scenario.terrain
