@@ -11,8 +11,15 @@ The plan is checked against assumption 4 (no three consecutive CPs on a line) an
 every CP must stay inside its leg's reachable area over at least L + `handover_margin` of body travel along f,
 which FCP needs to hold it from touch-down until the rear foot takes it over (assumptions 1 and 3). A plan that
 breaks one is refused with the CP indices and the assumption named.
+
+The speed is bounded by the FCP wave (`fcp_wave_du_max`): a foot may lift only when the rear foot stands on its CP
+(assumption 1), so the lift-offs travel from the tail to the head one swing time T_sw per segment, and the head's
+feet must wait (S - 1) T_sw in stance while the body advances by delta_u a second. They start L/4 behind the hip
+(the initial stance), so they stay inside the reachable area only if L/4 + (S - 1) T_sw delta_u <= reach_x. A
+scenario's delta_u above that bound is lowered to it for this S (with a warning); below it, nothing changes.
 """
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,6 +42,33 @@ class PlanError(ConfigError):
 def desired_body_pose(traj: Trajectory, u: float) -> np.ndarray:
     """(4, 4) ^G T_{B*} of a body on f at u: centre f(u), x along the tangent, y horizontal."""
     return traj.body_pose(u)
+
+
+def swing_time(robot: Robot, x_lift: float) -> float:
+    """Estimated T_sw [s] of one FCP step (lift-off to touch-down, Fig. 5) for a foot lifting at x_lift in Sigma_B
+    and landing on the CP one pitch ahead: up by the clearance, to P_up, over the CP, down at swing_speed, the
+    landing zone at landing_speed, plus three control ticks (the rear's touch-down seen a tick late, the touch
+    force averaged over a tick, the lift-off command)."""
+    g = robot.gait
+    z = -robot.body_height + robot.leg.foot_radius
+    y = robot.foot_lateral
+    lift = np.array([x_lift, y, z + g.clearance])
+    p_up = np.array([g.p_up[0], abs(g.p_up[1]), g.p_up[2]])
+    over = np.array([x_lift + robot.segment_pitch, y, z + g.clearance])
+    fast = g.clearance + np.linalg.norm(p_up - lift) + np.linalg.norm(over - p_up) + g.clearance - g.landing_zone
+    return float(fast / g.swing_speed + g.landing_zone / g.landing_speed + 3 * names.CONTROL_DT)
+
+
+def fcp_wave_du_max(robot: Robot, S: int = None) -> float:
+    """The largest delta_u [m/s] for which the FCP wave of lift-offs reaches the head before the head's feet leave
+    their reachable area (module docstring): (reach_x - L/4) / ((S - 1) T_sw), T_sw averaged over the lift-off
+    points of that wave (from L/4 behind the hip at the tail to reach_x behind it at the head). inf for S < 2."""
+    S = robot.segments if S is None else S
+    if S < 2:
+        return float("inf")
+    L, rx = robot.segment_pitch, robot.reach.reach_x
+    t_sw = float(np.mean([swing_time(robot, x) for x in np.linspace(-L / 4, -rx, 16)]))
+    return (rx - L / 4) / ((S - 1) * t_sw)
 
 
 def build_trajectory(robot: Robot, scn: Scenario) -> Trajectory:
@@ -140,6 +174,12 @@ def make_plan(robot: Robot, scn: Scenario) -> Plan:
     """Trajectory + CP plan + initial state for `robot` on scenario `scn`; checked (see the module docstring)."""
     S = robot.segments
     L = robot.segment_pitch
+    du_max = fcp_wave_du_max(robot, S)
+    if scn.du > du_max:
+        warnings.warn(f"scenario {scn.name}: delta_u = {scn.du} m/s is too fast for the FCP wave of S = {S} segments "
+                      f"(its bound is {du_max:.4f} m/s, fcp_planner.plan.fcp_wave_du_max): walking at {du_max:.4f}",
+                      stacklevel=2)
+        scn = replace(scn, du=round(du_max, 6))
     traj = build_trajectory(robot, scn)
     u0 = scn.head_u0 - L * np.arange(S)
     lateral = scn.cp_lateral if scn.cp_lateral is not None else robot.foot_lateral

@@ -10,7 +10,7 @@ from fcp_common.kinematics import in_reachable_area, leg_fk
 from fcp_common.robot import load_robot
 from fcp_common.scenario import load_scenario
 from fcp_common.transforms import apply, invert
-from fcp_planner.plan import PlanError, make_plan, reachable_travel
+from fcp_planner.plan import PlanError, fcp_wave_du_max, make_plan, reachable_travel
 
 S = 5
 ROBOT = load_robot(segments=S)
@@ -251,3 +251,20 @@ def test_missing_required_keys_are_named(tmp_path, missing):
 def test_unknown_scenario_name_lists_the_available_ones():
     with pytest.raises(ConfigError, match="flat_curve"):
         load_scenario("no_such_scenario")
+
+
+def test_delta_u_is_bounded_by_the_fcp_wave():
+    """The lift-offs travel tail -> head one swing time a segment (assumption 1): the head's feet, starting L/4
+    behind the hip, must still be in their reachable area when the wave reaches them (/work/notes/s40: S = 13 .. 40
+    fell at delta_u = 0.04 m/s with the never-lifted front feet 0.44-0.5 m behind their hips)."""
+    robot = load_robot(segments=40)
+    bounds = [fcp_wave_du_max(robot, S) for S in (3, 5, 10, 20, 40)]
+    assert all(a > b for a, b in zip(bounds, bounds[1:]))
+    assert fcp_wave_du_max(robot, 1) == float("inf")
+    scn = load_scenario("straight")
+    assert make_plan(load_robot(segments=5), scn).scenario.du == scn.du      # S = 5: unchanged
+    with pytest.warns(UserWarning, match="FCP wave"):
+        plan = make_plan(robot, scn)
+    assert plan.scenario.du == pytest.approx(bounds[-1], abs=1e-6) and plan.scenario.du < scn.du
+    # the head's foot (L/4 behind the hip) meets the wave within reach_x, T_sw ~ 0.96 s (measured 0.88-1.0 s)
+    assert 0.005 < plan.scenario.du < 0.0115
