@@ -416,8 +416,8 @@ class SegmentController:
         through its own stance frame: C_{i+1}, C_{i+2} of that frame are the head's feet, which segment 2 sees
         through its own intersegment joint (Sec. 3.1). When the head's feet are not loaded (they do not stand
         still, assumption 1 fails) the frame turns with the joint, and so does the command: measured
-        d beta_2* / d beta_2 = 1.2 with segment 2's and the head's feet in the air (/work/notes/honest_walk.md),
-        a runaway of the joint. The perceived CPs are measured from B_2 itself, independent of the joint."""
+        d beta_2* / d beta_2 = 1.2 with segment 2's and the head's feet in the air (README, "Segment 2's desired
+        posture"), a runaway of the joint. The perceived CPs are measured from B_2 itself, independent of the joint."""
         if not inp.perception:
             return None, None
         seen = inp.perception

@@ -255,7 +255,7 @@ def test_unknown_scenario_name_lists_the_available_ones():
 
 def test_delta_u_is_bounded_by_the_fcp_wave():
     """The lift-offs travel tail -> head one swing time a segment (assumption 1): the head's feet, starting L/4
-    behind the hip, must still be in their reachable area when the wave reaches them (/work/notes/s40: S = 13 .. 40
+    behind the hip, must still be in their reachable area when the wave reaches them (README: S = 13 .. 40
     fell at delta_u = 0.04 m/s with the never-lifted front feet 0.44-0.5 m behind their hips)."""
     robot = load_robot(segments=40)
     bounds = [fcp_wave_du_max(robot, S) for S in (3, 5, 10, 20, 40)]
