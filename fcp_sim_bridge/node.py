@@ -81,7 +81,8 @@ PARAMS = (
           "the wall clock with the latest commands"),
     Param("wait_for_segments", bool, True, "wait for the segment nodes (their command publishers) before tick 0 "
           "and, in lockstep, for their commands each tick; false: run alone (the robot stands)"),
-    Param("timeout", float, 10.0, "a segment silent for this long [s, wall] stops the run (exit 3)", (0.01, 3600.0)),
+    Param("timeout", float, 10.0, "a segment silent for this long [s, wall] after its first command stops the run "
+          "(exit 3); before it, startup_timeout", (0.01, 3600.0)),
     Param("startup_timeout", float, 120.0, "longest wait for the segments before tick 0 [s, wall]", (0.1, 3600.0)),
     Param("duration", float, 0.0, "stop (exit 0) after this much sim time [s]; 0 = run until stopped",
           (0.0, 1e7)),
@@ -397,9 +398,13 @@ class SimBridge(Node):
             now = time.monotonic()
             for s in missing:
                 heard = max(self._last_heard.get(s, start), start)
-                if now - heard > self.timeout:
+                # until a segment's first command, startup_timeout: the first message on a new DDS match can wait
+                # for a heartbeat of the reliable protocol (seconds), which is start-up, not a silent segment
+                limit = self.timeout if s in self._last_heard else max(self.timeout, self.params["startup_timeout"])
+                if now - heard > limit:
                     raise SegmentTimeout(f"segment {s} ({names.joint_commands(s)}) sent no command for tick {k} "
-                                         f"within timeout = {self.timeout} s")
+                                         f"within {'timeout' if limit == self.timeout else 'startup_timeout'} = "
+                                         f"{limit} s")
             self._spin(executor, 0.1)
         return False
 
