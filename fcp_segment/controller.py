@@ -199,13 +199,11 @@ class SegmentController:
             if leg.mode == STANCE and leg.cp == j:
                 return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
-            msg = inp.neighbours.get(n)
-            if msg is None or n not in T_nb:
+            if n not in T_nb:
                 continue
             for side in SIDES:
-                mc, cc = GAIT_COL[side]
-                if int(msg.gait[mc]) == STANCE and int(msg.gait[cc]) == j:
-                    return apply(T_nb[n], msg.frames[FRAME_ROW[side]][:3, 3])
+                if self._neighbour_stands_on(n, side, j, inp):
+                    return apply(T_nb[n], inp.neighbours[n].frames[FRAME_ROW[side]][:3, 3])
         if inp.perception is not None and j in inp.perception:
             return np.asarray(inp.perception[j], dtype=float)
         return None

@@ -99,10 +99,9 @@ class SegmentNode(Node):
         self._joints: Dict[int, JointState] = {}
         self._contacts: Dict[int, JointState] = {}
         self._imu: Dict[int, Imu] = {}
-        self._perception: Dict[int, PoseArray] = {}
+        self._perception: Dict[int, PointCloud2] = {}
         self._frames: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
         self._gait: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
-        self._latest_nb: Dict[int, NeighbourMsg] = {}
         self._next_tick = 0
         self._waiting_since: Optional[float] = None
         self._stop_signal = None

@@ -38,10 +38,8 @@ def ros_environment(env: Dict[str, str]):
 def with_discovery(env: Dict[str, str], domain: int, mode: str, server=None, super_client: bool = False):
     """`env` with the discovery set-up `mode` (fcp_bringup.launch.discovery): for "server" the run's server, and
     super_client for a process that must see the whole graph (fcp-walk's monitor and recorder)."""
-    out = discovery.discovery_env(mode, env, domain, server=server if mode == "server" else None,
-                                  super_client=super_client and mode == "server")
-    out["PYTHONUNBUFFERED"] = env.get("PYTHONUNBUFFERED", "1")
-    return out
+    return discovery.discovery_env(mode, env, domain, server=server if mode == "server" else None,
+                                   super_client=super_client and mode == "server")
 
 
 def apply_to_this_process(env: Dict[str, str]) -> None:
