@@ -1,6 +1,13 @@
 """Topic names, frame ids, joint names and message layouts: the contract of docs/DESIGN.md section 3, in one place.
 
 Everything that crosses a process boundary is named here and nowhere else.
+
+Topic names are RELATIVE (no leading "/"): a node creates its topics with these names as they are, so the node's
+namespace (`--ros-args -r __ns:=/robot_a`) moves every topic of the robot: "seg3/frames" is /seg3/frames in
+the root namespace and /robot_a/seg3/frames in robot_a. Absolute names exist only on the ROS graph (namespace +
+relative name: :func:`resolve`) and in recordings, which store the canonical name :func:`canonical` ("/" +
+relative: a walk recorded in any namespace reads and replays like one in the root namespace). A new topic name
+added here must be relative too.
 """
 
 WORLD_FRAME = "world"
@@ -9,55 +16,88 @@ WORLD_FRAME = "world"
 MIN_SEGMENTS = 3
 MAX_SEGMENTS = 40
 
-CLOCK = "/clock"
-ROBOT_DESCRIPTION = "/robot_description"
-PLAN_CONTACT_POINTS = "/plan/contact_points"      # PoseArray, poses[i-1] = C_i in world, orientation = Sigma_{C_i}
-PLAN_TRAJECTORY = "/plan/trajectory"              # Path, f(u) sampled uniformly in u, 0 .. u_end (+ the lead-out)
-PLAN_INITIAL_U = "/plan/initial_u"                # Float64MultiArray (latched), data[s-1] = u(s, 0) [m], eq. 16
-PLAN_TERRAIN = "/plan/terrain"                    # String (latched): JSON of the scenario's terrain block
-PLAN_INITIAL_BODIES = "/plan/initial_bodies"      # PoseArray (latched): poses[s-1] = ^W T_{B_s} at t = 0
-PLAN_INITIAL_JOINTS = "/plan/initial_joints"      # JointState (latched): every joint's angle at t = 0 [rad]
-PLAN_INITIAL_CPS = "/plan/initial_cps"            # Int32MultiArray (latched): [R_1, L_1, R_2, ...] CPs at t = 0
-PLAN_SCHEDULE = "/plan/schedule"                  # Float64MultiArray (latched): [delta_u, u_end] of eq. 16
-PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
-GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
-GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left
-GROUND_TRUTH_CONTACTS = "/ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
-BRIDGE_STATUS = "/bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
-BRIDGE_START = "/bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
+CLOCK = "clock"
+ROBOT_DESCRIPTION = "robot_description"
+PLAN_CONTACT_POINTS = "plan/contact_points"      # PoseArray, poses[i-1] = C_i in world, orientation = Sigma_{C_i}
+PLAN_TRAJECTORY = "plan/trajectory"              # Path, f(u) sampled uniformly in u, 0 .. u_end (+ the lead-out)
+PLAN_INITIAL_U = "plan/initial_u"                # Float64MultiArray (latched), data[s-1] = u(s, 0) [m], eq. 16
+PLAN_TERRAIN = "plan/terrain"                    # String (latched): JSON of the scenario's terrain block
+PLAN_INITIAL_BODIES = "plan/initial_bodies"      # PoseArray (latched): poses[s-1] = ^W T_{B_s} at t = 0
+PLAN_INITIAL_JOINTS = "plan/initial_joints"      # JointState (latched): every joint's angle at t = 0 [rad]
+PLAN_INITIAL_CPS = "plan/initial_cps"            # Int32MultiArray (latched): [R_1, L_1, R_2, ...] CPs at t = 0
+PLAN_SCHEDULE = "plan/schedule"                  # Float64MultiArray (latched): [delta_u, u_end] of eq. 16
+PLAN_MARKERS = "plan/markers"                    # MarkerArray, for viewers
+GROUND_TRUTH_BODIES = "ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
+GROUND_TRUTH_FEET = "ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left
+GROUND_TRUTH_CONTACTS = "ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
+BRIDGE_STATUS = "bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
+BRIDGE_START = "bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
 
 
 def seg_ns(s: int) -> str:
-    return f"/seg{s}"
+    return f"seg{s}"
+
+
+def canonical(topic: str) -> str:
+    """The name a recording stores for the relative name `topic`: "/" + topic (its name in the root namespace).
+    Idempotent."""
+    return "/" + topic.lstrip("/")
+
+
+def relative(topic: str) -> str:
+    """The relative name of a canonical (recorded) or relative name: without the leading "/". Idempotent."""
+    return topic.lstrip("/")
+
+
+def normalize_namespace(ns: str) -> str:
+    """A namespace as ROS writes it: "" or "/" -> "/", "robot_a" or "/robot_a/" -> "/robot_a"."""
+    ns = "/" + (ns or "").strip().strip("/")
+    return ns
+
+
+def resolve(topic: str, ns: str = "/") -> str:
+    """The absolute graph name of the relative name `topic` for a node in namespace `ns`."""
+    ns = normalize_namespace(ns)
+    return (ns.rstrip("/") + "/" + relative(topic)) if ns != "/" else canonical(topic)
+
+
+def strip_namespace(graph_name: str, ns: str = "/"):
+    """The relative walk name of the absolute graph name `graph_name` seen from namespace `ns`, or None when it is
+    not in that namespace ("/robot_a/seg3/frames" in /robot_a -> "seg3/frames")."""
+    ns = normalize_namespace(ns)
+    if ns == "/":
+        return relative(graph_name)
+    prefix = ns + "/"
+    return graph_name[len(prefix):] if graph_name.startswith(prefix) else None
 
 
 def joint_states(s: int) -> str:
-    return f"/seg{s}/joint_states"
+    return f"seg{s}/joint_states"
 
 
 def joint_commands(s: int) -> str:
-    return f"/seg{s}/joint_commands"
+    return f"seg{s}/joint_commands"
 
 
 def foot_contacts(s: int) -> str:
     """sensor_msgs/JointState: name = foot_names(s), effort = normal force [N]."""
-    return f"/seg{s}/foot_contacts"
+    return f"seg{s}/foot_contacts"
 
 
 def imu(s: int = 1) -> str:
-    return f"/seg{s}/imu"
+    return f"seg{s}/imu"
 
 
 def perception(s: int) -> str:
-    return f"/seg{s}/perception"
+    return f"seg{s}/perception"
 
 
 def frames(s: int) -> str:
-    return f"/seg{s}/frames"
+    return f"seg{s}/frames"
 
 
 def gait(s: int) -> str:
-    return f"/seg{s}/gait"
+    return f"seg{s}/gait"
 
 
 def body_frame(s: int) -> str:
@@ -121,7 +161,7 @@ CONTROL_DT = 5.0 / 240.0          # [s] the default control tick: 5 physics step
 def metrics_errors(s: int) -> str:
     """std_msgs/Float64MultiArray the recorder derives from ground truth for viewers (Foxglove plots):
     one message per /ground_truth/bodies sample, same log time, data laid out as METRICS_ERRORS_FIELDS."""
-    return f"/metrics/seg{s}/errors"
+    return f"metrics/seg{s}/errors"
 
 
 # u [m] of the nearest point of f, position error [m], orientation error [deg], tilt [deg], 1.0 when on f else 0.0

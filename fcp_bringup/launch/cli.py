@@ -62,7 +62,7 @@ from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
 from ..analysis.video import render_gif
-from . import discovery, domains
+from . import discovery, domains, params_file
 from .children import stop_children
 from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
@@ -83,13 +83,25 @@ def main(argv: Optional[List[str]] = None) -> int:
     except UsageError as e:
         print(f"fcp-walk: {e}", file=sys.stderr)
         return EXIT_USAGE
+    doc = None
+    if args.params_file is not None:
+        try:
+            doc = params_file.load(args.params_file)
+        except params_file.ParamsFileError as e:
+            print(f"fcp-walk: {e}", file=sys.stderr)
+            return EXIT_USAGE
+    # the in-process plan (progress, metadata) with the robot the planner node gets from the params file
+    robot_file = params_file.value_for(doc, "planner", "robot_file", "")
     try:
-        plan = load_plan(args.scenario, args.segments)
+        plan = load_plan(args.scenario, args.segments, robot_file if isinstance(robot_file, str) else "")
     except ConfigError as e:             # a PlanError is a ConfigError
         print(f"fcp-walk: --scenario {args.scenario}: {e}", file=sys.stderr)
         return EXIT_USAGE
+    base_env = dict(os.environ)
+    if args.domain is not None:
+        base_env["ROS_DOMAIN_ID"] = str(args.domain)
     try:
-        env, domain, lock = ros_environment(os.environ)
+        env, domain, lock = ros_environment(base_env)
     except UsageError as e:
         print(f"fcp-walk: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -97,7 +109,15 @@ def main(argv: Optional[List[str]] = None) -> int:
         os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
     except OSError as e:
         print(f"fcp-walk: --out {args.out}: {e}", file=sys.stderr)
+        if lock is not None:
+            domains.release_domain(lock)
         return EXIT_USAGE
+    forwarded = None
+    if doc is not None:
+        copy, notes = params_file.forwarded(doc, args.namespace)
+        for n in notes:
+            print(f"fcp-walk: {n}", file=sys.stderr)
+        forwarded = params_file.write(copy, os.path.join(args.out, "logs", "params.yaml"))
     try:
         with contextlib.ExitStack() as stack:
             server = None
@@ -113,13 +133,13 @@ def main(argv: Optional[List[str]] = None) -> int:
             if server is not None:
                 print(f"fcp-walk: discovery server {server.locator} (ROS_DISCOVERY_SERVER={server.locator}; tools "
                       "that inspect the graph need ROS_SUPER_CLIENT=TRUE too)", file=sys.stderr, flush=True)
-            return _run(args, plan, children_env, domain)
+            return _run(args, plan, children_env, domain, forwarded)
     finally:
         if lock is not None:
             domains.release_domain(lock)
 
 
-def _run(args, plan, env, domain) -> int:
+def _run(args, plan, env, domain, forwarded=None) -> int:
     """Run the walk in this ROS environment, stop every child, write the outputs and the summary; returns the
     exit code."""
     logs = os.path.join(args.out, "logs")
@@ -130,7 +150,7 @@ def _run(args, plan, env, domain) -> int:
             os.unlink(os.path.join(args.out, name))
         except FileNotFoundError:
             pass
-    walk = Walk(args, plan, env, domain)
+    walk = Walk(args, plan, env, domain, params_file=forwarded)
     # signals: noted from here on; the children are in their own sessions and are stopped by us
     for sg in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sg, walk.on_signal)
@@ -141,8 +161,9 @@ def _run(args, plan, env, domain) -> int:
     sink = monitor = None
     stop = None
     try:
-        sink = (CollectorSink(args.out) if args.no_record else RecorderSink(args.out)).start()
-        monitor = Monitor()
+        sink = (CollectorSink(args.out, args.namespace) if args.no_record
+                else RecorderSink(args.out, args.namespace)).start()
+        monitor = Monitor(namespace=args.namespace)
         for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
             signal.signal(sg, walk.on_signal)
         stop = walk.run(sink, monitor)
@@ -174,6 +195,8 @@ def _run(args, plan, env, domain) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
+            "namespace": args.namespace, "params_file": args.params_file,
+            "external_segments": bool(args.external_segments),
             "exit_codes": codes,
             "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop

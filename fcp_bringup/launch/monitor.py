@@ -22,8 +22,9 @@ class Monitor:
     """The launcher's own node: the bridge status, the latest ground-truth body positions, /plan/initial_u; and the
     idle 'announce' publishers of step 5."""
 
-    def __init__(self, context=None):
-        self.node = rclpy.create_node("fcp_walk", context=context, start_parameter_services=False)
+    def __init__(self, context=None, namespace: str = "/"):
+        self.node = rclpy.create_node("fcp_walk", namespace=namespace, context=context,
+                                      start_parameter_services=False)
         self.executor = make_executor("events", context=context)
         self.executor.add_node(self.node)
         self.status: Optional[dict] = None

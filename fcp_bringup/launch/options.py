@@ -2,6 +2,7 @@
 import argparse
 import math
 import os
+import re
 from typing import List, Optional
 
 from fcp_common import names
@@ -47,6 +48,20 @@ def _parser():
                         "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
                         "RANGE=LOCALHOST: loses participants beyond about 32), subnet (multicast on the network: "
                         "for segments on other hosts)")
+    p.add_argument("--namespace", default="", metavar="NS",
+                   help="the robot's ROS namespace: every node (planner, bridge, segments, recorder, monitor) in "
+                        "/NS, every topic under it (/NS/seg3/frames, /NS/clock); the recording keeps the canonical "
+                        "names (/seg3/frames). Default: the root namespace")
+    p.add_argument("--params-file", metavar="FILE",
+                   help="a ROS 2 parameters file (keyed by node name: seg3:, planner:, sim_bridge:, /**:) forwarded "
+                        "to every child with --params-file; the parameters fcp-walk sets itself (its options, "
+                        "segment_index, num_segments, ...) are taken out of it with a note: fcp-walk's win")
+    p.add_argument("--external-segments", action="store_true",
+                   help="start planner, bridge, recorder and monitor only; print the command line of every segment "
+                        "(with its environment) and wait for them to be started by hand, on this host or others")
+    p.add_argument("--domain", type=int, metavar="ID",
+                   help="ROS_DOMAIN_ID of the run (0 .. 232; default $ROS_DOMAIN_ID, else a free one reserved for "
+                        "the run). Two runs on one domain need --discovery localhost|subnet and two namespaces")
     p.add_argument("--discovery-address", default="127.0.0.1", metavar="IPV4",
                    help="with --discovery server: the address the server listens on (default 127.0.0.1; an "
                         "address the other hosts reach for segments started there)")
@@ -80,6 +95,15 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError(f"--discovery-address {args.discovery_address!r} is not an IPv4 address") from None
     if args.discovery_address != "127.0.0.1" and args.discovery != "server":
         raise UsageError("--discovery-address goes with --discovery server")
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        raise UsageError(f"--domain {args.domain} is out of range: allowed 0 .. 232")
+    ns = args.namespace.strip().strip("/")
+    if ns and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*", ns):
+        raise UsageError(f"--namespace {args.namespace!r} is not a ROS namespace: allowed letters, digits and '_' "
+                         "(not first), tokens separated by '/', e.g. robot_a")
+    args.namespace = names.normalize_namespace(ns)
+    if args.params_file is not None:
+        args.params_file = os.path.abspath(args.params_file)
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise UsageError(f"--out {args.out}: exists and is not a directory")

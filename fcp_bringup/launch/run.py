@@ -23,6 +23,7 @@ STARTUP_TIMEOUT = 120.0         # [s wall] bridge + segments until the first tic
 LOOP_PERIOD = 0.1               # [s wall] the run loop: ground truth, status and children checked this often
 LOST_PITCHES = 2.0              # a head or tail farther than this many segment pitches from f ends the run: fallen
 SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
+EXTERNAL_TIMEOUT = 3600.0       # [s wall] --external-segments: how long to wait for the segments started by hand
 
 
 def segment_topics(S: int) -> List[str]:
@@ -56,8 +57,11 @@ class Walk:
     """One walk: the children it started, what it knows of the robot's progress (u of head and tail, sim time),
     and the signals fcp-walk received. run() drives it to its end."""
 
-    def __init__(self, args, plan, env: Dict[str, str], domain: int):
+    def __init__(self, args, plan, env: Dict[str, str], domain: int, params_file: Optional[str] = None):
         self.args = args
+        self.namespace = getattr(args, "namespace", "/") or "/"
+        self.params_file = params_file          # the forwarded copy (fcp_bringup.launch.params_file)
+        self.external = bool(getattr(args, "external_segments", False))
         self.plan = plan
         self.env = env
         self.domain = domain
@@ -123,36 +127,70 @@ class Walk:
                 raise Stop(f"start-up: {what} not within {timeout:g} s")
             monitor.spin(0.05)
 
+    def common_ros_args(self) -> List[str]:
+        """The ROS arguments every child gets before its own -p: the namespace (and the clock into it, see
+        fcp_common.ros.node_main.clock_remap) and the forwarded params file."""
+        out = []
+        if self.namespace != "/":
+            out += ["-r", f"__ns:={self.namespace}", "-r", f"/clock:={names.resolve(names.CLOCK, self.namespace)}"]
+        if self.params_file:
+            out += ["--params-file", self.params_file]
+        return out
+
     def start_planner(self) -> None:
         """Start fcp-planner on the plan's scenario file."""
-        ros = (ros_param("scenario", self.plan.scenario.source) + ros_param("num_segments", self.S)
-               + ros_param("use_sim_time", True))
+        ros = (self.common_ros_args() + ros_param("scenario", self.plan.scenario.source)
+               + ros_param("num_segments", self.S) + ros_param("use_sim_time", True))
         self.planner = self._child("planner", "planner (fcp-planner)", node_argv("fcp-planner", ros))
         self.planner.start(self.env)
 
     def start_bridge(self) -> None:
         """Start fcp-sim-bridge: plan from the planner's topics, waiting at its start gate."""
         a = self.args
-        ros = (ros_param("plan", True) + ros_param("start_gate", True) + ros_param("num_segments", self.S)
+        ros = (self.common_ros_args() + ros_param("plan", True) + ros_param("start_gate", True)
+               + ros_param("num_segments", self.S)
                + ros_param("model", a.model) + ros_param("lockstep", not a.realtime)
                + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
                + ros_param("duration", float(self.bridge_duration)) + ros_param("wait_for_segments", True)
-               + ros_param("startup_timeout", STARTUP_TIMEOUT)
+               + ros_param("startup_timeout", EXTERNAL_TIMEOUT if self.external else STARTUP_TIMEOUT)
                + ros_param("perception_noise", float(a.perception_noise)))
         self.bridge = self._child("bridge", "bridge (fcp-sim-bridge)", node_argv("fcp-sim-bridge", ros))
         self.bridge.start(self.env)
 
-    def start_segments(self, u0: List[float]) -> None:
-        """Start the S segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD) with u(s, 0) = u0."""
+    def segment_ros_args(self, s: int) -> List[str]:
+        """The ROS arguments of segment s: the namespace and params file, its index and the run's options. u(s, 0),
+        the schedule and the initial CPs come from the planner's latched topics."""
         a = self.args
+        return (self.common_ros_args() + ros_param("segment_index", s) + ros_param("num_segments", self.S)
+                + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
+                + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True))
+
+    def external_commands(self) -> List[str]:
+        """The shell command line of every segment for --external-segments: the environment it needs (domain,
+        discovery, PYTHONPATH when set) and `fcp-segment --ros-args ...`."""
+        keep = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DISCOVERY_SERVER", "ROS_STATIC_PEERS",
+                "FASTDDS_BUILTIN_TRANSPORTS", "RMW_IMPLEMENTATION", "PYTHONPATH")
+        env = " ".join(f"{k}={shlex.quote(self.env[k])}" for k in keep if self.env.get(k))
+        exe = os.path.join(os.path.dirname(sys.executable), "fcp-segment")
+        if not os.path.exists(exe):
+            exe = "fcp-segment"
+        return [f"env {env} {shlex.quote(exe)} --ros-args {shlex.join(self.segment_ros_args(s))}"
+                for s in range(1, self.S + 1)]
+
+    def print_external(self) -> None:
+        """--external-segments: print how to start each segment (stdout, one command a line, after a marker)."""
+        self.note(f"--external-segments: start the {self.S} segments now (any host that reaches this one's "
+                  "discovery set-up); waiting for them:")
+        print("# fcp-walk: segment commands", flush=True)
+        for s, cmd in enumerate(self.external_commands(), 1):
+            print(f"seg{s}: {cmd}", flush=True)
+        print("# fcp-walk: end of segment commands", flush=True)
+
+    def start_segments(self) -> None:
+        """Start the S segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD)."""
         custom = os.environ.get(SEGMENT_CMD_ENV, "").strip()
         for s in range(1, self.S + 1):
-            right, left = (int(v) for v in self.plan.initial_cp[s - 1])
-            ros = (ros_param("segment_index", s) + ros_param("num_segments", self.S)
-                   + ros_param("u0", [float(v) for v in u0]) + ros_param("u_end", float(self.plan.scenario.u_end))
-                   + ros_param("du", float(self.plan.scenario.du)) + ros_param("initial_cp", [right, left])
-                   + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
-                   + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True))
+            ros = self.segment_ros_args(s)
             argv = command_argv(shlex.split(custom), ros) if custom else node_argv("fcp-segment", ros)
             c = self._child(f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})", argv)
             c.start(self.env)
@@ -228,14 +266,18 @@ class Walk:
             bridge_topics = [t for t in topics if t not in set(seg_topics)]
             self.wait_for("the bridge's publishers", lambda: monitor.has_publishers(bridge_topics),
                           STARTUP_TIMEOUT, monitor)
-            self.start_segments(u0)
+            if self.external:
+                self.print_external()
+            else:
+                self.start_segments()
             self.bar = ProgressBar()
             # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
             # and the bridge has seen every segment (state 'gated'): tick 0 is then recorded from every process
             self.wait_for("the segments' publishers and the bridge at its start gate",
                           lambda: monitor.has_publishers(seg_topics)
                           and sink.matched([t for t in seg_topics if t in wanted])
-                          and (monitor.status or {}).get("state") == "gated", STARTUP_TIMEOUT, monitor)
+                          and (monitor.status or {}).get("state") == "gated",
+                          EXTERNAL_TIMEOUT if self.external else STARTUP_TIMEOUT, monitor)
             monitor.open_gate()
             self.wait_running(monitor)
             return self.loop(monitor)

@@ -11,8 +11,8 @@ class RecorderSink:
     """The Recorder into out_dir; the metrics from the closed recording (the same bytes fcp-metrics reads)."""
     kind = "recorder"
 
-    def __init__(self, out_dir: str):
-        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1)
+    def __init__(self, out_dir: str, namespace: str = "/"):
+        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace)
 
     def start(self):
         """Start recording (a spinning thread); returns self."""
@@ -42,8 +42,8 @@ class CollectorSink:
     """The LiveCollector of the metric topics; the metrics from what it received."""
     kind = "collector"
 
-    def __init__(self, out_dir: str):
-        self.col = LiveCollector(discovery_period=0.1)
+    def __init__(self, out_dir: str, namespace: str = "/"):
+        self.col = LiveCollector(discovery_period=0.1, namespace=namespace)
 
     def start(self):
         """Start collecting (a spinning thread); returns self."""

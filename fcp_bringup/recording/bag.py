@@ -38,6 +38,8 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer
 
+from fcp_common import names
+
 ROSBAG2_METADATA_VERSION = 9          # rosbag2 on Jazzy
 STORAGE_IDENTIFIER = "mcap"
 METADATA_FILE = "metadata.yaml"
@@ -296,7 +298,10 @@ class BagWriter:
     # -- topics ---------------------------------------------------------------------------------------------
     def add_topic(self, topic: str, type_name: str, offered_qos_profiles: Sequence[dict] = (),
                   type_hash: Optional[str] = None, definition: Optional[str] = None) -> TopicInfo:
-        """Register a topic (schema + channel, as rosbag2's create_topic). Idempotent for the same type."""
+        """Register a topic (schema + channel, as rosbag2's create_topic). Idempotent for the same type.
+        `topic` is a walk name (relative, fcp_common.names; a leading "/" is accepted): the file stores its
+        canonical name names.canonical(topic), ``topics`` is keyed by the relative name."""
+        topic = names.relative(topic)
         with self._lock:
             if topic in self.topics:
                 info = self.topics[topic]
@@ -310,9 +315,9 @@ class BagWriter:
             th = type_hash if type_hash else type_description_hash(type_name)
             profiles = [dict(p) for p in offered_qos_profiles]
             cid = self._writer.register_channel(
-                topic=topic, message_encoding="cdr", schema_id=self._schemas[type_name],
+                topic=names.canonical(topic), message_encoding="cdr", schema_id=self._schemas[type_name],
                 metadata={"offered_qos_profiles": qos_yaml(profiles), "topic_type_hash": th})
-            info = TopicInfo(topic, type_name, profiles, th, 0, cid)
+            info = TopicInfo(names.canonical(topic), type_name, profiles, th, 0, cid)
             self.topics[topic] = info
             return info
 
@@ -323,7 +328,7 @@ class BagWriter:
         with self._lock:
             if self._closed:
                 raise BagError(f"{self.path} is closed")
-            info = self.topics.get(topic)
+            info = self.topics.get(names.relative(topic))
             if info is None:
                 raise BagError(f"topic {topic} was not registered with add_topic")
             log_time_ns = int(log_time_ns)
@@ -464,7 +469,9 @@ class BagReader:
 
     path: the bag directory or its .mcap file. recover: if the file has no summary (its writer was killed),
     scan it record by record and read every complete chunk instead of raising :class:`TruncatedBagError`.
-    Attributes: ``topics`` {name: TopicInfo}, ``truncated`` (bool), ``note`` (what recovery found),
+    Topic names come out relative (fcp_common.names: "seg3/frames" for the stored "/seg3/frames"), so that a
+    walk recorded in any namespace, and a bag written before names were relative, read the same.
+    Attributes: ``topics`` {relative name: TopicInfo}, ``truncated`` (bool), ``note`` (what recovery found),
     ``metadata`` {record name: dict}.
     """
 
@@ -522,7 +529,7 @@ class BagReader:
     def _add_topic(self, ch: Channel, count: int) -> None:
         schema = self._schemas.get(ch.schema_id)
         md = ch.metadata or {}
-        self.topics[ch.topic] = TopicInfo(ch.topic, schema.name if schema else "",
+        self.topics[names.relative(ch.topic)] = TopicInfo(names.relative(ch.topic), schema.name if schema else "",
                                           parse_qos_yaml(md.get("offered_qos_profiles", "")),
                                           md.get("topic_type_hash", ""), int(count), ch.id)
 
@@ -562,13 +569,13 @@ class BagReader:
                             if ch is None:
                                 continue
                             sch = self._schemas.get(ch.schema_id)
-                            msgs.append(BagMessage(ch.topic, sch.name if sch else "", rec.log_time,
+                            msgs.append(BagMessage(names.relative(ch.topic), sch.name if sch else "", rec.log_time,
                                                    rec.publish_time, rec.data, rec.sequence))
                     pos = end
             finally:
                 if size:
                     mm.close()
-        cid_of = {c.topic: c.id for c in self._channels.values()}
+        cid_of = {names.relative(c.topic): c.id for c in self._channels.values()}
         counts: Dict[int, int] = {}
         for m in msgs:
             counts[cid_of[m.topic]] = counts.get(cid_of[m.topic], 0) + 1
@@ -600,18 +607,22 @@ class BagReader:
     # -- access ---------------------------------------------------------------------------------------------
     def messages(self, topics: Optional[Sequence[str]] = None, log_time_order: bool = True
                  ) -> Iterator[BagMessage]:
-        """The messages (of `topics`, default all), by log time (ties in file order)."""
-        wanted = set(topics) if topics is not None else None
+        """The messages (of `topics`: relative or canonical names; default all), by log time (ties in file
+        order)."""
+        wanted = {names.relative(t) for t in topics} if topics is not None else None
         if self._recovered is not None:
             for m in self._recovered:
                 if wanted is None or m.topic in wanted:
                     yield m
             return
+        if wanted is not None and not any(names.relative(c.topic) in wanted for c in self._channels.values()):
+            return
         with open(self.path, "rb") as f:
             reader = make_reader(f)
             for schema, channel, msg in reader.iter_messages(
-                    topics=list(wanted) if wanted is not None else None, log_time_order=log_time_order):
-                yield BagMessage(channel.topic, schema.name if schema else "", msg.log_time,
+                    topics=[c.topic for c in self._channels.values() if names.relative(c.topic) in wanted]
+                    if wanted is not None else None, log_time_order=log_time_order):
+                yield BagMessage(names.relative(channel.topic), schema.name if schema else "", msg.log_time,
                                  msg.publish_time, msg.data, msg.sequence)
 
     def fcp_meta(self) -> Optional[dict]:

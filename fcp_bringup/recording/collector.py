@@ -25,13 +25,15 @@ from .topic_follower import TopicFollower
 class LiveCollector:
     """Subscribes to the metric topics (ground truth, gait, plan, bridge status, clock) as they appear.
 
-    Parameters: context (rclpy Context); node_name; depth (subscription history, >= 1); discovery_period [s].
+    Parameters: context (rclpy Context); node_name; depth (subscription history, >= 1); discovery_period [s];
+    namespace (the robot's, as Recorder; None = the node's own).
     """
 
     def __init__(self, context=None, node_name: str = "fcp_metrics", depth: int = 1000,
-                 discovery_period: float = 0.2):
+                 discovery_period: float = 0.2, namespace: Optional[str] = None):
         self.context = context
         self.node_name = node_name
+        self.namespace = namespace
         self.depth = depth
         self.discovery_period = discovery_period
         self.node = None
@@ -45,9 +47,11 @@ class LiveCollector:
         """Create the node and subscriptions and spin them on a daemon thread; returns self."""
         if self.node is not None:
             return self
-        self.node = rclpy.create_node(self.node_name, context=self.context, start_parameter_services=False)
+        kw = {"namespace": self.namespace} if self.namespace is not None else {}
+        self.node = rclpy.create_node(self.node_name, context=self.context, start_parameter_services=False, **kw)
         self.follower = TopicFollower(self.node, lambda t, _type: is_metric_topic(t), self._on_message,
-                                      depth=self.depth, period=self.discovery_period)
+                                      depth=self.depth, period=self.discovery_period,
+                                      namespace=self.node.get_namespace())
         self._spin = SpinThread(self.node, executor, context=self.context, name="fcp_metrics")
         return self
 

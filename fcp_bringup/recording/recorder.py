@@ -82,14 +82,16 @@ class Recorder:
     expressions); context (rclpy Context; default the global one, which must be initialised); node_name;
     file_name (.mcap); depth (subscription history, >= 1); discovery_period [s] (> 0); markers (write the plan
     as names.PLAN_MARKERS); derived_errors (write names.metrics_errors(s) at close); chunk_size [bytes];
-    flush_period [s] (a SIGKILL loses at most this much); overwrite (an existing bag in out_dir).
+    flush_period [s] (a SIGKILL loses at most this much); overwrite (an existing bag in out_dir); namespace (the
+    robot's: only its topics are recorded, under their canonical names, fcp_common.names; None = the node's own
+    namespace, "/" unless remapped, which records every topic of the graph).
     """
 
     def __init__(self, out_dir: str, topics: Optional[Iterable[str]] = None, *, exclude: Iterable[str] = (),
                  context=None, node_name: str = "fcp_recorder", file_name: str = DEFAULT_MCAP_FILE,
                  depth: int = 1000, discovery_period: float = 0.2, markers: bool = True,
                  derived_errors: bool = True, chunk_size: int = 1 << 20, flush_period: float = 1.0,
-                 overwrite: bool = False):
+                 overwrite: bool = False, namespace: Optional[str] = None):
         self.out_dir = out_dir
         self._include = topic_regex(topics) if topics is not None else None
         excl = list(exclude)
@@ -98,6 +100,7 @@ class Recorder:
         self._exclude = topic_regex(excl)
         self.context = context
         self.node_name = node_name
+        self.namespace = namespace
         self.depth = depth
         self.discovery_period = discovery_period
         self.markers = markers
@@ -124,10 +127,12 @@ class Recorder:
         """Create the node and its subscriptions; with spin, spin it on a daemon thread."""
         if self.node is not None:
             return self
+        kw = {"namespace": self.namespace} if self.namespace is not None else {}
         self.node = rclpy.create_node(self.node_name, context=self.context,
-                                      start_parameter_services=False)
+                                      start_parameter_services=False, **kw)
         self.follower = TopicFollower(self.node, self._select, self._on_message, self._on_topic,
-                                      depth=self.depth, period=self.discovery_period)
+                                      depth=self.depth, period=self.discovery_period,
+                                      namespace=self.node.get_namespace())
         self.node.create_timer(0.25, self.writer.maybe_flush)
         if spin:
             self._spin = SpinThread(self.node, executor, context=self.context, name="fcp_recorder")

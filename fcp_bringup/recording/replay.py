@@ -18,6 +18,8 @@ from typing import Iterable, List, Optional
 
 import rclpy
 
+from fcp_common import names
+
 from ..rosutil import message_class, split_ros_args
 from .bag import BagError, BagReader, qos_from_dict
 
@@ -40,7 +42,7 @@ class Player:
         self.reader = BagReader(bag, recover=recover)
         if self.reader.truncated:
             print(f"fcp-replay: {self.reader.note}", file=sys.stderr)
-        wanted = list(topics) if topics is not None else None
+        wanted = [names.relative(t) for t in topics] if topics is not None else None
         if wanted is not None:
             unknown = [t for t in wanted if t not in self.reader.topics]
             if unknown:

@@ -15,6 +15,8 @@ from typing import Callable, Dict, Iterable, List, Optional
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
+from fcp_common import names
+
 from ..rosutil import message_class
 from .bag import qos_to_dict
 
@@ -48,16 +50,21 @@ class TopicFollower:
     on_topic(topic, type_name, offered_profiles: list of dict, type_hash: str) is called once before the
     subscription is made; on_message(topic, data: bytes, info: dict) for every message.
     Topics with more than one type are skipped with a warning.
+
+    Names: `topic` in select, the callbacks, ``subscriptions`` and matched() is the walk name, relative to
+    `namespace` (fcp_common.names.strip_namespace: "/robot_a/seg3/frames" is "seg3/frames" in namespace
+    "/robot_a"); with a namespace other than "/" only the topics in it are followed.
     """
 
     def __init__(self, node, select: Callable[[str, str], bool], on_message: Callable[[str, bytes, dict], None],
                  on_topic: Optional[Callable[[str, str, list, str], None]] = None, depth: int = 1000,
-                 period: float = 0.5):
+                 period: float = 0.5, namespace: str = "/"):
         if not depth >= 1:
             raise ValueError(f"depth = {depth}: the subscription history depth must be >= 1")
         if not period > 0:
             raise ValueError(f"period = {period}: the discovery period must be > 0 s")
         self.node = node
+        self.namespace = names.normalize_namespace(namespace)
         self.select = select
         self.on_message = on_message
         self.on_topic = on_topic
@@ -73,8 +80,9 @@ class TopicFollower:
     def discover(self) -> None:
         """Look at the graph once; subscribe to new matching topics that have a publisher."""
         with self._lock:
-            for topic, types in self.node.get_topic_names_and_types():
-                if topic in self.subscriptions:
+            for graph_name, types in self.node.get_topic_names_and_types():
+                topic = names.strip_namespace(graph_name, self.namespace)
+                if topic is None or topic in self.subscriptions:
                     continue
                 if len(types) != 1:
                     if topic not in self._warned and any(self.select(topic, t) for t in types):
@@ -85,7 +93,7 @@ class TopicFollower:
                 type_name = types[0]
                 if not self.select(topic, type_name):
                     continue
-                infos = self.node.get_publishers_info_by_topic(topic)
+                infos = self.node.get_publishers_info_by_topic(graph_name)
                 if not infos:
                     continue
                 try:
@@ -103,22 +111,23 @@ class TopicFollower:
                 self.types[topic] = type_name
                 self.publisher_counts[topic] = len(infos)
                 self.subscriptions[topic] = raw_subscription(
-                    self.node, cls, topic, request_qos(offered, self.depth),
+                    self.node, cls, graph_name, request_qos(offered, self.depth),
                     lambda data, info, _t=topic: self.on_message(_t, data, info))
-                self.node.get_logger().debug(f"subscribed to {topic} [{type_name}]")
+                self.node.get_logger().debug(f"subscribed to {graph_name} [{type_name}]")
 
     def matched(self, topics: Iterable[str]) -> bool:
         """True when every topic in `topics` is subscribed and matched to at least one publisher."""
         for t in topics:
             sub = self.subscriptions.get(t)
-            if sub is None or self.node.count_publishers(t) == 0:
+            if sub is None or self.node.count_publishers(names.resolve(t, self.namespace)) == 0:
                 return False
         return True
 
 
 def topic_regex(patterns: Iterable[str]):
-    """A compiled regex that fully matches any of `patterns` (plain topic names or regular expressions)."""
-    pats = list(patterns)
+    """A compiled regex that fully matches any of `patterns` (plain topic names or regular expressions; a
+    leading "/" is dropped: they match the relative walk names of TopicFollower)."""
+    pats = [p[1:] if p.startswith("/") else p for p in patterns]
     if not pats:
         return None
     return re.compile("|".join(f"(?:{p})" for p in pats) + r"\Z")

@@ -1,5 +1,13 @@
-"""The main() of every node executable: --help, stray arguments, rclpy.init, the spin_once loop, clean exit."""
+"""The main() of every node executable: --help, stray arguments, rclpy.init, the spin_once loop, clean exit.
+
+Namespaces: every walk topic is relative (fcp_common.names), so `--ros-args -r __ns:=/robot_a` moves all of a
+node's topics, except rclpy's sim-time subscription, which is the absolute /clock. So that the same remapping
+moves the clock too, node_main adds `-r /clock:=/robot_a/clock` (clock_remap) when the arguments set a namespace
+and do not remap /clock themselves: a robot's nodes then follow its own bridge's clock, and two robots on one
+domain do not share one.
+"""
 import signal
+from typing import List, Optional
 
 from ..errors import ConfigError
 
@@ -9,6 +17,53 @@ def install_stop_handlers(callback) -> None:
     handlers); the spin_once loop then ends cleanly."""
     for sg in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sg, lambda signum, frame: callback(signum))
+
+
+def _ros_arg_pairs(argv: List[str]):
+    """(flag, value) of every -r/--remap inside --ros-args sections of argv."""
+    out = []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a in ("-r", "--remap") and i + 1 < len(argv):
+            out.append((a, argv[i + 1]))
+            i += 1
+        i += 1
+    return out
+
+
+def namespace_from_args(argv: List[str]) -> Optional[str]:
+    """The namespace a global `-r __ns:=NS` (or `--remap __ns:=NS`) in argv sets, None without one (the last one
+    counts, as in rcl)."""
+    ns = None
+    for _, rule in _ros_arg_pairs(argv):
+        if rule.startswith("__ns:="):
+            ns = rule.split(":=", 1)[1]
+    return ns
+
+
+def clock_remap(argv: List[str]) -> List[str]:
+    """argv with `--ros-args -r /clock:=NS/clock` appended when argv sets the namespace NS (not "/") and remaps
+    nothing to or from /clock itself (see the module docstring)."""
+    from .. import names
+    ns = namespace_from_args(argv)
+    if ns is None or names.normalize_namespace(ns) == "/":
+        return list(argv)
+    if any(rule.split(":=", 1)[0] in ("/clock", "clock") for _, rule in _ros_arg_pairs(argv)):
+        return list(argv)
+    return list(argv) + ["--ros-args", "-r", f"/clock:={names.resolve(names.CLOCK, ns)}"]
+
+
+def _rcl_text(e: Exception) -> str:
+    """rcl's message without its source locations."""
+    import re
+    text = str(e).replace("failed to initialize rcl: ", "").replace("Failed to parse ROS arguments: ", "")
+    return re.sub(r",? at /project/\S+", "", text).strip()
 
 
 def node_main(argv, command: str, usage_text: str, make_node, exit_config: int = 2, exit_error: int = 1) -> int:
@@ -24,7 +79,11 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
     from rclpy.utilities import remove_ros_args
 
     argv = list(sys.argv if argv is None else argv)
-    rest = remove_ros_args(args=argv)[1:]
+    try:
+        rest = remove_ros_args(args=argv)[1:]
+    except Exception as e:  # noqa: BLE001 - rcl's RCLInvalidROSArgsError: a bad --params-file or --ros-args rule
+        print(f"{command}: bad --ros-args: {_rcl_text(e)}\n\n{usage_text}", file=sys.stderr)
+        return exit_config
     if any(a in ("-h", "--help") for a in rest):
         print(usage_text)
         return 0
@@ -32,7 +91,12 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
         print(f"{command}: unknown argument(s) {' '.join(rest)}; parameters are given as "
               f"--ros-args -p NAME:=VALUE\n\n{usage_text}", file=sys.stderr)
         return exit_config
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    argv = clock_remap(argv)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # noqa: BLE001 - rcl's RCLError (a bad --params-file, a malformed --ros-args rule)
+        print(f"{command}: bad --ros-args: {_rcl_text(e)}\n\n{usage_text}", file=sys.stderr)
+        return exit_config
     node = None
     code = exit_error
     try:
