@@ -20,9 +20,9 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
         table = catalogue.walk_topics(S)
         made = {}
         for pub in [seg.pub_frames, seg.pub_gait]:
-            made[pub.topic_name] = (pub.msg_type, pub.qos_profile)
+            made[names.relative(pub.topic_name)] = (pub.msg_type, pub.qos_profile)
         for sub in seg.subs:
-            made[sub.topic_name] = (sub.msg_type, sub.qos_profile)
+            made[names.relative(sub.topic_name)] = (sub.msg_type, sub.qos_profile)
         assert names.frames(1) in made and names.gait(3) in made and names.PLAN_CONTACT_POINTS in made
         for topic, (typ, qos) in made.items():
             if topic in table:
@@ -42,7 +42,7 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
             flat += list(p.values()) if isinstance(p, dict) else [p]
         checked = 0
         for pub in flat:
-            entry = table.get(pub.topic_name)
+            entry = table.get(names.relative(pub.topic_name))
             assert entry is not None, f"the bridge publishes {pub.topic_name}, which is not in the catalogue"
             assert pub.msg_type is entry.type, pub.topic_name
             assert (pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL) == entry.latched, pub.topic_name

@@ -112,12 +112,19 @@ def main(argv: Optional[List[str]] = None) -> int:
         if lock is not None:
             domains.release_domain(lock)
         return EXIT_USAGE
-    forwarded = None
+    forwarded = {}
     if doc is not None:
-        copy, notes = params_file.forwarded(doc, args.namespace)
+        try:
+            copies, notes = params_file.forwarded(doc, args.namespace, args.params_file)
+        except params_file.ParamsFileError as e:
+            print(f"fcp-walk: {e}", file=sys.stderr)
+            if lock is not None:
+                domains.release_domain(lock)
+            return EXIT_USAGE
         for n in notes:
             print(f"fcp-walk: {n}", file=sys.stderr)
-        forwarded = params_file.write(copy, os.path.join(args.out, "logs", "params.yaml"))
+        forwarded = {kind: params_file.write(copy, os.path.join(args.out, "logs", "params", f"{kind}.yaml"))
+                     for kind, copy in copies.items()}
     try:
         with contextlib.ExitStack() as stack:
             server = None
@@ -150,7 +157,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             os.unlink(os.path.join(args.out, name))
         except FileNotFoundError:
             pass
-    walk = Walk(args, plan, env, domain, params_file=forwarded)
+    walk = Walk(args, plan, env, domain, params_files=forwarded)
     # signals: noted from here on; the children are in their own sessions and are stopped by us
     for sg in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sg, walk.on_signal)

@@ -10,10 +10,13 @@ The file is the standard one (`rcl_yaml_param_parser`): a mapping of node keys (
    are taken out of every section of the copy, each with a note, because rcl lets a node-keyed file entry beat a
    `-p` argument whatever their order. Everything else (robot_file, latency_compensation, neighbour_timeout, the
    bridge's physics parameters, ...) comes from the file, then from the node's default.
-3. Namespace: rcl matches a relative key (`seg3:`) only in the root namespace; with --namespace NS the copy keys
+3. One copy per kind of node (planner, bridge, segment) with only the parameters that node declares: every node
+   refuses an unknown parameter by name, and a `/**` entry is usually meant for some of them only (e.g.
+   latency_compensation for the segments). A parameter no node declares is a ParamsFileError (a typo).
+4. Namespace: rcl matches a relative key (`seg3:`) only in the root namespace; with --namespace NS the copies key
    it `NS/seg3` so that the same file works for a robot in a namespace (absolute and wildcard keys are kept).
-4. The copy is written to DIR/logs/params.yaml (a record of what the run used) and passed to every child with
-   `--ros-args --params-file`.
+5. The copies are written to DIR/logs/params/KIND.yaml (a record of what the run used) and passed to the children
+   with `--ros-args --params-file`.
 """
 import os
 from typing import Dict, List, Optional, Tuple
@@ -82,16 +85,41 @@ def _key_in_ns(key: str, ns: str) -> str:
     return names.normalize_namespace(ns).lstrip("/") + "/" + key
 
 
-def forwarded(doc: Dict[str, dict], namespace: str = "/") -> Tuple[Dict[str, dict], List[str]]:
-    """(the copy the children get, notes): managed parameters removed, relative keys in `namespace`."""
-    out, notes = {}, []
+def node_parameters() -> Dict[str, frozenset]:
+    """{kind: the parameter names that node declares} for planner, bridge and segment (rclpy's own included)."""
+    from fcp_common.ros.params import RCLPY_PARAMETERS
+    from fcp_planner.node import PARAMS as PLANNER
+    from fcp_segment.node import PARAMS as SEGMENT
+    from fcp_sim_bridge.node import PARAMS as BRIDGE
+    return {k: frozenset(p.name for p in v) | RCLPY_PARAMETERS
+            for k, v in (("planner", PLANNER), ("bridge", BRIDGE), ("segment", SEGMENT))}
+
+
+def forwarded(doc: Dict[str, dict], namespace: str = "/", path: str = "",
+              known: Optional[Dict[str, frozenset]] = None) -> Tuple[Dict[str, Dict[str, dict]], List[str]]:
+    """({kind: the copy that kind of node gets}, notes): managed parameters removed (a note each), only the
+    parameters of that kind, relative keys in `namespace`. ParamsFileError for a parameter no node declares."""
+    known = node_parameters() if known is None else known
+    every = frozenset().union(*known.values())
+    notes = []
     for key, sec in doc.items():
-        params = dict(sec["ros__parameters"])
-        for name in sorted(set(params) & MANAGED):
-            notes.append(f"params file: {key}: {name} = {params.pop(name)!r} ignored: fcp-walk sets {name} itself")
-        new_sec = dict(sec)
-        new_sec["ros__parameters"] = params
-        out[_key_in_ns(key, namespace)] = new_sec
+        for name in sorted(sec["ros__parameters"]):
+            if name not in every:
+                raise ParamsFileError(f"--params-file {path}: {key}: no node has a parameter {name!r} (see "
+                                      "fcp-segment --help, fcp-planner --help, fcp-sim-bridge --help)")
+            if name in MANAGED:
+                notes.append(f"params file: {key}: {name} = {sec['ros__parameters'][name]!r} ignored: fcp-walk "
+                             f"sets {name} itself")
+    out = {}
+    for kind, names_ in known.items():
+        copy = {}
+        for key, sec in doc.items():
+            new_sec = dict(sec)
+            new_sec["ros__parameters"] = {k: v for k, v in sec["ros__parameters"].items()
+                                          if k in names_ and k not in MANAGED}
+            if new_sec["ros__parameters"]:
+                copy[_key_in_ns(key, namespace)] = new_sec
+        out[kind] = copy
     return out, notes
 
 
@@ -108,8 +136,10 @@ def value_for(doc: Optional[Dict[str, dict]], node: str, name: str, default=None
     return v
 
 
-def write(doc: Dict[str, dict], path: str) -> str:
-    """Write the copy (YAML) and return its path."""
+def write(doc: Dict[str, dict], path: str) -> Optional[str]:
+    """Write a copy (YAML) and return its path; None (nothing written) for an empty copy, which rcl refuses."""
+    if not doc:
+        return None
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, "w", encoding="utf-8") as f:
         yaml.safe_dump(doc, f, sort_keys=False, default_flow_style=None)

@@ -57,10 +57,11 @@ class Walk:
     """One walk: the children it started, what it knows of the robot's progress (u of head and tail, sim time),
     and the signals fcp-walk received. run() drives it to its end."""
 
-    def __init__(self, args, plan, env: Dict[str, str], domain: int, params_file: Optional[str] = None):
+    def __init__(self, args, plan, env: Dict[str, str], domain: int,
+                 params_files: Optional[Dict[str, Optional[str]]] = None):
         self.args = args
         self.namespace = getattr(args, "namespace", "/") or "/"
-        self.params_file = params_file          # the forwarded copy (fcp_bringup.launch.params_file)
+        self.params_files = params_files or {}  # {kind: forwarded copy} (fcp_bringup.launch.params_file)
         self.external = bool(getattr(args, "external_segments", False))
         self.plan = plan
         self.env = env
@@ -127,19 +128,19 @@ class Walk:
                 raise Stop(f"start-up: {what} not within {timeout:g} s")
             monitor.spin(0.05)
 
-    def common_ros_args(self) -> List[str]:
-        """The ROS arguments every child gets before its own -p: the namespace (and the clock into it, see
-        fcp_common.ros.node_main.clock_remap) and the forwarded params file."""
+    def common_ros_args(self, kind: str) -> List[str]:
+        """The ROS arguments a child of `kind` (planner, bridge, segment) gets before its own -p: the namespace
+        (and the clock into it, see fcp_common.ros.node_main.clock_remap) and its copy of the params file."""
         out = []
         if self.namespace != "/":
             out += ["-r", f"__ns:={self.namespace}", "-r", f"/clock:={names.resolve(names.CLOCK, self.namespace)}"]
-        if self.params_file:
-            out += ["--params-file", self.params_file]
+        if self.params_files.get(kind):
+            out += ["--params-file", self.params_files[kind]]
         return out
 
     def start_planner(self) -> None:
         """Start fcp-planner on the plan's scenario file."""
-        ros = (self.common_ros_args() + ros_param("scenario", self.plan.scenario.source)
+        ros = (self.common_ros_args("planner") + ros_param("scenario", self.plan.scenario.source)
                + ros_param("num_segments", self.S) + ros_param("use_sim_time", True))
         self.planner = self._child("planner", "planner (fcp-planner)", node_argv("fcp-planner", ros))
         self.planner.start(self.env)
@@ -147,7 +148,7 @@ class Walk:
     def start_bridge(self) -> None:
         """Start fcp-sim-bridge: plan from the planner's topics, waiting at its start gate."""
         a = self.args
-        ros = (self.common_ros_args() + ros_param("plan", True) + ros_param("start_gate", True)
+        ros = (self.common_ros_args("bridge") + ros_param("plan", True) + ros_param("start_gate", True)
                + ros_param("num_segments", self.S)
                + ros_param("model", a.model) + ros_param("lockstep", not a.realtime)
                + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
@@ -161,7 +162,7 @@ class Walk:
         """The ROS arguments of segment s: the namespace and params file, its index and the run's options. u(s, 0),
         the schedule and the initial CPs come from the planner's latched topics."""
         a = self.args
-        return (self.common_ros_args() + ros_param("segment_index", s) + ros_param("num_segments", self.S)
+        return (self.common_ros_args("segment") + ros_param("segment_index", s) + ros_param("num_segments", self.S)
                 + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
                 + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True))
 
