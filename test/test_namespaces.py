@@ -278,8 +278,9 @@ def test_two_robots_on_one_domain_walk_at_once_as_alone(ros_env, spawn, tmp_path
         assert p.returncode == 0, (r, err[-3000:])
     for r, S in robots.items():
         solo, both = _metrics(tmp_path / f"solo_{r}"), _metrics(tmp_path / f"both_{r}")
-        assert both["segments"] == S and both["namespace"] == f"/{r}" and both["ros_domain_id"] == int(
-            ros_env["ROS_DOMAIN_ID"])
+        meta = BagReader(str(tmp_path / f"both_{r}")).fcp_meta()
+        assert both["segments"] == S and meta["namespace"] == f"/{r}"
+        assert meta["ros_domain_id"] == int(ros_env["ROS_DOMAIN_ID"]) and meta["discovery"] == "localhost"
         _same_metrics(both, solo)
         assert BagReader(str(tmp_path / f"both_{r}")).topics[names.GROUND_TRUTH_BODIES].count > 200
 
@@ -313,5 +314,5 @@ def test_external_segments_started_by_hand_walk_like_a_normal_run(ros_env, spawn
     _, err = walk.communicate(timeout=900)
     assert walk.returncode == 0, err[-3000:]
     ext = _metrics(tmp_path / "ext")
-    assert ext["external_segments"] is True
+    assert BagReader(str(tmp_path / "ext")).fcp_meta()["external_segments"] is True
     _same_metrics(ext, _metrics(tmp_path / "normal"))
