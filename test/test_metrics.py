@@ -314,12 +314,13 @@ def test_foxglove_layout_shows_the_scene_and_the_error_plots():
     assert set(shown) == set(panels)
     scene = panels[next(p for p in shown if p.startswith("3D!"))]
     assert scene["followTf"] == names.WORLD_FRAME
-    assert scene["topics"][names.PLAN_MARKERS]["visible"] and scene["topics"][names.GROUND_TRUTH_BODIES]["visible"]
+    topics = {names.relative(t): v for t, v in scene["topics"].items()}      # the layout has the recorded names
+    assert topics[names.PLAN_MARKERS]["visible"] and topics[names.GROUND_TRUTH_BODIES]["visible"]
     plotted = [path["value"] for p in shown if p.startswith("Plot!") for path in panels[p]["paths"]]
     fields = {names.METRICS_ERRORS_FIELDS.index(f) for f in ("position_error_m", "orientation_error_deg",
                                                                "tilt_deg")}
     assert {int(v.split("[")[1].rstrip("]")) for v in plotted} == fields
-    assert {v.split(".")[0] for v in plotted} == {names.metrics_errors(s) for s in (1, 5, 10)}
+    assert {v.split(".")[0] for v in plotted} == {names.canonical(names.metrics_errors(s)) for s in (1, 5, 10)}
 
 
 def test_bringup_modules_import_each_other_without_a_circle():

@@ -162,14 +162,15 @@ def test_rosbags_reads_every_topic_type_and_count(walk):
     assert published[synthetic.LATE_TOPIC] == TICKS - TICKS // 2      # a topic that appeared half-way
     seen = collections.Counter()
     with AnyReader([Path(walk["bag"])]) as reader:
-        conns = {c.topic: c for c in reader.connections}
+        assert all(c.topic.startswith("/") for c in reader.connections)     # canonical names in the file
+        conns = {names.relative(c.topic): c for c in reader.connections}
         for topic, n in published.items():
             assert topic in conns, f"{topic} missing in the bag"
             assert conns[topic].msgtype == EXPECTED_TYPES[topic]
             assert conns[topic].msgcount == n, topic
         for con, _t, raw in reader.messages():
             reader.deserialize(raw, con.msgtype)       # every message deserialises
-            seen[con.topic] += 1
+            seen[names.relative(con.topic)] += 1
         qos_imu = conns[names.imu(1)].ext.offered_qos_profiles[0]
         qos_plan = conns[names.PLAN_TRAJECTORY].ext.offered_qos_profiles[0]
         assert qos_imu.reliability.name == "BEST_EFFORT"
@@ -211,7 +212,7 @@ def test_mcap_layout_is_what_rosbag2_writes(walk):
         total = 0
         for _schema, ch, msg in r.iter_messages():
             total += 1
-            if ch.topic not in walk["published"]:
+            if names.relative(ch.topic) not in walk["published"]:
                 continue                                # written by the recorder itself (markers, errors)
             n += 1
             pub_after_log += msg.publish_time > msg.log_time
@@ -225,7 +226,7 @@ def test_mcap_layout_is_what_rosbag2_writes(walk):
     assert info["relative_file_paths"] == ["walk.mcap"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
     for topic, k in walk["published"].items():
-        assert counts[topic] == k
+        assert counts[names.canonical(topic)] == k          # metadata.yaml has the canonical names
     assert info["duration"]["nanoseconds"] == stats.message_end_time - stats.message_start_time
 
 

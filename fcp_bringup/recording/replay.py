@@ -46,7 +46,8 @@ class Player:
         if wanted is not None:
             unknown = [t for t in wanted if t not in self.reader.topics]
             if unknown:
-                raise ValueError(f"--topics {unknown}: not in the bag (it has {sorted(self.reader.topics)})")
+                raise ValueError(f"--topics {[names.canonical(t) for t in unknown]}: not in the bag (it has "
+                                 f"{sorted(names.canonical(t) for t in self.reader.topics)})")
         self.topics = wanted if wanted is not None else sorted(self.reader.topics)
         self.rate = float(rate)
         self.loop = loop
