@@ -276,6 +276,10 @@ def test_two_robots_on_one_domain_walk_at_once_as_alone(ros_env, spawn, tmp_path
     for r, p in procs.items():
         _, err = p.communicate(timeout=900)
         assert p.returncode == 0, (r, err[-3000:])
+    for r in robots:                    # measured figures for the README (pytest -s shows them)
+        for run in ("solo", "both"):
+            t = BagReader(str(tmp_path / f"{run}_{r}")).fcp_meta()["launcher_timings"]
+            print(f"\ntwo robots: {r} {run}: first tick {t['start_up_s']:.1f} s after fcp-walk started")
     for r, S in robots.items():
         solo, both = _metrics(tmp_path / f"solo_{r}"), _metrics(tmp_path / f"both_{r}")
         meta = BagReader(str(tmp_path / f"both_{r}")).fcp_meta()
