@@ -170,6 +170,10 @@ class SegmentNode(Node):
         self.get_logger().info(f"neighbours {self.neighbours} connected; ready for the bridge")
         return True
 
+    def _fq(self, topic: str) -> str:
+        """The graph name of a walk topic for messages (its namespace included)."""
+        return self.resolve_topic_name(topic)
+
     def _tick_of(self, header) -> int:
         return walk_msgs.tick_of(header, self.dt_ns)
 
@@ -180,13 +184,13 @@ class SegmentNode(Node):
         try:
             self._frames[n][self._tick_of(msg.header)] = walk_msgs.frames_from_msg(msg)
         except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{names.frames(n)}: {e}; ignored")
+            self.get_logger().warning(f"{self._fq(names.frames(n))}: {e}; ignored")
 
     def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
         except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{names.gait(n)}: {e}; ignored")
+            self.get_logger().warning(f"{self._fq(names.gait(n))}: {e}; ignored")
             return
         self._gait[n][tick] = gait
 
@@ -211,10 +215,11 @@ class SegmentNode(Node):
         if initial_cp == [0, 0]:
             cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])
             if len(cps) != self.S:
-                raise ConfigError(f"{names.PLAN_INITIAL_CPS} has {len(cps)} segments but num_segments = {self.S}")
+                raise ConfigError(f"{self._fq(names.PLAN_INITIAL_CPS)} has {len(cps)} segments but num_segments = "
+                                  f"{self.S}")
             initial_cp = [int(c) for c in cps[self.s - 1]]
         if len(u0) != self.S:
-            raise ConfigError(f"{names.PLAN_INITIAL_U} has {len(u0)} values but num_segments = {self.S}")
+            raise ConfigError(f"{self._fq(names.PLAN_INITIAL_U)} has {len(u0)} values but num_segments = {self.S}")
         traj = Trajectory(u_end, pos, tan)
         self.ctrl = SegmentController(self.robot, self.s, traj, frames, u0[self.s - 1], du, initial_cp,
                                       intersegment=pv["intersegment"], u0_all=u0,
@@ -279,13 +284,13 @@ class SegmentNode(Node):
         try:
             q = walk_msgs.positions_by_name(self._joints[k], self.joint_names)
         except walk_msgs.MessageError as e:
-            raise ConfigError(f"{names.joint_states(self.s)}: {e}") from None
+            raise ConfigError(f"{self._fq(names.joint_states(self.s))}: {e}") from None
         force = walk_msgs.foot_forces_from_msg(self._contacts[k])
         imu = walk_msgs.imu_orientation_from_msg(self._imu[k]) if self.s == 1 else None
         try:
             perception = walk_msgs.perception_from_msg(self._perception[k]) if self.s <= 2 else None
         except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{names.perception(self.s)}: {e}; nothing perceived this tick")
+            self.get_logger().warning(f"{self._fq(names.perception(self.s))}: {e}; nothing perceived this tick")
             perception = {}
         inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
                             perception=perception, neighbours=self._neighbour_inputs(k))
@@ -317,6 +322,7 @@ class SegmentNode(Node):
                     self.poll()
                 if self.pub_cmd is None and self._plan_wait_expired():
                     missing = [t for t in self._plan_needed if t not in self._plan]
+                    missing = [self._fq(t) for t in missing]
                     what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
                             else f"neighbours {self.neighbours} not connected")
                     raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "

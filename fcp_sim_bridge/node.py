@@ -175,6 +175,7 @@ class SimBridge(Node):
             if not missing:
                 return True
             if time.monotonic() > deadline:
+                missing = [self._fq(t) for t in missing]
                 raise ConfigError(f"no plan: {', '.join(missing)} not received within plan_timeout = "
                                   f"{self.params['plan_timeout']} s (is fcp-planner running on this domain and "
                                   "namespace? plan:=false runs the bridge without one)")
@@ -193,7 +194,8 @@ class SimBridge(Node):
             pos, quat = plan_msgs.initial_bodies_from_msg(m[names.PLAN_INITIAL_BODIES])
             joints = plan_msgs.initial_joints_from_msg(m[names.PLAN_INITIAL_JOINTS])
             if len(pos) != self.S:
-                raise ConfigError(f"{names.PLAN_INITIAL_BODIES} has {len(pos)} bodies but num_segments = {self.S}")
+                raise ConfigError(f"{self._fq(names.PLAN_INITIAL_BODIES)} has {len(pos)} bodies but num_segments = "
+                                  f"{self.S}")
         try:
             self.world = World(robot, self.S, model=pv["model"], terrain=terrain, physics_dt=self.physics_dt,
                                substeps=self.substeps, solver_iterations=pv["solver_iterations"],
@@ -255,6 +257,10 @@ class SimBridge(Node):
         self.sub_start = self.create_subscription(Empty, names.BRIDGE_START, self._on_start, LATCHED_QOS)
         self.pub_description.publish(String(data=urdf.description_urdf(self.robot, S)))
 
+    def _fq(self, topic: str) -> str:
+        """The graph name of a walk topic for messages (its namespace included)."""
+        return self.resolve_topic_name(topic)
+
     def _warn_once(self, key, text: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
@@ -267,10 +273,11 @@ class SimBridge(Node):
         try:
             targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
         except walk_msgs.MessageError as e:
-            self._warn_once(("len", s), f"{names.joint_commands(s)}: {e}; message ignored")
+            self._warn_once(("len", s), f"{self._fq(names.joint_commands(s))}: {e}; message ignored")
             return
         for n in foreign:
-            self._warn_once(("name", s, n), f"{names.joint_commands(s)}: joint {n!r} is not one of segment {s}'s "
+            self._warn_once(("name", s, n), f"{self._fq(names.joint_commands(s))}: joint {n!r} is not one of "
+                                            f"segment {s}'s "
                                             f"{self._seg_names[s]}; ignored")
         self._last_heard[s] = time.monotonic()
         if self.lockstep and self.wait:
@@ -284,7 +291,7 @@ class SimBridge(Node):
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
         except walk_msgs.MessageError as e:
-            self._warn_once(("gait", s), f"{names.gait(s)}: {e}; ignored")
+            self._warn_once(("gait", s), f"{self._fq(names.gait(s))}: {e}; ignored")
             return
         self.anchors.push(tick, s, list(gait))
 
@@ -368,7 +375,7 @@ class SimBridge(Node):
             now = time.monotonic()
             if now > deadline:
                 seg = missing[0]
-                raise SegmentTimeout(f"segment {seg} ({names.joint_commands(seg)}) did not connect within "
+                raise SegmentTimeout(f"segment {seg} ({self._fq(names.joint_commands(seg))}) did not connect within "
                                      f"startup_timeout = {self.params['startup_timeout']} s before tick 0 "
                                      f"(missing: {', '.join(f'seg{m}' for m in missing)})")
             if now >= next_status:
@@ -382,7 +389,7 @@ class SimBridge(Node):
         if not self._gate_open:
             self.state = "gated"
             self.publish_status()
-            self.get_logger().info(f"segments connected; waiting for {names.BRIDGE_START}")
+            self.get_logger().info(f"segments connected; waiting for {self._fq(names.BRIDGE_START)}")
         while self._stop_signal is None and not self._gate_open:
             self._spin(executor, 0.05)
         return self._gate_open and self._stop_signal is None
@@ -402,7 +409,8 @@ class SimBridge(Node):
                 # for a heartbeat of the reliable protocol (seconds), which is start-up, not a silent segment
                 limit = self.timeout if s in self._last_heard else max(self.timeout, self.params["startup_timeout"])
                 if now - heard > limit:
-                    raise SegmentTimeout(f"segment {s} ({names.joint_commands(s)}) sent no command for tick {k} "
+                    raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no command for "
+                                         f"tick {k} "
                                          f"within {'timeout' if limit == self.timeout else 'startup_timeout'} = "
                                          f"{limit} s")
             self._spin(executor, 0.1)
@@ -459,7 +467,8 @@ class SimBridge(Node):
                         now = time.monotonic()
                         for s in range(1, self.S + 1):
                             if now - self._last_heard.get(s, self._wall0) > self.timeout:
-                                raise SegmentTimeout(f"segment {s} ({names.joint_commands(s)}) sent no command "
+                                raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no "
+                                                     f"command "
                                                      f"for {self.timeout} s (tick {k})")
                 self._step()
                 if not self.lockstep:
