@@ -25,6 +25,8 @@ GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = r
 GROUND_TRUTH_CONTACTS = "/ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
 BRIDGE_STATUS = "/bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
 BRIDGE_START = "/bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
+REJECTED_MESSAGES = "/rejected_messages"          # diagnostic_msgs/DiagnosticStatus (latched), one per node:
+#                                                   name = the node, values = {topic: messages it rejected}
 
 
 def seg_ns(s: int) -> str:

@@ -18,12 +18,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Int32MultiArray
 
-from fcp_common import names
+from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
+from fcp_common.ros.rejections import RejectionReporter
 from fcp_common.trajectory import Trajectory
 
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
@@ -107,6 +108,7 @@ class SegmentNode(Node):
         self._stop_signal = None
         self.error: Optional[str] = None
         self.ticks_done = 0
+        self.rejections = RejectionReporter(self)
         self._make_topics()
         self.get_logger().info(
             f"segment {self.s}/{self.S}: intersegment {pv['intersegment']}, "
@@ -133,12 +135,15 @@ class SegmentNode(Node):
         self.subs = [
             *[sub(catalogue.topic(t).type, t, lambda m, t=t: self._on_plan(t, m), LATCHED_QOS)
               for t in self._plan_needed],
-            sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m), SENSOR_QOS),
+            sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m, names.foot_contacts(s)),
+                SENSOR_QOS),
         ]
         if s == 1:
-            self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m), SENSOR_QOS))
+            self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m, names.imu(1)),
+                                 SENSOR_QOS))
         if s <= 2:
-            self.subs.append(sub(PointCloud2, names.perception(s), lambda m: self._store(self._perception, m),
+            self.subs.append(sub(PointCloud2, names.perception(s),
+                                 lambda m: self._store(self._perception, m, names.perception(s)),
                                  SENSOR_QOS))
         for n in self.neighbours:
             self.subs.append(sub(PoseArray, names.frames(n), lambda m, n=n: self._on_frames(n, m), SENSOR_QOS))
@@ -165,7 +170,8 @@ class SegmentNode(Node):
         if not (nb_ok and out_ok):
             return False
         self.subs.append(self.create_subscription(JointState, names.joint_states(self.s),
-                                                  lambda m: self._store(self._joints, m), SENSOR_QOS))
+                                                  lambda m: self._store(self._joints, m, names.joint_states(self.s)),
+                                                  SENSOR_QOS))
         self.pub_cmd = self.create_publisher(JointState, names.joint_commands(self.s), SENSOR_QOS)
         self.get_logger().info(f"neighbours {self.neighbours} connected; ready for the bridge")
         return True
@@ -173,20 +179,63 @@ class SegmentNode(Node):
     def _tick_of(self, header) -> int:
         return walk_msgs.tick_of(header, self.dt_ns)
 
-    def _store(self, buf: dict, msg) -> None:
-        buf[self._tick_of(msg.header)] = msg
+    # -- inputs: checked before they reach a buffer (fcp_common.inputs; the first message of a tick wins) -----
+    def _own_window(self, buf: dict, tick: int) -> None:
+        """Own sensors: not a tick already answered, not implausibly far ahead, not a second one of a tick."""
+        if self.lockstep:
+            inputs.check_tick(tick, self._next_tick, self._next_tick + inputs.MAX_TICKS_AHEAD, buf)
+        else:
+            inputs.check_tick(tick, None, None, buf)
+
+    def _neighbour_window(self, buf: dict, tick: int) -> None:
+        """A neighbour's frames/gait: tick k-1 is the oldest still needed while working on k."""
+        if self.lockstep:
+            inputs.check_tick(tick, self._next_tick - 1, self._next_tick + inputs.MAX_TICKS_AHEAD, buf)
+        else:
+            inputs.check_tick(tick, None, None, buf)
+
+    def _n_cps(self) -> Optional[int]:
+        return len(self.ctrl.cp_frames) if self.ctrl is not None else None
+
+    def _check_own(self, topic: str, msg) -> None:
+        """The content of a sensor message of the bridge; Rejected / MessageError when it is not usable."""
+        if topic == names.joint_states(self.s):
+            inputs.check_finite(walk_msgs.positions_by_name(msg, self.joint_names), "joint positions")
+        elif topic == names.foot_contacts(self.s):
+            inputs.check_forces(msg.effort, 2)
+        elif topic == names.imu(1):
+            inputs.check_quaternion(walk_msgs.imu_orientation_from_msg(msg), "orientation")
+        else:
+            inputs.check_perception(walk_msgs.perception_from_msg(msg), self._n_cps())
+
+    def _store(self, buf: dict, msg, topic: str) -> None:
+        try:
+            tick = self._tick_of(msg.header)
+            self._own_window(buf, tick)
+            self._check_own(topic, msg)
+        except ValueError as e:          # inputs.Rejected, walk_msgs.MessageError
+            self.rejections.reject(topic, str(e))
+            return
+        buf[tick] = msg
 
     def _on_frames(self, n: int, msg: PoseArray) -> None:
         try:
-            self._frames[n][self._tick_of(msg.header)] = walk_msgs.frames_from_msg(msg)
-        except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{names.frames(n)}: {e}; ignored")
+            tick = self._tick_of(msg.header)
+            self._neighbour_window(self._frames[n], tick)
+            inputs.check_frames(*walk_msgs.pose_arrays_of(msg))
+            frames = walk_msgs.frames_from_msg(msg)
+        except ValueError as e:
+            self.rejections.reject(names.frames(n), str(e))
+            return
+        self._frames[n][tick] = frames
 
     def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
-        except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{names.gait(n)}: {e}; ignored")
+            self._neighbour_window(self._gait[n], tick)
+            inputs.check_gait(gait, self._n_cps())
+        except ValueError as e:
+            self.rejections.reject(names.gait(n), str(e))
             return
         self._gait[n][tick] = gait
 
@@ -315,6 +364,7 @@ class SegmentNode(Node):
                 executor.spin_once(timeout_sec=0.05)
                 if self._connect():
                     self.poll()
+                self.rejections.maybe_publish()
                 if self.pub_cmd is None and self._plan_wait_expired():
                     missing = [t for t in self._plan_needed if t not in self._plan]
                     what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
@@ -325,6 +375,8 @@ class SegmentNode(Node):
             self.error = str(e)
             self.get_logger().error(self.error)
             return EXIT_TIMEOUT
+        finally:
+            self.rejections.close()
         self.get_logger().info(f"stopped after {self.ticks_done} ticks"
                                + (f" ({self.ctrl.missing_cp_lookups} CP look-ups missed)" if self.ctrl else ""))
         return EXIT_OK

@@ -42,13 +42,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Empty, Int32MultiArray, String
 
-from fcp_common import names
+from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
 from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
+from fcp_common.ros.rejections import RejectionReporter
 
 from . import urdf
 from .anchors import GaitAnchors
@@ -145,6 +146,7 @@ class SimBridge(Node):
         self.cp_frames = np.zeros((0, 4, 4))
         self._plan_msgs: Dict[str, object] = {}
         self._gate_open = not pv["start_gate"]
+        self.rejections = RejectionReporter(self)
         self._make_topics()
         self.lockstep = pv["lockstep"]
         self.wait = pv["wait_for_segments"]
@@ -157,8 +159,12 @@ class SimBridge(Node):
         self._wall0 = None
         self._pending: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
+        self._held_tick: Dict[int, int] = {}       # the newest command tick taken per segment
         self._last_heard: Dict[int, float] = {}
         self._warned: set = set()
+        self._limits: Dict[int, Dict[str, Tuple[float, float]]] = {}    # joint limits of the robot model
+        self._latest_gait: Dict[int, int] = {}                             # realtime: the newest gait tick taken
+        self._gait_ticks: Dict[int, set] = {s: set() for s in range(1, self.S + 1)}
 
     # -- the world, from the plan ----------------------------------------------------------------------------
     def _on_plan(self, topic: str, msg) -> None:
@@ -205,6 +211,8 @@ class SimBridge(Node):
                 self.world.set_initial_configuration(*standing_configuration(robot, self.S, terrain))
         except ValueError as e:
             raise ConfigError(str(e)) from None
+        self._limits = {s: {n: self.world.joint_limits(n) for n in self._seg_names[s]}
+                        for s in range(1, self.S + 1)}
         self.anchors = GaitAnchors(self.world, len(self.cp_frames))
         self.perception = None
         if pv["plan"]:
@@ -260,32 +268,58 @@ class SimBridge(Node):
             self._warned.add(key)
             self.get_logger().warning(text)
 
+    def _command_window(self, s: int, tick: int) -> None:
+        """A command is for the tick being worked on or a little ahead, and the first of its tick (lockstep); in
+        real time newer than the one held."""
+        k = self.world.tick
+        if self.lockstep and self.wait:
+            inputs.check_tick(tick, k, k + inputs.MAX_TICKS_AHEAD, self._pending[s])
+        else:
+            inputs.check_tick(tick, self._held_tick.get(s, -1) + 1, k + inputs.MAX_TICKS_AHEAD)
+
     def _on_command(self, s: int, msg: JointState) -> None:
+        """A segment's command: applied only when it is for the right tick and every target is finite and within
+        its joint's limits (fcp_common.inputs); a rejected one never replaces a good one, the joints hold their
+        last good targets."""
         if self.world is None:
             return
-        tick = walk_msgs.tick_of(msg.header, self.control_dt_ns)
+        topic = names.joint_commands(s)
         try:
+            tick = walk_msgs.tick_of(msg.header, self.control_dt_ns)
+            self._command_window(s, tick)
             targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
-        except walk_msgs.MessageError as e:
-            self._warn_once(("len", s), f"{names.joint_commands(s)}: {e}; message ignored")
+            inputs.check_targets(targets, self._limits[s])
+        except ValueError as e:            # inputs.Rejected, walk_msgs.MessageError
+            self.rejections.reject(topic, str(e))
             return
         for n in foreign:
-            self._warn_once(("name", s, n), f"{names.joint_commands(s)}: joint {n!r} is not one of segment {s}'s "
+            self._warn_once(("name", s, n), f"{topic}: joint {n!r} is not one of segment {s}'s "
                                             f"{self._seg_names[s]}; ignored")
         self._last_heard[s] = time.monotonic()
         if self.lockstep and self.wait:
-            if tick >= self.world.tick:
-                self._pending[s][tick] = targets
+            self._pending[s][tick] = targets
         self._latest[s] = (tick, targets)
+        self._held_tick[s] = tick
 
     def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
         if self.world is None:
             return
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
-        except walk_msgs.MessageError as e:
-            self._warn_once(("gait", s), f"{names.gait(s)}: {e}; ignored")
+            k = self.world.tick
+            if self.lockstep and self.wait:
+                inputs.check_tick(tick, k - 1, k + inputs.MAX_TICKS_AHEAD, self._gait_ticks[s])
+            else:
+                inputs.check_tick(tick, self._latest_gait.get(s, -1) + 1, k + inputs.MAX_TICKS_AHEAD)
+            inputs.check_gait(gait, len(self.cp_frames) if self.params["plan"] else None)
+        except ValueError as e:
+            self.rejections.reject(names.gait(s), str(e))
             return
+        self._latest_gait[s] = tick
+        seen = self._gait_ticks[s]
+        seen.add(tick)
+        for old in [t for t in seen if t < k - 2]:
+            seen.discard(old)
         self.anchors.push(tick, s, list(gait))
 
     def _apply_gait(self, before_tick: Optional[int]) -> None:
@@ -440,6 +474,7 @@ class SimBridge(Node):
                     return self._finish("done", EXIT_OK)
                 self.publish_sensors()
                 self.publish_status()
+                self.rejections.maybe_publish()
                 k = w.tick
                 if self.lockstep and self.wait:
                     if not self._wait_for_commands(executor):
@@ -478,6 +513,7 @@ class SimBridge(Node):
         self.state = state
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
         self.publish_status()
+        self.rejections.close()
         # the final status is what a launcher reads: let every matched reader acknowledge it before exiting
         self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
         how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"

@@ -12,6 +12,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from fcp_common.inputs import merge_counts
+
 from .feet import foot_events, resolve_control_dt
 from .geometry import body_errors, resolve_u_end
 from .series import WalkSeries
@@ -112,9 +114,11 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
         "feet": {"steps": len(ev.touchdowns), "cp_landing_error_mean_m": lm, "cp_landing_error_max_m": lx,
                  "stance_slip_max_m": _r(np.max(slip)) if len(slip) else None},
     }
-    rec = meta.get("recorder")
-    if isinstance(rec, dict):
-        out["recorder"] = rec
+    out["rejected_messages"] = merge_counts(series.rejected)
+    out["intruders"] = list(meta.get("intruders") or [])
+    for key in ("recorder", "recorder_failure"):
+        if isinstance(meta.get(key), dict):
+            out[key] = meta[key]
     return out
 
 

@@ -9,7 +9,8 @@ message content (header stamps, gait ticks), never on arrival times.
   layout.dim[0].size = the tick it answers;
 - ``/plan/contact_points`` PoseArray: poses[i-1] = C_i; ``/plan/trajectory`` Path: f(u) sampled uniformly in u
   from 0 to u_end, the x axis of each pose along the tangent;
-- ``/bridge/status`` String (JSON): key ``falls`` = bodies that touched the ground so far (default 0).
+- ``/bridge/status`` String (JSON): key ``falls`` = bodies that touched the ground so far (default 0);
+- ``/rejected_messages`` DiagnosticStatus: the latest counts of each node (fcp_common.ros.walk_msgs).
 """
 import json
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from fcp_common import names
+from fcp_common.ros import walk_msgs
 
 from ..recording.bag import BagReader
 from ..rosutil import deserialize
@@ -55,6 +57,7 @@ class WalkSeries:
     clock_range: Optional[Tuple[float, float]] = None
     meta: Optional[dict] = None            # the run description stored in a recording, if any
     note: str = ""                         # e.g. what recovery of a truncated bag found
+    rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)   # node -> {topic: messages rejected}
 
     @property
     def segments(self) -> int:
@@ -90,6 +93,7 @@ class SeriesBuilder:
         self._status_ticks: List[Tuple[int, float]] = []
         self._clock: Optional[List[float]] = None
         self._status_dt: Optional[float] = None
+        self._rejected: Dict[str, Dict[str, int]] = {}
         self.count = 0
 
     def add_raw(self, topic: str, data: bytes) -> None:
@@ -116,6 +120,13 @@ class SeriesBuilder:
                                          p.pose.orientation.w] for p in msg.poses], float).reshape(-1, 4)
         elif topic == names.BRIDGE_STATUS:
             self._add_status(msg.data)
+        elif topic == names.REJECTED_MESSAGES:
+            try:
+                node, counts = walk_msgs.rejections_from_msg(msg)
+            except walk_msgs.MessageError:
+                return
+            old = self._rejected.get(node, {})           # counts only grow: keep the larger (any arrival order)
+            self._rejected[node] = {t: max(n, old.get(t, 0)) for t, n in {**old, **counts}.items()}
         elif topic == names.CLOCK:
             t = msg.clock.sec + msg.clock.nanosec * 1e-9
             if self._clock is None:
@@ -185,4 +196,5 @@ class SeriesBuilder:
             traj=self._traj if self._traj is not None else np.zeros((0, 3)),
             traj_quat=self._traj_quat if self._traj_quat is not None else np.zeros((0, 4)),
             falls=int(self._falls), status_ticks=list(self._status_ticks), status_control_dt=self._status_dt,
-            clock_range=tuple(self._clock) if self._clock is not None else None)
+            clock_range=tuple(self._clock) if self._clock is not None else None,
+            rejected={k: dict(v) for k, v in self._rejected.items()})

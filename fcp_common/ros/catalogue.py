@@ -7,6 +7,7 @@ read it; test_catalogue.py checks that the bridge and the segment nodes offer ex
 from dataclasses import dataclass
 from typing import Dict, List
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
@@ -76,6 +77,27 @@ def launcher_topics() -> List[Topic]:
     return [Topic(names.BRIDGE_START, Empty, LATCHED_QOS, "launcher")]
 
 
+def health_topics() -> List[Topic]:
+    """What every node of the walk publishes about itself (the messages it rejected, fcp_common.inputs)."""
+    return [Topic(names.REJECTED_MESSAGES, DiagnosticStatus, LATCHED_QOS, "every node")]
+
+
+#: node names of the walk's processes (fcp-planner, fcp-sim-bridge; a segment is names.node_name(s))
+PLANNER_NODE, BRIDGE_NODE, LAUNCHER_NODE = "planner", "sim_bridge", "fcp_walk"
+
+
+def single_publisher_topics(S: int) -> Dict[str, str]:
+    """{topic: the one node that may publish it}: a segment's commands, frames and gait, the plan, the bridge's
+    status and ground truth. A second publisher on one of these is an intruder (fcp_bringup.launch.graph)."""
+    out = {t.name: PLANNER_NODE for t in plan_topics()}
+    out.update({t: BRIDGE_NODE for t in (names.BRIDGE_STATUS, names.GROUND_TRUTH_BODIES, names.GROUND_TRUTH_FEET,
+                                         names.GROUND_TRUTH_CONTACTS, names.CLOCK)})
+    for s in range(1, S + 1):
+        for t in (names.joint_commands(s), names.frames(s), names.gait(s)):
+            out[t] = names.node_name(s)
+    return out
+
+
 def recorder_topics(S: int) -> List[Topic]:
     """What the recorder derives for viewers and writes into the bag itself (never published)."""
     R = "recorder"
@@ -86,7 +108,7 @@ def recorder_topics(S: int) -> List[Topic]:
 def walk_topics(S: int) -> Dict[str, Topic]:
     """{name: Topic} of every topic of a walk of S segments."""
     return {t.name: t for t in plan_topics() + bridge_topics(S) + segment_topics(S) + launcher_topics()
-            + recorder_topics(S)}
+            + health_topics() + recorder_topics(S)}
 
 
 def topic(name: str, S: int = names.MAX_SEGMENTS) -> Topic:

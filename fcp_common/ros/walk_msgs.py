@@ -6,6 +6,7 @@ Lockstep stamps: tick k is stamped k * control_dt of sim time (integer nanosecon
 from typing import Collection, Dict, Sequence, Tuple
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
@@ -55,6 +56,14 @@ def frames_msg(frames: np.ndarray, s: int, t_ns: int) -> PoseArray:
     msg = set_header(PoseArray(), t_ns, names.body_frame(s))
     msg.poses = [pose_msg(T) for T in frames]
     return msg
+
+
+def pose_arrays_of(msg: PoseArray) -> Tuple[np.ndarray, np.ndarray]:
+    """(positions (N, 3), quaternions (N, 4) x, y, z, w) of a PoseArray, as they are on the wire."""
+    pos = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses], dtype=float).reshape(-1, 3)
+    quat = np.array([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in msg.poses],
+                    dtype=float).reshape(-1, 4)
+    return pos, quat
 
 
 def frames_from_msg(msg: PoseArray) -> np.ndarray:
@@ -179,3 +188,25 @@ def joint_targets(msg: JointState, allowed: Collection[str]) -> Tuple[Dict[str, 
         else:
             foreign.append(n)
     return targets, foreign
+
+
+# --- /rejected_messages ---------------------------------------------------------------------------------------
+def rejections_msg(node: str, counts: Dict[str, int]) -> DiagnosticStatus:
+    """diagnostic_msgs/DiagnosticStatus of one node: name = the node, values = {topic: messages it rejected}
+    (fcp_common.inputs), level WARN when there are any."""
+    total = sum(int(n) for n in counts.values())
+    msg = DiagnosticStatus(name=node, hardware_id="", message=f"{total} message(s) rejected")
+    msg.level = DiagnosticStatus.WARN if total else DiagnosticStatus.OK
+    msg.values = [KeyValue(key=t, value=str(int(n))) for t, n in sorted(counts.items())]
+    return msg
+
+
+def rejections_from_msg(msg: DiagnosticStatus) -> Tuple[str, Dict[str, int]]:
+    """(node, {topic: count}) of a /rejected_messages message; MessageError for a count that is not an integer."""
+    out = {}
+    for kv in msg.values:
+        try:
+            out[kv.key] = int(kv.value)
+        except ValueError:
+            raise MessageError(f"count {kv.value!r} of {kv.key} is not an integer") from None
+    return msg.name, out
