@@ -159,3 +159,39 @@ def merge_counts(per_node: Mapping[str, Mapping[str, int]]) -> Dict[str, int]:
         for t, n in counts.items():
             out[t] = out.get(t, 0) + int(n)
     return {t: out[t] for t in sorted(out) if out[t]}
+
+
+# --- the graph: topics with exactly one publisher --------------------------------------------------------------
+def find_intruders(publishers: Mapping[str, Iterable[Tuple[str, str]]], expected: Mapping[str, str],
+                   namespace: str = "/") -> list:
+    """[(topic, node)] of the publishers that must not be there: on a topic of `expected` ({topic: the one node
+    that may publish it}), every publisher node other than the expected one (in `namespace`), and a second
+    publisher of the expected name. `publishers`: {topic: [(node namespace, node name)]} as the graph lists them."""
+    out = []
+    for topic, nodes in publishers.items():
+        want = expected.get(topic)
+        if want is None:
+            continue
+        own = 0
+        for ns, name in nodes:
+            full = (ns.rstrip("/") or "") + "/" + name
+            if name == want and (ns or "/") == namespace:
+                own += 1
+                if own == 1:
+                    continue
+                out.append((topic, f"{full} (a second publisher of that name)"))
+            else:
+                out.append((topic, full))
+    return out
+
+
+def other_walk_nodes(nodes: Iterable[Tuple[str, str]], namespace: str, names_of_a_walk: Iterable[str],
+                     own: Mapping[str, int]) -> list:
+    """The nodes of another walk present on the graph: in `namespace`, named like one of a walk's nodes, more of
+    them than this process has itself (`own`: {name: how many of this process})."""
+    want = set(names_of_a_walk)
+    count: Dict[str, int] = {}
+    for name, ns in nodes:
+        if name in want and (ns or "/") == namespace:
+            count[name] = count.get(name, 0) + 1
+    return sorted(n for n, c in count.items() if c > own.get(n, 0))

@@ -62,7 +62,7 @@ from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
 from ..analysis.video import render_gif
-from . import discovery, domains
+from . import discovery, domains, graph
 from .children import stop_children
 from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
@@ -94,9 +94,13 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"fcp-walk: {e}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
+        os.makedirs(args.out, exist_ok=True)
+        probe = os.path.join(args.out, f".fcp_walk_probe_{os.getpid()}")
+        with open(probe, "w") as f:                      # a read-only or full --out: refused before anything
+            f.write("x")
+        os.unlink(probe)
     except OSError as e:
-        print(f"fcp-walk: --out {args.out}: {e}", file=sys.stderr)
+        print(f"fcp-walk: --out {args.out}: not writable: {e}", file=sys.stderr)
         return EXIT_USAGE
     try:
         with contextlib.ExitStack() as stack:
@@ -119,17 +123,22 @@ def main(argv: Optional[List[str]] = None) -> int:
             domains.release_domain(lock)
 
 
+def _clear_earlier_outputs(out: str) -> None:
+    """Remove the outputs of an earlier run in `out` (only reached with --overwrite, after every refusal)."""
+    logs = os.path.join(out, "logs")
+    stale = ["walk.gif", "metrics.json", "errors.png", "path.png"]
+    if os.path.isdir(logs):
+        stale += [os.path.join("logs", f) for f in os.listdir(logs) if f.endswith(".log")]
+    for name in stale:
+        try:
+            os.unlink(os.path.join(out, name))
+        except FileNotFoundError:
+            pass
+
+
 def _run(args, plan, env, domain) -> int:
     """Run the walk in this ROS environment, stop every child, write the outputs and the summary; returns the
     exit code."""
-    logs = os.path.join(args.out, "logs")
-    stale = ["walk.gif", "metrics.json", "errors.png", "path.png"] + [os.path.join("logs", f) for f in
-                                                                       os.listdir(logs) if f.endswith(".log")]
-    for name in stale:                                   # outputs of an earlier run into the same DIR
-        try:
-            os.unlink(os.path.join(args.out, name))
-        except FileNotFoundError:
-            pass
     walk = Walk(args, plan, env, domain)
     # signals: noted from here on; the children are in their own sessions and are stopped by us
     for sg in (signal.SIGINT, signal.SIGTERM):
@@ -140,9 +149,21 @@ def _run(args, plan, env, domain) -> int:
     rclpy.init(args=["fcp-walk"], signal_handler_options=SignalHandlerOptions.NO)
     sink = monitor = None
     stop = None
+    monitor = Monitor()
+    if args.discovery != "server":                     # a run's own discovery server keeps runs apart anyway
+        others = graph.other_walk(monitor.node, monitor.spin)
+        if others:
+            ns = monitor.node.get_namespace() or "/"
+            monitor.close()
+            rclpy.shutdown()
+            print(f"fcp-walk: another walk is running on ROS_DOMAIN_ID {domain}, namespace {ns}: its node(s) "
+                  f"{', '.join(others)} are on the "
+                  "graph; refused (use another ROS_DOMAIN_ID, or the default --discovery server)", file=sys.stderr)
+            return EXIT_USAGE
+    _clear_earlier_outputs(args.out)
     try:
+        os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
         sink = (CollectorSink(args.out) if args.no_record else RecorderSink(args.out)).start()
-        monitor = Monitor()
         for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
             signal.signal(sg, walk.on_signal)
         stop = walk.run(sink, monitor)
@@ -174,13 +195,15 @@ def _run(args, plan, env, domain) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
-            "exit_codes": codes,
+            "exit_codes": codes, "intruders": walk.intruders,
             "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop
     ru = resource.getrusage(resource.RUSAGE_SELF)
     timings = {"start_up_s": round(run0 - walk.wall_start, 3), "walk_s": round(walk.t_stop - run0, 3),
                "stop_children_s": round(end_wall - walk.t_stop, 3),
                "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}       # this process (recorder included)
+    if walk.t_detected is not None:
+        timings["detected_to_stopped_s"] = round(end_wall - walk.t_detected, 3)
     meta["launcher_timings"] = timings
     files = []
     m = None
@@ -188,8 +211,10 @@ def _run(args, plan, env, domain) -> int:
     try:
         m, series = sink.finish(meta, args.out)
         timings["outputs_s"] = round(time.monotonic() - end_wall, 3)
-        files = (["walk.mcap", "metadata.yaml"] if not args.no_record else []) + ["metrics.json", "errors.png",
-                                                                                   "path.png"]
+        files = [f for f in (["walk.mcap", "metadata.yaml"] if not args.no_record else []) + ["metrics.json",
+                 "errors.png", "path.png"] if os.path.exists(os.path.join(getattr(sink, "outputs_dir", args.out)
+                                                                          if f.endswith((".json", ".png"))
+                                                                          else args.out, f))]
     except Exception as exc:  # noqa: BLE001 - report, keep going to close everything
         walk.note(f"could not write the metrics: {exc!r}")
     finally:
@@ -215,8 +240,11 @@ def _run(args, plan, env, domain) -> int:
                 walk.note("no ground truth recorded: walk.gif not written")
         except Exception as exc:  # noqa: BLE001
             walk.note(f"could not render walk.gif: {exc!r}")
+    out_dir = getattr(sink, "outputs_dir", args.out) if sink is not None else args.out
+    if out_dir != args.out:
+        walk.note(f"{args.out} could not take the outputs (disk full?): metrics.json and the plots are in {out_dir}")
     if m is not None:
-        print(summary(m, args.out, files, timings), file=sys.stderr, flush=True)
+        print(summary(m, out_dir, files, timings), file=sys.stderr, flush=True)
     if stop.signum is not None:
         return EXIT_SIGNAL.get(stop.signum, EXIT_FAILED)
     return EXIT_FAILED if stop.failed or m is None else EXIT_OK

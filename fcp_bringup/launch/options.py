@@ -27,7 +27,14 @@ def _parser():
                    help=f"number of segments S ({names.MIN_SEGMENTS} .. {names.MAX_SEGMENTS})")
     p.add_argument("--scenario", required=True, metavar="NAME",
                    help="scenario: config/scenarios/NAME.yaml, or a path to a scenario YAML")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created; outputs replaced)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory (created); one that holds an earlier run is refused unless --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the earlier run in --out (its recording, metrics, plots, video and logs)")
+    p.add_argument("--strict-graph", action="store_true",
+                   help="stop the walk (exit 1) as soon as a second publisher appears on a topic that must have "
+                        "exactly one (a segment's commands, frames, gait; the plan; the bridge's status and ground "
+                        "truth); without it the intruder is reported in the summary and metrics.json")
     p.add_argument("--intersegment", choices=INTERSEGMENT, default="active",
                    help="intersegment joints servoed (active, default) or free (passive)")
     p.add_argument("--realtime", action="store_true",
@@ -51,6 +58,15 @@ def _parser():
                    help="with --discovery server: the address the server listens on (default 127.0.0.1; an "
                         "address the other hosts reach for segments started there)")
     return p
+
+
+#: what marks a directory as holding a run (fcp-walk's outputs)
+RUN_FILES = ("walk.mcap", "metadata.yaml", "metrics.json", "walk.gif", "errors.png", "path.png", "logs")
+
+
+def earlier_run(out: str) -> List[str]:
+    """The outputs of an earlier run in directory `out` (empty when there is none)."""
+    return [f for f in RUN_FILES if os.path.exists(os.path.join(out, f))]
 
 
 def parse_args(argv: Optional[List[str]] = None):
@@ -83,5 +99,9 @@ def parse_args(argv: Optional[List[str]] = None):
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise UsageError(f"--out {args.out}: exists and is not a directory")
+    earlier = earlier_run(out)
+    if earlier and not args.overwrite:
+        raise UsageError(f"--out {args.out} holds an earlier run ({', '.join(earlier)}): give --overwrite to "
+                         "replace it, or another --out")
     args.out = out
     return args

@@ -14,6 +14,7 @@ from fcp_common.ros import catalogue
 
 from ..analysis.topics import is_metric_topic
 from .children import Child, command_argv, describe_exit, node_argv, ros_param
+from .graph import GraphWatch
 from .progress import ProgressBar
 
 CONTROL_DT = names.CONTROL_DT   # [s] the bridge's default tick
@@ -77,6 +78,13 @@ class Walk:
         self.bridge_duration = args.duration if args.duration is not None else plan.max_sim_time()
         self.bar = None
         self.t_stop: Optional[float] = None
+        self.sink = None
+        self.graph: Optional[GraphWatch] = None
+        self.t_detected: Optional[float] = None      # [s monotonic] when a failure that stops the run was seen
+
+    @property
+    def intruders(self) -> List[dict]:
+        return list(self.graph.intruders) if self.graph is not None else []
 
     # -- signals ---------------------------------------------------------------------------------------------
     def on_signal(self, signum, frame) -> None:
@@ -84,7 +92,12 @@ class Walk:
         self.signals.append(signum)
 
     def check_signal(self) -> None:
-        """Stop the run (raise Stop) once a signal was noted."""
+        """Stop the run (raise Stop) once a signal was noted, or the recorder failed."""
+        fail = getattr(self.sink, "failure", None)
+        if fail:
+            self.t_detected = self.t_detected or time.monotonic()
+            raise Stop(f"the recorder failed: {fail['error']} ({fail['path']}); the walk is stopped with what was "
+                       f"recorded up to sim time {self.sim_time:.2f} s")
         if self.signals:
             sig = self.signals[0]
             raise Stop(f"interrupted by {signal.Signals(sig).name}", failed=True, signum=sig)
@@ -94,6 +107,18 @@ class Walk:
         c = Child(name, label, argv, os.path.join(self.log_dir, f"{name}.log"))
         self.children.append(c)
         return c
+
+    def check_graph(self, monitor) -> None:
+        """Intruders on the single-publisher topics (fcp_bringup.launch.graph): noted; with --strict-graph the run
+        stops at once."""
+        if self.graph is None:
+            self.graph = GraphWatch(monitor.node, self.S, self.wall_start)
+        for e in self.graph.check(self.sim_time):
+            self.note(f"intruder: node {e['node']} publishes on {e['topic']} (seen {e['detected_wall_s']:.2f} s "
+                      f"after start, sim time {e['sim_time_s']:.2f} s)")
+            if getattr(self.args, "strict_graph", False):
+                self.t_detected = time.monotonic()
+                raise Stop(f"--strict-graph: a second publisher on {e['topic']}: node {e['node']}")
 
     def check_children(self, expected_exit: Optional[Child] = None) -> None:
         """Stop the run, naming the child and its exit, when any child but `expected_exit` has exited."""
@@ -203,6 +228,7 @@ class Walk:
     # -- the whole thing -------------------------------------------------------------------------------------
     def run(self, sink, monitor) -> Stop:
         """Start everything and run until the end; returns the Stop that ended it (never raises Stop)."""
+        self.sink = sink
         try:
             # 1. idle publishers announce every topic of the walk, so that the recorder is subscribed before the
             #    bridge and the segments exist (their first messages then reach a subscription that is there);
@@ -269,6 +295,7 @@ class Walk:
         while True:
             monitor.spin(LOOP_PERIOD)
             self.check_signal()
+            self.check_graph(monitor)
             self.update_u(monitor)
             st = monitor.status or {}
             if isinstance(st.get("sim_time"), (int, float)):

@@ -1,6 +1,11 @@
 """Where a walk's messages go and how its outputs are written: :class:`RecorderSink` records the whole graph
 (walk.mcap) and computes the metrics from the recording; :class:`CollectorSink` (--no-record) collects the metric
-topics live. Both write metrics.json, errors.png and path.png with fcp_bringup.analysis.outputs."""
+topics live. Both write metrics.json, errors.png and path.png with fcp_bringup.analysis.outputs.
+
+When the recorder fails (disk full, I/O error) the metrics come from the complete chunks of the recording
+(BagReader recover); where out_dir cannot take them either, into a new temporary directory (``outputs_dir``)."""
+import tempfile
+
 from ..analysis.outputs import write_outputs
 from ..analysis.series import WalkSeries
 from ..recording.collector import LiveCollector
@@ -13,6 +18,12 @@ class RecorderSink:
 
     def __init__(self, out_dir: str):
         self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1)
+        self.outputs_dir = out_dir
+
+    @property
+    def failure(self):
+        """The recorder's write error ({error, errno, path, ...}) or None."""
+        return self.rec.failure
 
     def start(self):
         """Start recording (a spinning thread); returns self."""
@@ -27,8 +38,15 @@ class RecorderSink:
         """Close the recording with the run description `meta`, write the outputs; returns (metrics dict,
         series)."""
         stored = self.rec.close(meta)
-        series = WalkSeries.from_bag(out_dir)
-        return write_outputs(series, stored, out_dir, plots=plots), series
+        if self.rec.failure is None:
+            series = WalkSeries.from_bag(out_dir)
+            return write_outputs(series, stored, out_dir, plots=plots), series
+        series = WalkSeries.from_bag(out_dir, recover=True)       # what the complete chunks hold
+        try:
+            return write_outputs(series, stored, out_dir, plots=plots), series
+        except OSError:
+            self.outputs_dir = tempfile.mkdtemp(prefix="fcp_walk_outputs_")
+            return write_outputs(series, stored, self.outputs_dir, plots=plots), series
 
     def close(self) -> None:
         """Close the recording if finish() did not."""
@@ -42,8 +60,11 @@ class CollectorSink:
     """The LiveCollector of the metric topics; the metrics from what it received."""
     kind = "collector"
 
+    failure = None
+
     def __init__(self, out_dir: str):
         self.col = LiveCollector(discovery_period=0.1)
+        self.outputs_dir = out_dir
 
     def start(self):
         """Start collecting (a spinning thread); returns self."""

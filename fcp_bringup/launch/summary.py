@@ -34,6 +34,15 @@ def summary(m: dict, out_dir: str, files: List[str], timings: Optional[dict] = N
     rec = m.get("recorder")
     if isinstance(rec, dict):
         lines.append(f"  recorder: {rec.get('received')} messages, dropped {rec.get('dropped')}")
+    rej = m.get("rejected_messages") or {}
+    if rej:
+        lines.append("  rejected messages: " + ", ".join(f"{t} {n}" for t, n in rej.items()))
+    for e in m.get("intruders") or []:
+        lines.append(f"  intruder: node {e.get('node')} published on {e.get('topic')} (seen "
+                     f"{e.get('detected_wall_s')} s after start)")
+    fail = m.get("recorder_failure")
+    if isinstance(fail, dict):
+        lines.append(f"  recorder FAILED: {fail.get('error')} ({fail.get('path')}); metrics from the complete chunks")
     if timings:
         lines.append("  timings (wall): " + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.1f} s"
                                                     for k, v in timings.items() if k != "launcher_cpu_s")

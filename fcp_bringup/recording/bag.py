@@ -19,6 +19,7 @@ A file whose writer was killed has no summary. Every chunk written before the ki
 writer closes a chunk at least every ``flush_period`` seconds); :class:`BagReader` with ``recover=True`` reads
 them by scanning the file, and :func:`reindex` rewrites such a file into a complete bag.
 """
+import errno
 import io
 import json
 import mmap
@@ -48,6 +49,24 @@ LIBRARY = "fcp_walker recorder (mcap-python)"
 RMW_DURATION_INFINITE_NS = 9223372036854775807
 
 _MAGIC = b"\x89MCAP0\r\n"
+FAIL_AFTER_ENV = "FCP_BAG_FAIL_AFTER_BYTES"   # test hook: writes to a new bag fail (ENOSPC) beyond this many bytes
+
+
+class _FailingFile:
+    """The bag's file with the FAIL_AFTER_ENV hook: a write that would pass `limit` bytes raises ENOSPC, as on a
+    full disk (every later write too)."""
+
+    def __init__(self, f, limit: int):
+        self._f, self._limit, self._n = f, int(limit), 0
+
+    def write(self, b) -> int:
+        if self._n + len(b) > self._limit:
+            raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (injected by {FAIL_AFTER_ENV})")
+        self._n += len(b)
+        return self._f.write(b)
+
+    def __getattr__(self, name):
+        return getattr(self._f, name)
 
 
 class BagError(RuntimeError):
@@ -279,6 +298,8 @@ class BagWriter:
             if os.path.exists(p) and not overwrite:
                 raise BagError(f"{p} exists already: choose another --out directory or remove it")
         self._file = open(self.path, "wb")
+        if os.environ.get(FAIL_AFTER_ENV, "").strip():
+            self._file = _FailingFile(self._file, int(os.environ[FAIL_AFTER_ENV]))
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD,
                               index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
                               use_chunking=True, use_statistics=True, use_summary_offsets=True)

@@ -116,6 +116,7 @@ class Recorder:
         self._bodies: List = []                     # (log_time, data) for the derived errors
         self._closed = False
         self._stored_meta = None
+        self.failure: Optional[dict] = None         # the first write error (disk full, I/O error): recording stops
         self.wall_start_ns = time.time_ns()
         self.wall_end_ns = None
 
@@ -128,7 +129,7 @@ class Recorder:
                                       start_parameter_services=False)
         self.follower = TopicFollower(self.node, self._select, self._on_message, self._on_topic,
                                       depth=self.depth, period=self.discovery_period)
-        self.node.create_timer(0.25, self.writer.maybe_flush)
+        self.node.create_timer(0.25, self._maybe_flush)
         if spin:
             self._spin = SpinThread(self.node, executor, context=self.context, name="fcp_recorder")
         else:
@@ -136,6 +137,23 @@ class Recorder:
             self._executor.add_node(self.node)
         self.node.get_logger().info(f"recording to {self.path}")
         return self
+
+    def _maybe_flush(self) -> None:
+        if self.failure is not None:
+            return
+        try:
+            self.writer.maybe_flush()
+        except OSError as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """A write failed: record nothing more (what is in complete chunks stays readable with recover)."""
+        if self.failure is not None:
+            return
+        self.failure = {"error": f"{exc.strerror or exc}", "errno": exc.errno, "path": self.path,
+                        "at_unix_s": round(time.time(), 3), "messages_before": int(sum(self._counts.values()))}
+        if self.node is not None:
+            self.node.get_logger().error(f"recording failed: {self.path}: {exc}; nothing more is recorded")
 
     def spin_once(self, timeout_sec: float = 0.1) -> None:
         """One executor step (when started with spin=False)."""
@@ -167,10 +185,15 @@ class Recorder:
         recv = int(info.get("received_timestamp") or 0) or time.time_ns()
         sent = int(info.get("source_timestamp") or 0) or recv
         seq = info.get("publication_sequence_number")
+        if self.failure is not None:
+            return
         try:
             self.writer.write(topic, data, recv, sent, seq or 0)
         except BagError:
             return                                   # closed meanwhile
+        except OSError as exc:                       # disk full, I/O error
+            self._fail(exc)
+            return
         with self._lock:
             self._counts[topic] = self._counts.get(topic, 0) + 1
             self._seq.setdefault(topic, _SeqTrack()).add(seq)
@@ -276,6 +299,18 @@ class Recorder:
         stored.setdefault("recorder", {k: report[k] for k in ("dropped", "received", "topics", "method",
                                                               "dropped_per_topic", "unverified_topics",
                                                               "missed_at_start")})
+        if self.failure is not None:
+            stored["recorder_failure"] = dict(self.failure)
+            try:
+                self.writer.close()
+            except Exception:  # noqa: BLE001 - the file cannot be finished: its complete chunks stay readable
+                try:
+                    self.writer._file.close()
+                except Exception:  # noqa: BLE001
+                    pass
+            self._close_node(report)
+            self._stored_meta = stored
+            return stored
         if self.derived_errors:
             try:
                 self._write_derived_errors(stored)
@@ -285,13 +320,19 @@ class Recorder:
         self.writer.add_metadata(FCP_META_RECORD, {"meta": json.dumps(stored, sort_keys=True),
                                                    "recording": json.dumps(report, sort_keys=True)})
         bag_meta = self.writer.close()
+        self._close_node(report, bag_meta)
+        self._stored_meta = stored
+        return stored
+
+    def _close_node(self, report: dict, bag_meta: Optional[dict] = None) -> None:
         if self.node is not None:
             # the context may already be shut down (the caller's Ctrl-C): the file is closed either way
             try:
-                self.node.get_logger().info(
-                    f"closed {self.path}: {bag_meta['message_count']} messages on "
-                    f"{len(bag_meta['topics_with_message_count'])} topics, dropped {report['dropped']} "
-                    f"({report['method']})")
+                if bag_meta is not None:
+                    self.node.get_logger().info(
+                        f"closed {self.path}: {bag_meta['message_count']} messages on "
+                        f"{len(bag_meta['topics_with_message_count'])} topics, dropped {report['dropped']} "
+                        f"({report['method']})")
                 if self._executor is not None:
                     self._executor.remove_node(self.node)
                     self._executor.shutdown()
@@ -299,8 +340,6 @@ class Recorder:
             except Exception:  # noqa: BLE001
                 pass
             self.node = None
-        self._stored_meta = stored
-        return stored
 
     def _write_derived_errors(self, meta: dict) -> None:
         """names.metrics_errors(s) of every recorded ground-truth sample, at its log time."""
@@ -403,7 +442,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             return 2
         rec.start(spin=False, executor=args.executor)
         end = time.monotonic() + args.duration if args.duration else None
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and rclpy.ok() and rec.failure is None:
             rec.spin_once(0.1)
             if end is not None and time.monotonic() >= end:
                 break
@@ -420,6 +459,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             with open(tmp, "w", encoding="utf-8") as f:
                 json.dump(stored, f, indent=2, sort_keys=True)
             os.replace(tmp, args.report)
+        if rec.failure is not None:
+            print(f"fcp-record: recording failed: {rec.failure['error']} ({rec.path}); the complete chunks are "
+                  f"readable with fcp-metrics --recover / fcp-record --reindex", file=sys.stderr)
+            return 1
         return 0
     finally:
         if rclpy.ok():
