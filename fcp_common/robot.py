@@ -1,6 +1,6 @@
 """The robot description: one dataclass loaded from config/robot.yaml, used by the core, the bridge and the planner."""
 from dataclasses import dataclass, field
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 import yaml
@@ -130,6 +130,28 @@ def _perception(d: dict) -> PerceptionParams:
     return PerceptionParams(cps_per_leg=n, range=float(r))
 
 
+def _non_finite(obj, prefix: str = "") -> Optional[tuple]:
+    """(field path, value) of the first non-finite number in a (nested) dataclass of the description, or None."""
+    import dataclasses
+    import math
+    if isinstance(obj, bool):
+        return None
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (prefix, obj)
+    if isinstance(obj, (tuple, list)):
+        for i, v in enumerate(obj):
+            r = _non_finite(v, f"{prefix}[{i}]")
+            if r:
+                return r
+        return None
+    if dataclasses.is_dataclass(obj):
+        for f in dataclasses.fields(obj):
+            r = _non_finite(getattr(obj, f.name), f"{prefix}.{f.name}" if prefix else f.name)
+            if r:
+                return r
+    return None
+
+
 def _positive(d: dict, key: str, where: str) -> float:
     try:
         v = float(d[key])
@@ -196,6 +218,9 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             raise
         raise ConfigError(f"{path}: a value has the wrong type or form ({e})") from None
     check_segments(robot.segments)
+    bad = _non_finite(robot)
+    if bad:
+        raise ConfigError(f"robot file {path}: {bad[0]} = {bad[1]} is not a finite number")
     if len(robot.leg.limits) != 3 or any(lo >= hi for lo, hi in robot.leg.limits):
         raise ConfigError("leg.limits must be three [low, high] pairs with low < high")
     return robot

@@ -1,13 +1,83 @@
 """Scenario files (config/scenarios/NAME.yaml): terrain, desired trajectory f(u), walking speed, CP plan."""
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Optional
 
 import yaml
 
-from . import paths
+from . import names, paths
 from .errors import ConfigError
 from .terrain import Terrain, terrain_from_dict
+
+# bounds on every number of a scenario file (a bad one: ConfigError naming the key and the allowed range)
+MAX_DU = 0.2                  # [m/s]
+MAX_PATH_LENGTH = 1000.0      # [m] total length of the path pieces (and |u_end|, |head_u0|, CP coordinates)
+MAX_TRAJECTORY_SAMPLES = 200000   # path length / trajectory_spacing
+MAX_CPS = 5000                # explicit contact_points
+MAX_CP_LATERAL = 2.0          # [m]
+MAX_SIM_TIME = 1e7            # [s] (the bridge's duration range)
+MIN_RADIUS = 0.1              # [m] an arc's radius
+MAX_RADIUS = 1e4
+MAX_ANGLE_DEG = 720.0         # |angle_deg| of one arc
+
+
+def number(v, key: str, lo: float, hi: float, where: str, unit: str = "", low_open: bool = False) -> float:
+    """v as a finite float within [lo, hi] ((lo, hi] with low_open); ConfigError naming `key` otherwise."""
+    rng = f"{'(' if low_open else '['}{lo:g}, {hi:g}]" + (f" {unit}" if unit else "")
+    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+        raise ConfigError(f"{where}: {key} = {v!r} is not a number; allowed {rng}")
+    try:
+        x = float(v)
+    except ValueError:
+        raise ConfigError(f"{where}: {key} = {v!r} is not a number; allowed {rng}") from None
+    if not math.isfinite(x) or x < lo or x > hi or (low_open and x == lo):
+        raise ConfigError(f"{where}: {key} = {v!r} is out of range: allowed {rng}")
+    return x
+
+
+def check_path(pieces, where: str) -> list:
+    """The path pieces, each {straight: length} or {arc: {radius, angle_deg[, transition]}}, checked; ConfigError
+    naming the piece, its key and the allowed range (and the total length, at most MAX_PATH_LENGTH)."""
+    if not isinstance(pieces, list) or not pieces:
+        raise ConfigError(f"{where}: 'path' must be a non-empty list of pieces")
+    out, total = [], 0.0
+    for i, piece in enumerate(pieces):
+        at = f"path[{i}]"
+        if not (isinstance(piece, dict) and len(piece) == 1 and next(iter(piece)) in ("straight", "arc")):
+            raise ConfigError(f"{where}: {at} = {piece!r} is not a path piece: use {{straight: LENGTH}} or "
+                              "{arc: {radius: R, angle_deg: A, transition: T}}")
+        if "straight" in piece:
+            n = number(piece["straight"], f"{at}.straight", 0.0, MAX_PATH_LENGTH, where, "m", low_open=True)
+            out.append({"straight": n})
+            total += n
+        else:
+            a = piece["arc"]
+            if not isinstance(a, dict) or set(a) - {"radius", "angle_deg", "transition"} or \
+                    not {"radius", "angle_deg"} <= set(a):
+                raise ConfigError(f"{where}: {at}.arc = {a!r}: needs radius and angle_deg (and optionally "
+                                  "transition), nothing else")
+            r = number(a["radius"], f"{at}.arc.radius", MIN_RADIUS, MAX_RADIUS, where, "m")
+            ang = number(a["angle_deg"], f"{at}.arc.angle_deg", -MAX_ANGLE_DEG, MAX_ANGLE_DEG, where, "deg")
+            if ang == 0:
+                raise ConfigError(f"{where}: {at}.arc.angle_deg = 0: an arc must turn (use straight)")
+            tr = number(a.get("transition", 0.0), f"{at}.arc.transition", 0.0, MAX_PATH_LENGTH, where, "m")
+            if abs(math.radians(ang)) * r < tr:
+                raise ConfigError(f"{where}: {at}.arc: radius {r:g} m and angle_deg {ang:g} make an arc of "
+                                  f"{abs(math.radians(ang)) * r:.3f} m, shorter than its transition {tr:g} m")
+            out.append({"arc": {"radius": r, "angle_deg": ang, "transition": tr}})
+            total += abs(math.radians(ang)) * r
+        if total > MAX_PATH_LENGTH:
+            raise ConfigError(f"{where}: the path is longer than {MAX_PATH_LENGTH:g} m (at {at}); allowed at most "
+                              f"{MAX_PATH_LENGTH:g} m in all")
+    return out
+
+
+def path_length(pieces) -> float:
+    """[m] the total length of checked path pieces."""
+    return sum(p["straight"] if "straight" in p else abs(math.radians(p["arc"]["angle_deg"])) * p["arc"]["radius"]
+               for p in pieces)
+
 
 KEYS = {"name", "description", "terrain", "path", "du", "u_end", "head_u0", "cp_lateral", "contact_points",
         "trajectory_spacing", "max_sim_time", "segments"}
@@ -47,28 +117,38 @@ def load_scenario(name_or_path: str) -> Scenario:
     for key in ("path", "du", "u_end"):
         if key not in y:
             raise ConfigError(f"scenario {path}: missing key '{key}'")
-    du = float(y["du"])
-    if not (0.0 < du <= 0.2):
-        raise ConfigError(f"scenario {path}: du = {du} is out of range (0, 0.2] m/s")
-    u_end = float(y["u_end"])
-    if not u_end > 0:
-        raise ConfigError(f"scenario {path}: u_end = {u_end} must be > 0")
-    if not isinstance(y["path"], list) or not y["path"]:
-        raise ConfigError(f"scenario {path}: 'path' must be a non-empty list of pieces")
+    where = f"scenario {path}"
+    du = number(y["du"], "du", 0.0, MAX_DU, where, "m/s", low_open=True)
+    pieces = check_path(y["path"], where)
+    length = path_length(pieces)
+    u_end = number(y["u_end"], "u_end", 0.0, MAX_PATH_LENGTH, where, "m", low_open=True)
+    head_u0 = number(y.get("head_u0", 0.0), "head_u0", -MAX_PATH_LENGTH, MAX_PATH_LENGTH, where, "m")
+    cp_lateral = (number(y["cp_lateral"], "cp_lateral", 0.0, MAX_CP_LATERAL, where, "m", low_open=True)
+                  if y.get("cp_lateral") is not None else None)
+    max_sim_time = (number(y["max_sim_time"], "max_sim_time", 0.0, MAX_SIM_TIME, where, "s", low_open=True)
+                    if y.get("max_sim_time") is not None else None)
+    spacing = number(y.get("trajectory_spacing", 0.01), "trajectory_spacing", 0.001, 0.05, where, "m")
+    if length / spacing > MAX_TRAJECTORY_SAMPLES:
+        raise ConfigError(f"{where}: the path ({length:.1f} m) at trajectory_spacing = {spacing} m would be "
+                          f"{length / spacing:.0f} samples; allowed at most {MAX_TRAJECTORY_SAMPLES}")
     cps = y.get("contact_points", "auto")
-    if cps != "auto" and not (isinstance(cps, list) and all(len(p) in (2, 3) for p in cps)):
-        raise ConfigError(f"scenario {path}: contact_points must be 'auto' or a list of [x, y] points")
-    spacing = float(y.get("trajectory_spacing", 0.01))
-    if not (0.001 <= spacing <= 0.05):
-        raise ConfigError(f"scenario {path}: trajectory_spacing = {spacing} out of range [0.001, 0.05] m")
+    if cps != "auto":
+        if not (isinstance(cps, list) and all(isinstance(p, list) and len(p) in (2, 3) for p in cps)):
+            raise ConfigError(f"{where}: contact_points must be 'auto' or a list of [x, y] (or [x, y, z]) points")
+        if len(cps) > MAX_CPS:
+            raise ConfigError(f"{where}: {len(cps)} contact_points; allowed at most {MAX_CPS}")
+        cps = [[number(v, f"contact_points[{i}]", -MAX_PATH_LENGTH, MAX_PATH_LENGTH, where, "m") for v in p]
+               for i, p in enumerate(cps)]
+    if "segments" in y and y["segments"] is not None:
+        n = number(y["segments"], "segments", names.MIN_SEGMENTS, names.MAX_SEGMENTS, where, "")
+        if n != int(n):
+            raise ConfigError(f"{where}: segments = {y['segments']!r} must be an integer")
     try:
         terrain = terrain_from_dict(y.get("terrain"))
     except ConfigError as e:
-        raise ConfigError(f"scenario {path}: {e}") from None
+        raise ConfigError(f"{where}: {e}") from None
     return Scenario(
         name=str(y.get("name", os.path.splitext(os.path.basename(path))[0])), terrain=terrain,
-        path=tuple(y["path"]), du=du, u_end=u_end, head_u0=float(y.get("head_u0", 0.0)),
-        cp_lateral=(float(y["cp_lateral"]) if y.get("cp_lateral") is not None else None),
-        contact_points=cps, trajectory_spacing=spacing,
-        max_sim_time=(float(y["max_sim_time"]) if y.get("max_sim_time") is not None else None),
+        path=tuple(pieces), du=du, u_end=u_end, head_u0=head_u0, cp_lateral=cp_lateral,
+        contact_points=cps, trajectory_spacing=spacing, max_sim_time=max_sim_time,
         description=str(y.get("description", "")), source=path)

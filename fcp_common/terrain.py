@@ -5,6 +5,7 @@ stairs: a stairs-like obstacle across the world x axis (Fig. 9b): `steps_up` ste
         plateau, `steps_down` steps down. Each step face is an inclined plane at `face_angle_deg` (<= 60 deg,
         the paper's maximum pi/3) from the horizontal; treads are flat and `tread` long.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,8 @@ class Terrain:
 
 def terrain_from_dict(d: dict) -> Terrain:
     """Terrain from the `terrain:` block of a scenario file; names the bad key in its error."""
+    if d is not None and not isinstance(d, dict):
+        raise ConfigError(f"terrain = {d!r}: expected a mapping such as {{type: flat}}")
     d = dict(d or {"type": "flat"})
     kind = d.pop("type", "flat")
     if kind == "flat":
@@ -77,7 +80,18 @@ def terrain_from_dict(d: dict) -> Terrain:
     bad = set(d) - allowed
     if bad:
         raise ConfigError(f"terrain: unknown keys {sorted(bad)}; allowed {sorted(allowed)}")
-    t = Terrain(kind="stairs", **{k: (int(v) if k.startswith("steps") else float(v)) for k, v in d.items()})
+    vals = {}
+    for k, v in d.items():
+        try:
+            x = float(v)
+            if isinstance(v, bool) or not math.isfinite(x) or abs(x) > 1000.0:
+                raise ValueError
+            vals[k] = int(x) if k.startswith("steps") else x
+        except (TypeError, ValueError):
+            raise ConfigError(f"terrain.{k} = {v!r} is not a finite number within ±1000") from None
+        if k.startswith("steps") and (x != int(x) or not 0 <= x <= 100):
+            raise ConfigError(f"terrain.{k} = {v!r}: allowed an integer 0 .. 100")
+    t = Terrain(kind="stairs", **vals)
     if not (0.0 < t.face_angle_deg <= 60.0 + 1e-9):
         raise ConfigError(f"terrain.face_angle_deg = {t.face_angle_deg}: allowed (0, 60]")
     if not (0.0 < t.rise <= 0.12):
