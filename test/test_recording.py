@@ -437,6 +437,56 @@ def test_a_cut_file_is_reported_and_recovered(walk, tmp_path):
         BagReader(str(d))
 
 
+def test_a_corrupted_file_is_reported_and_recover_reads_the_intact_chunks(walk, tmp_path):
+    """1 KB overwritten in the middle of a complete bag: reading it reports it corrupted (no KeyError); fcp-metrics
+    and fcp-replay exit 3 naming --recover; --recover reads every intact chunk."""
+    from fcp_bringup.recording.bag import CorruptBagError
+    d = tmp_path / "corrupt"
+    d.mkdir()
+    data = bytearray((walk["bag"] / "walk.mcap").read_bytes())
+    good = BagReader(str(walk["bag"]))
+    n_all = good.message_count
+    assert len(good._chunk_indexes) >= 3
+    mid = len(data) // 2
+    data[mid:mid + 1024] = bytes((i * 37 + 11) % 256 for i in range(1024))
+    (d / "walk.mcap").write_bytes(bytes(data))
+    r = BagReader(str(d))                                 # the summary is intact
+    with pytest.raises(CorruptBagError, match="corrupted .*--recover"):
+        list(r.messages())
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(d), "--out", str(tmp_path / "m")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 3 and "corrupted" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    p = subprocess.run([os.path.join(BIN, "fcp-replay"), str(d), "--rate", "100", "--no-progress"],
+                       capture_output=True, text=True, timeout=120, env=walk["env"])
+    assert p.returncode == 3 and "corrupted" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    rec = BagReader(str(d), recover=True)
+    assert rec.corrupted and "damaged chunks" in rec.note
+    assert 0.3 * n_all < rec.message_count < n_all
+    times = [m.log_time for m in rec.messages()]
+    assert times == sorted(times)
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(d), "--recover", "--out", str(tmp_path / "m"),
+                        "--quiet", "--no-plots"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "corrupted" in p.stderr, p.stderr
+    # a complete, intact bag read with --recover gives the same messages as without
+    same = BagReader(str(walk["bag"]), recover=True)
+    assert [(m.topic, m.log_time) for m in same.messages()] == [(m.topic, m.log_time) for m in good.messages()]
+
+
+def test_the_tools_agree_on_exit_codes_for_a_truncated_bag(walk, tmp_path):
+    """fcp-metrics and fcp-replay: 3 for a truncated bag (the README's exit-code table), 2 for a missing one."""
+    d = tmp_path / "cut"
+    d.mkdir()
+    data = (walk["bag"] / "walk.mcap").read_bytes()
+    (d / "walk.mcap").write_bytes(data[: len(data) // 2])
+    for tool, extra in (("fcp-metrics", ["--out", str(tmp_path / "m")]), ("fcp-replay", ["--no-progress"])):
+        p = subprocess.run([os.path.join(BIN, tool), str(d), *extra], capture_output=True, text=True, timeout=60,
+                           env=walk["env"])
+        assert p.returncode == 3 and "truncated" in p.stderr, (tool, p.stderr)
+        p = subprocess.run([os.path.join(BIN, tool), str(tmp_path / "nope"), *extra], capture_output=True,
+                           text=True, timeout=60, env=walk["env"])
+        assert p.returncode == 2 and "Traceback" not in p.stderr, (tool, p.stderr)
+
+
 def test_recorder_refuses_an_existing_bag_and_bad_arguments(walk):
     p = subprocess.run(_record_cmd(walk["bag"]), capture_output=True, text=True, timeout=30, env=walk["env"])
     assert p.returncode == 2 and "exists already" in p.stderr

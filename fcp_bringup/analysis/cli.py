@@ -5,7 +5,8 @@ recorder stored in the bag (MCAP metadata record ``fcp_walker``), so the result 
 ``fcp-walk`` wrote live. ``--recover`` reads a bag whose recorder was killed (no summary; its run description is
 then usually missing: pass it with ``--meta FILE``).
 
-Exit status: 0 done; 2 the bag cannot be read or an argument is wrong; 3 the bag is truncated (use --recover).
+Exit status (fcp_bringup.exitcodes): 0 done; 2 the bag cannot be read (not an MCAP file, missing), an argument
+is wrong or --out cannot be written; 3 the bag is truncated or corrupted (--recover reads what is intact).
 """
 import argparse
 import json
@@ -13,7 +14,8 @@ import os
 import sys
 from typing import List, Optional
 
-from ..recording.bag import BagError, TruncatedBagError, resolve_mcap
+from .. import exitcodes
+from ..recording.bag import BagError, CorruptBagError, TruncatedBagError, resolve_mcap
 from .outputs import write_outputs
 from .series import WalkSeries
 
@@ -36,12 +38,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         mcap_path = resolve_mcap(args.bag)
         series = WalkSeries.from_bag(args.bag, recover=args.recover)
-    except TruncatedBagError as exc:
+    except (TruncatedBagError, CorruptBagError) as exc:
         print(f"fcp-metrics: {exc}", file=sys.stderr)
-        return 3
+        return exitcodes.DAMAGED
     except (BagError, OSError, ValueError) as exc:
         print(f"fcp-metrics: {exc}", file=sys.stderr)
-        return 2
+        return exitcodes.USAGE
     if series.note:
         print(f"fcp-metrics: {series.note}", file=sys.stderr)
     meta = dict(series.meta or {})
@@ -51,17 +53,25 @@ def main(argv: Optional[List[str]] = None) -> int:
     if args.meta:
         try:
             with open(args.meta, encoding="utf-8") as f:
-                meta.update(json.load(f))
+                extra = json.load(f)
         except (OSError, ValueError) as exc:
             print(f"fcp-metrics: --meta {args.meta}: {exc}", file=sys.stderr)
-            return 2
+            return exitcodes.USAGE
+        if not isinstance(extra, dict):
+            print(f"fcp-metrics: --meta {args.meta}: expected a JSON object", file=sys.stderr)
+            return exitcodes.USAGE
+        meta.update(extra)
     out = args.out or os.path.dirname(os.path.abspath(mcap_path))
-    m = write_outputs(series, meta, out, plots=not args.no_plots)
+    try:
+        m = write_outputs(series, meta, out, plots=not args.no_plots)
+    except OSError as exc:
+        print(f"fcp-metrics: --out {out}: cannot write the outputs: {exc}", file=sys.stderr)
+        return exitcodes.USAGE
     if not args.quiet:
         print(json.dumps(m, indent=2))
     print(f"fcp-metrics: wrote {os.path.join(out, 'metrics.json')}"
           + ("" if args.no_plots else ", errors.png, path.png"), file=sys.stderr)
-    return 0
+    return exitcodes.OK
 
 
 if __name__ == "__main__":

@@ -86,6 +86,17 @@ class TruncatedBagError(BagError):
 
 
 # --- message definitions and type hashes ---------------------------------------------------------------------
+class CorruptBagError(BagError):
+    """The MCAP file is complete but damaged inside (a chunk does not decode or fails its CRC)."""
+
+    def __init__(self, path: str, detail: str):
+        super().__init__(
+            f"{path}: the MCAP file is corrupted ({detail}). The intact chunks are readable: "
+            f"`fcp-metrics --recover {path}` and `fcp-replay --recover {path}` read them.")
+        self.path = path
+        self.detail = detail
+
+
 def _share_dirs() -> List[str]:
     """Install prefixes' share/ folders: AMENT_PREFIX_PATH first, then this interpreter's prefix (the venv)."""
     out = []
@@ -492,6 +503,7 @@ class BagReader:
     def __init__(self, path: str, recover: bool = False):
         self.path = resolve_mcap(path)
         self.truncated = False
+        self.corrupted = False
         self.note = ""
         self.topics: Dict[str, TopicInfo] = {}
         self.metadata: Dict[str, Dict[str, str]] = {}
@@ -500,12 +512,18 @@ class BagReader:
         self._recovered: Optional[List[BagMessage]] = None
         self.start_time = 0          # first / last log time [ns]
         self.end_time = 0
+        self._chunk_indexes = []
         detail = self._open_summary()
         if detail is not None:
             if not recover:
                 raise TruncatedBagError(self.path, detail)
             self.truncated = True
             self._recover(detail)
+        elif recover:
+            try:
+                self._recovered = list(self._read_all())
+            except CorruptBagError as exc:
+                self._recover_by_index(exc.detail)
 
     # -- complete files -----------------------------------------------------------------------------------
     def _open_summary(self) -> Optional[str]:
@@ -524,10 +542,11 @@ class BagReader:
             try:
                 reader = make_reader(f)
                 summary = reader.get_summary()
-            except (McapError, struct.error, ValueError, EOFError) as exc:
-                return f"unreadable footer or summary: {exc}"
+            except Exception as exc:  # noqa: BLE001 - McapError, struct.error, KeyError ...: any damage
+                return f"unreadable footer or summary: {type(exc).__name__}: {exc}"
             if summary is None:
                 return "the footer has no summary"
+            self._chunk_indexes = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
             self._schemas = dict(summary.schemas)
             self._channels = dict(summary.channels)
             counts = summary.statistics.channel_message_counts if summary.statistics else {}
@@ -603,6 +622,39 @@ class BagReader:
         self.note = (f"{self.path}: {why}; recovered {len(msgs)} messages from {chunks} complete chunks"
                      f"{last}" + (f"; lost: {bad_tail}" if bad_tail else ""))
 
+    def _recover_by_index(self, why: str) -> None:
+        """A complete file with damaged chunks: read every chunk the summary indexes, skip the damaged ones."""
+        msgs: List[BagMessage] = []
+        bad = []
+        with open(self.path, "rb") as f:
+            for ci in self._chunk_indexes:
+                f.seek(ci.chunk_start_offset)
+                raw = f.read(ci.chunk_length)
+                try:
+                    records = self._parse_record(raw)
+                except Exception:  # noqa: BLE001 - a damaged chunk: skipped
+                    bad.append(ci.chunk_start_offset)
+                    continue
+                for rec in records:
+                    if isinstance(rec, Message):
+                        ch = self._channels.get(rec.channel_id)
+                        if ch is None:
+                            continue
+                        sch = self._schemas.get(ch.schema_id)
+                        msgs.append(BagMessage(ch.topic, sch.name if sch else "", rec.log_time, rec.publish_time,
+                                               rec.data, rec.sequence))
+        msgs.sort(key=lambda m: m.log_time)
+        self._recovered = msgs
+        self.corrupted = True
+        counts: Dict[str, int] = {}
+        for m in msgs:
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+        for t, info in self.topics.items():
+            info.count = counts.get(t, 0)
+        self.note = (f"{self.path}: corrupted ({why}); recovered {len(msgs)} messages from "
+                     f"{len(self._chunk_indexes) - len(bad)} of {len(self._chunk_indexes)} chunks; damaged chunks "
+                     f"at byte(s) {', '.join(str(b) for b in bad)} skipped")
+
     @staticmethod
     def _parse_record(raw: bytes) -> list:
         reader = StreamReader(io.BytesIO(raw), skip_magic=True, emit_chunks=True)
@@ -628,12 +680,19 @@ class BagReader:
                 if wanted is None or m.topic in wanted:
                     yield m
             return
-        with open(self.path, "rb") as f:
-            reader = make_reader(f)
-            for schema, channel, msg in reader.iter_messages(
-                    topics=list(wanted) if wanted is not None else None, log_time_order=log_time_order):
-                yield BagMessage(channel.topic, schema.name if schema else "", msg.log_time,
-                                 msg.publish_time, msg.data, msg.sequence)
+        yield from self._read_all(wanted, log_time_order)
+
+    def _read_all(self, wanted=None, log_time_order: bool = True) -> Iterator[BagMessage]:
+        """The messages of a complete file through its summary; CorruptBagError when a chunk is damaged."""
+        try:
+            with open(self.path, "rb") as f:
+                reader = make_reader(f)
+                for schema, channel, msg in reader.iter_messages(
+                        topics=list(wanted) if wanted is not None else None, log_time_order=log_time_order):
+                    yield BagMessage(channel.topic, schema.name if schema else "", msg.log_time,
+                                     msg.publish_time, msg.data, msg.sequence)
+        except Exception as exc:  # noqa: BLE001 - KeyError, McapError, zstd errors, CRC ...: any damage
+            raise CorruptBagError(self.path, f"{type(exc).__name__}: {exc}") from None
 
     def fcp_meta(self) -> Optional[dict]:
         """The run description stored by the recorder (MCAP metadata record 'fcp_walker'), or None."""

@@ -39,6 +39,7 @@ from std_msgs.msg import MultiArrayDimension
 from fcp_common import names
 from fcp_common.ros import catalogue
 
+from .. import exitcodes
 from ..analysis.geometry import pose_errors, resolve_u_end, trajectory
 from ..analysis.series import SeriesBuilder, pose_arrays
 from ..rosutil import SpinThread, deserialize, make_executor, split_ros_args, wait_until
@@ -410,7 +411,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             meta = reindex(args.reindex)
         except BagError as exc:
             print(f"fcp-record: {exc}", file=sys.stderr)
-            return 1
+            return exitcodes.USAGE
+        except OSError as exc:
+            print(f"fcp-record: --reindex {args.reindex}: {exc}", file=sys.stderr)
+            return exitcodes.USAGE
         print(f"fcp-record: reindexed {args.reindex}: {meta['message_count']} messages on "
               f"{len(meta['topics_with_message_count'])} topics", file=sys.stderr)
         return 0
@@ -462,8 +466,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         if rec.failure is not None:
             print(f"fcp-record: recording failed: {rec.failure['error']} ({rec.path}); the complete chunks are "
                   f"readable with fcp-metrics --recover / fcp-record --reindex", file=sys.stderr)
-            return 1
-        return 0
+            return exitcodes.FAILED
+        return exitcodes.OK
     finally:
         if rclpy.ok():
             rclpy.shutdown()

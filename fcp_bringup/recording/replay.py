@@ -5,7 +5,8 @@ channel's ``offered_qos_profiles``: reliability, durability - latched topics are
 deadline, lifespan, liveliness; history keep_last, depth >= 10). Messages are published as their recorded CDR
 bytes, in log-time order, at their log-time offsets from the first message scaled by 1 / rate, ``/clock``
 included, so nodes with ``use_sim_time`` follow the recording. A progress bar goes to stderr. Ctrl-C or SIGTERM
-stops cleanly with exit status 0.
+stops cleanly with exit status 0. Exit codes (fcp_bringup.exitcodes): 0 done, 2 bad option or unreadable file,
+3 the bag is truncated or corrupted (``--recover`` plays what is intact).
 """
 import argparse
 import gc
@@ -18,8 +19,9 @@ from typing import Iterable, List, Optional
 
 import rclpy
 
+from ..exitcodes import DAMAGED as EXIT_DAMAGED
 from ..rosutil import message_class, split_ros_args
-from .bag import BagError, BagReader, qos_from_dict
+from .bag import BagError, BagReader, CorruptBagError, TruncatedBagError, qos_from_dict
 
 SPIN_WAIT_S = 0.0005       # the last 0.5 ms before a message's time are busy-waited (sleep() is coarser)
 MAX_SLEEP_S = 0.05         # long waits are cut so a stop request is seen within 50 ms
@@ -316,7 +318,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         try:
             player = Player(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
                             recover=args.recover, progress=not args.no_progress)
-        except (BagError, ValueError) as exc:
+        except (TruncatedBagError, CorruptBagError) as exc:
+            print(f"fcp-replay: {exc}", file=sys.stderr)
+            return EXIT_DAMAGED
+        except (BagError, ValueError, OSError) as exc:
             print(f"fcp-replay: {exc}", file=sys.stderr)
             return 2
         if args.wait_for_subscribers > 0:
@@ -326,7 +331,12 @@ def main(argv: Optional[List[str]] = None) -> int:
                                                  f"{len(missing)} topics (e.g. {missing[:3]}); playing anyway")
         if args.delay > 0:
             stop.wait(args.delay)
-        player.run(stop)
+        try:
+            player.run(stop)
+        except CorruptBagError as exc:          # found while reading on: what was before it has been played
+            print(f"fcp-replay: {exc}", file=sys.stderr)
+            player.close(0.0)
+            return EXIT_DAMAGED
         player.close(0.0 if stop.is_set() else args.linger)
         return 0
     finally:
