@@ -29,6 +29,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_physics.py --out runs/bench
+	$(VENV)/bin/python benchmarks/bench_replay.py --out runs/bench
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs

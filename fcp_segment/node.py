@@ -240,7 +240,14 @@ class SegmentNode(Node):
         self._gait[n][tick] = gait
 
     def _on_plan(self, topic: str, msg) -> None:
-        self._plan.setdefault(topic, msg)
+        if topic in self._plan:
+            return
+        try:
+            inputs.check_finite(plan_msgs.numbers_of(msg), "plan values")
+        except inputs.Rejected as e:
+            self.rejections.reject(topic, str(e))
+            return
+        self._plan[topic] = msg
         self._build_controller()
 
     def _build_controller(self) -> None:

@@ -114,6 +114,21 @@ def probe(ros_env, monkeypatch):
         p.close()
 
 
+def _wait_until(cond, timeout: float) -> bool:
+    """Poll cond() until it holds (True) or `timeout` s pass (False): waiting for a condition, not for a time."""
+    t_end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > t_end:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def _status_of(pr):
+    st = pr.get(names.BRIDGE_STATUS)
+    return json.loads(st[-1].data) if st else {}
+
+
 def _wait_discovery(probe_obj, topic, n=1, timeout=10.0):
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end and probe_obj.node.count_publishers(topic) < n:
@@ -140,7 +155,7 @@ def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
         lg = d["segments"][str(s)]
         assert lg["stamp_ns"] == [k * CONTROL_DT_NS for k in range(48)]
         assert len(lg["position"][0]) == len(names.segment_joint_names(s))
-    time.sleep(0.3)
+    assert _wait_until(lambda: pr.get(names.ROBOT_DESCRIPTION) and _status_of(pr).get("state") == "done", 30)
     desc = pr.get(names.ROBOT_DESCRIPTION)
     assert desc and desc[-1].data.startswith("<?xml") and "seg3_yaw" in desc[-1].data
     status = json.loads(pr.get(names.BRIDGE_STATUS)[-1].data)
@@ -177,14 +192,16 @@ def test_two_lockstep_runs_are_bit_identical(ros_env, spawn, python, tmp_path):
     assert np.ptp(q[:, names.segment_joint_names(3).index("seg3_R_femur")]) > 0.5       # it did move
 
 
-def test_killed_segment_stops_the_bridge(ros_env, spawn, python, tmp_path):
+def test_killed_segment_stops_the_bridge(ros_env, spawn, python, tmp_path, probe):
     """Segments 1 and 3 in one process, segment 2 in another; killing the second stops the bridge within the
     timeout with an error naming segment 2 and the tick, exit code 3; the status says so too."""
     log = tmp_path / "a.json"
+    pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS)})
     b = spawn(bridge_cmd(python, num_segments=3, timeout=1.0), env=ros_env)
     a = spawn(commander_cmd(python, [1, 3], log), env=ros_env)
     k = spawn(commander_cmd(python, [2]), env=ros_env)
-    time.sleep(4.0)
+    # until the lockstep runs (tick > 20), not a fixed time
+    assert _wait_until(lambda: _status_of(pr).get("tick", 0) > 20 or b.poll() is not None, 120)
     assert b.poll() is None, finish(b)[2]
     k.send_signal(signal.SIGKILL)
     t_kill = time.time()
@@ -210,10 +227,12 @@ def test_startup_timeout_names_the_missing_segment(ros_env, spawn, python):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_stops_cleanly(ros_env, spawn, python, sig):
+def test_signal_stops_cleanly(ros_env, spawn, python, sig, probe):
     """Alone (no segments), the bridge just steps the standing robot; SIGTERM / SIGINT end it with exit 0."""
+    pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS)})
     b = spawn(bridge_cmd(python, num_segments=3, wait_for_segments=False), env=ros_env)
-    time.sleep(2.5)
+    # once it steps (its signal handlers are installed by then), not after a fixed time
+    assert _wait_until(lambda: _status_of(pr).get("tick", 0) > 10 or b.poll() is not None, 120)
     assert b.poll() is None
     b.send_signal(sig)
     rc, _, err = finish(b, timeout=10.0)

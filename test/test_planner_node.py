@@ -2,6 +2,7 @@
 file, the CPs and the assumption; SIGINT/SIGTERM exit 0. Real processes on the test's own ROS domain."""
 import signal
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -103,6 +104,20 @@ class _Listener:
         rclpy.shutdown(context=self.ctx)
 
 
+def _wait_for_line(proc, text: str, timeout: float) -> bool:
+    """Read the child's stderr until a line containing `text` (True), its end or `timeout` s (False); the rest of
+    stderr stays readable."""
+    found = threading.Event()
+
+    def read():
+        for line in proc.stderr:
+            if text in line:
+                found.set()
+                return
+    threading.Thread(target=read, daemon=True).start()
+    return found.wait(timeout)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_planner_publishes_the_plan_latched(ros_env, spawn, python, monkeypatch, sig):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -111,8 +126,8 @@ def test_planner_publishes_the_plan_latched(ros_env, spawn, python, monkeypatch,
     proc = spawn([python] + PLANNER + ["-p", "scenario:=flat_curve", "-p", f"num_segments:={S}",
                                        "-p", "use_sim_time:=true"], env=ros_env)
     plan = load_plan("flat_curve", S)
-    # subscribe late (after the planner has published): latched data must still arrive
-    time.sleep(3.0)
+    # subscribe late (after the planner has published: it logs the plan right after): latched data must still arrive
+    assert _wait_for_line(proc, "tail reaches u_end after", 60), "the planner did not log its plan"
     lis = _Listener(ros_env)
     try:
         assert lis.wait(len(catalogue.plan_topics()), 30.0), \

@@ -120,7 +120,12 @@ def walk(tmp_path_factory):
         rc, out, err = _wait(pub, 90, "the synthetic publisher")
         assert rc == 0, err
         meta_file.write_text(json.dumps(META))
-        time.sleep(0.3)
+        # until fcp-record has written every published message (its chunks are flushed every second), not a
+        # fixed time
+        n_pub = sum(json.loads(pub_report.read_text())["published"].values())
+        end = time.monotonic() + 30
+        while BagReader_count(bag_dir) < n_pub and time.monotonic() < end:
+            time.sleep(0.1)
         os.killpg(rec.pid, signal.SIGINT)
         rc_rec, rec_out, rec_err = _wait(rec, 30, "fcp-record after SIGINT")
         col.stop()
@@ -322,9 +327,14 @@ def test_replay_ctrl_c_exits_cleanly(walk):
     dom, lock = _reserve_domain()
     procs = Procs()
     try:
-        play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--loop", "--rate", "2"],
-                           _env(dom))
-        time.sleep(2.0)
+        err_file = walk["bag"].parent / "replay_ctrl_c.err"
+        with open(err_file, "w") as ef:
+            play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--loop", "--rate", "2"],
+                               _env(dom), stderr=ef)
+        # until it plays (its progress on stderr: the signal handlers are installed by then), not a fixed time
+        end = time.monotonic() + 60
+        while play.poll() is None and time.monotonic() < end and err_file.stat().st_size == 0:
+            time.sleep(0.05)
         assert play.poll() is None
         os.killpg(play.pid, signal.SIGINT)
         rc, _out, err = _wait(play, 10, "fcp-replay after SIGINT")

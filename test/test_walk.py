@@ -159,3 +159,34 @@ def test_segments_subscribe_to_nothing_but_what_the_decentralisation_rule_allows
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             raise
+
+
+def _stored_meta(out) -> dict:
+    from fcp_bringup.recording.bag import BagReader
+    return BagReader(str(out)).fcp_meta() or {}
+
+
+def test_realtime_straight_walk(ros_env, tmp_path):
+    """Every CLI mode is exercised (issue 12): `--realtime`, S = 3 `straight` (the bridge steps on the wall clock
+    with the latest commands; not lockstep, so not deterministic): the robot walks without falling, every foot
+    steps, the segments' commands reach the bridge and no message is rejected."""
+    m, out = _walk(ros_env, tmp_path, 3, extra=("--realtime", "--duration", "15"))
+    assert m["mode"] == "realtime" and m["reason"] == "duration", m["reason"]
+    assert m["falls"] == 0
+    assert m["sim_time_s"] == pytest.approx(15.0, abs=0.05)
+    assert m["feet"]["steps"] >= 6 and m["feet"]["cp_landing_error_mean_m"] <= 0.02
+    assert m["per_segment"]["1"]["position_error_mean_m"] <= 0.05 * m["segment_pitch_m"]
+    assert m["u_reached"]["head"] > 0.3
+    assert m["rejected_messages"] == {} and m["intruders"] == []
+    assert _stored_meta(out)["mode"] == "realtime"
+    print(json.dumps({k: m[k] for k in ("feet", "real_time_factor", "u_reached")}))
+
+
+def test_single_model_straight_walk_completes(ros_env, tmp_path):
+    """Every CLI mode is exercised (issue 12): `--model single` (one multibody for the whole robot), S = 3
+    `straight`, lockstep: completes within the floors, like the per-segment model."""
+    m, out = _walk(ros_env, tmp_path, 3, extra=("--model", "single"))
+    _assert_floors(m)
+    assert _stored_meta(out)["model"] == "single"
+    assert m["rejected_messages"] == {} and m["intruders"] == []
+    print(json.dumps({k: m[k] for k in ("per_segment", "feet", "real_time_factor")}, indent=1))

@@ -202,6 +202,8 @@ def _run(args, plan, env, domain) -> int:
     timings = {"start_up_s": round(run0 - walk.wall_start, 3), "walk_s": round(walk.t_stop - run0, 3),
                "stop_children_s": round(end_wall - walk.t_stop, 3),
                "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}       # this process (recorder included)
+    if walk.failure_to_detection_s is not None:
+        timings["failure_to_detection_s"] = walk.failure_to_detection_s
     if walk.t_detected is not None:
         timings["detected_to_stopped_s"] = round(end_wall - walk.t_detected, 3)
     meta["launcher_timings"] = timings

@@ -81,6 +81,7 @@ class Walk:
         self.sink = None
         self.graph: Optional[GraphWatch] = None
         self.t_detected: Optional[float] = None      # [s monotonic] when a failure that stops the run was seen
+        self.failure_to_detection_s: Optional[float] = None    # the recorder's failure -> seen by the run loop
 
     @property
     def intruders(self) -> List[dict]:
@@ -95,7 +96,9 @@ class Walk:
         """Stop the run (raise Stop) once a signal was noted, or the recorder failed."""
         fail = getattr(self.sink, "failure", None)
         if fail:
-            self.t_detected = self.t_detected or time.monotonic()
+            if self.t_detected is None:
+                self.t_detected = time.monotonic()
+                self.failure_to_detection_s = round(time.time() - fail["at_unix_s"], 3)
             raise Stop(f"the recorder failed: {fail['error']} ({fail['path']}); the walk is stopped with what was "
                        f"recorded up to sim time {self.sim_time:.2f} s")
         if self.signals:

@@ -154,3 +154,20 @@ def initial_joints_from_msg(msg: JointState) -> Dict[str, float]:
     if len(msg.name) != len(msg.position):
         raise ConfigError(f"{names.PLAN_INITIAL_JOINTS}: {len(msg.name)} names but {len(msg.position)} positions")
     return {n: float(q) for n, q in zip(msg.name, msg.position)}
+
+
+def numbers_of(msg) -> np.ndarray:
+    """Every number a plan message carries (poses, path, arrays, joint angles), flat: for the finiteness check
+    (fcp_common.inputs) before a node takes the plan; a String (the terrain's JSON) carries none here."""
+    if isinstance(msg, PoseArray):
+        poses = msg.poses
+    elif isinstance(msg, Path):
+        poses = [p.pose for p in msg.poses]
+    elif isinstance(msg, (Float64MultiArray, Int32MultiArray)):
+        return np.asarray(msg.data, dtype=float)
+    elif isinstance(msg, JointState):
+        return np.asarray(list(msg.position), dtype=float)
+    else:
+        return np.zeros(0)
+    return np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
+                      p.orientation.z, p.orientation.w] for p in poses], dtype=float).ravel()
