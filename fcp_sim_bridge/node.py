@@ -315,7 +315,8 @@ class SimBridge(Node):
             tick, gait = walk_msgs.gait_from_msg(msg)
             k = self.world.tick
             if self.lockstep and self.wait:
-                inputs.check_tick(tick, k - 1, k + inputs.MAX_TICKS_AHEAD, self._gait_ticks[s])
+                # a gait message may come a little late (it only anchors springs): the window reaches back too
+                inputs.check_tick(tick, k - inputs.MAX_TICKS_AHEAD, k + inputs.MAX_TICKS_AHEAD, self._gait_ticks[s])
             else:
                 inputs.check_tick(tick, self._latest_gait.get(s, -1) + 1, k + inputs.MAX_TICKS_AHEAD)
             inputs.check_gait(gait, len(self.cp_frames) if self.params["plan"] else None)
@@ -325,7 +326,7 @@ class SimBridge(Node):
         self._latest_gait[s] = tick
         seen = self._gait_ticks[s]
         seen.add(tick)
-        for old in [t for t in seen if t < k - 2]:
+        for old in [t for t in seen if t < k - inputs.MAX_TICKS_AHEAD]:
             seen.discard(old)
         self.anchors.push(tick, s, list(gait))
 
