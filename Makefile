@@ -21,7 +21,7 @@ $(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/fcp-walk --segments 10 --scenario flat_curve --out $(DEMO_OUT)
+	$(VENV)/bin/fcp-walk --segments 10 --scenario flat_curve --out $(DEMO_OUT) --overwrite
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

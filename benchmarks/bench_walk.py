@@ -61,7 +61,7 @@ def main(argv=None) -> int:
         if not a.from_existing:
             t0 = time.monotonic()
             p = subprocess.run([walk, "--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode,
-                                "--out", d] + ([] if a.video else ["--no-video"]))
+                                "--out", d, "--overwrite"] + ([] if a.video else ["--no-video"]))
             print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
         path = os.path.join(d, "metrics.json")
         if not os.path.isfile(path):

@@ -32,7 +32,7 @@ def number(v, key: str, lo: float, hi: float, where: str, unit: str = "", low_op
     except ValueError:
         raise ConfigError(f"{where}: {key} = {v!r} is not a number; allowed {rng}") from None
     if not math.isfinite(x) or x < lo or x > hi or (low_open and x == lo):
-        raise ConfigError(f"{where}: {key} = {v!r} is out of range: allowed {rng}")
+        raise ConfigError(f"{where}: {key} = {v!r} is out of range {rng}")
     return x
 
 

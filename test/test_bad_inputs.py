@@ -59,7 +59,7 @@ def test_scenario_numbers_are_bounded_with_a_message_naming_the_key(tmp_path, ch
 
 def test_a_yaml_1e9_string_is_read_as_a_number_and_bounded(tmp_path):
     text = yaml.safe_dump({**STRAIGHT, "path": [ARC]}).replace("30.0", "1e9")
-    with pytest.raises(ConfigError, match="angle_deg = '1e9' is out of range: allowed \\[-720, 720\\] deg"):
+    with pytest.raises(ConfigError, match="angle_deg = '1e9' is out of range \\[-720, 720\\] deg"):
         load_scenario(_write(tmp_path, None, text))
 
 
