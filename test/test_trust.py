@@ -141,6 +141,35 @@ def test_recorder_write_error_stops_the_walk_with_metrics(ros_env, tmp_path):
     assert t is not None
 
 
+def test_recorder_on_a_full_disk_stops_the_walk_and_writes_the_metrics_elsewhere(ros_env, tmp_path):
+    """--out on a 1.5 MB tmpfs (root only: skipped where mounting is not allowed): the recording fills it, the walk
+    stops (exit 1), metrics.json and the plots go into the temporary directory the summary names, and the
+    recording's complete chunks stay readable in --out."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1500k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        out = mnt / "run"
+        p = subprocess.run(_args(out, duration=60.0), env=ros_env, capture_output=True, text=True, timeout=600)
+        assert p.returncode == 1, p.stderr[-3000:]
+        import re
+        where = re.search(r"metrics.json and the plots are in (\S+);", p.stderr)
+        assert where, p.stderr[-3000:]
+        alt = where.group(1)
+        m = json.loads(open(os.path.join(alt, "metrics.json")).read())
+        assert m["recorder_failure"]["errno"] == 28 and m["reason"].startswith("the recorder failed")
+        assert 0 < m["sim_time_s"] < 60.0 and m["feet"]["steps"] >= 1
+        assert os.path.exists(os.path.join(alt, "errors.png"))
+        from fcp_bringup.recording.bag import BagReader
+        assert BagReader(str(out), recover=True).message_count > 1000
+        print(f"full disk: stopped at sim {m['sim_time_s']} s; {_stored_timings_line(p.stderr)}; outputs in {alt}")
+        import shutil
+        shutil.rmtree(alt, ignore_errors=True)
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
 def _stored_timings_line(text):
     return next((ln for ln in text.splitlines() if "detected to stopped" in ln), None)
 

@@ -244,7 +244,9 @@ def _run(args, plan, env, domain) -> int:
             walk.note(f"could not render walk.gif: {exc!r}")
     out_dir = getattr(sink, "outputs_dir", args.out) if sink is not None else args.out
     if out_dir != args.out:
-        walk.note(f"{args.out} could not take the outputs (disk full?): metrics.json and the plots are in {out_dir}")
+        walk.note(f"{args.out} could not take the outputs (disk full?): metrics.json and the plots are in {out_dir}; "
+                  f"the recording (its complete chunks are readable) stays in {args.out}")
+        files = [f for f in files if f.endswith((".json", ".png"))]
     if m is not None:
         print(summary(m, out_dir, files, timings), file=sys.stderr, flush=True)
     if stop.signum is not None:

@@ -4,6 +4,7 @@ topics live. Both write metrics.json, errors.png and path.png with fcp_bringup.a
 
 When the recorder fails (disk full, I/O error) the metrics come from the complete chunks of the recording
 (BagReader recover); where out_dir cannot take them either, into a new temporary directory (``outputs_dir``)."""
+import os
 import tempfile
 
 from ..analysis.outputs import write_outputs
@@ -45,6 +46,10 @@ class RecorderSink:
         try:
             return write_outputs(series, stored, out_dir, plots=plots), series
         except OSError:
+            try:
+                os.unlink(os.path.join(out_dir, "metrics.json.tmp"))
+            except OSError:
+                pass
             self.outputs_dir = tempfile.mkdtemp(prefix="fcp_walk_outputs_")
             return write_outputs(series, stored, self.outputs_dir, plots=plots), series
 
