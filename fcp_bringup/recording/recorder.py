@@ -460,9 +460,13 @@ def main(argv: Optional[List[str]] = None) -> int:
         stored = rec.close(meta)
         if args.report:
             tmp = args.report + ".tmp"
-            with open(tmp, "w", encoding="utf-8") as f:
-                json.dump(stored, f, indent=2, sort_keys=True)
-            os.replace(tmp, args.report)
+            try:
+                with open(tmp, "w", encoding="utf-8") as f:
+                    json.dump(stored, f, indent=2, sort_keys=True)
+                os.replace(tmp, args.report)
+            except OSError as exc:
+                print(f"fcp-record: --report {args.report}: {exc} (the bag is complete)", file=sys.stderr)
+                return exitcodes.USAGE
         if rec.failure is not None:
             print(f"fcp-record: recording failed: {rec.failure['error']} ({rec.path}); the complete chunks are "
                   f"readable with fcp-metrics --recover / fcp-record --reindex", file=sys.stderr)
