@@ -120,7 +120,12 @@ def walk(tmp_path_factory):
         rc, out, err = _wait(pub, 90, "the synthetic publisher")
         assert rc == 0, err
         meta_file.write_text(json.dumps(META))
-        time.sleep(0.3)
+        # until fcp-record has written every published message (its chunks are flushed every second), not a
+        # fixed time
+        n_pub = sum(json.loads(pub_report.read_text())["published"].values())
+        end = time.monotonic() + 30
+        while BagReader_count(bag_dir) < n_pub and time.monotonic() < end:
+            time.sleep(0.1)
         os.killpg(rec.pid, signal.SIGINT)
         rc_rec, rec_out, rec_err = _wait(rec, 30, "fcp-record after SIGINT")
         col.stop()
@@ -323,9 +328,14 @@ def test_replay_ctrl_c_exits_cleanly(walk):
     dom, lock = _reserve_domain()
     procs = Procs()
     try:
-        play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--loop", "--rate", "2"],
-                           _env(dom))
-        time.sleep(2.0)
+        err_file = walk["bag"].parent / "replay_ctrl_c.err"
+        with open(err_file, "w") as ef:
+            play = procs.start([os.path.join(BIN, "fcp-replay"), str(walk["bag"]), "--loop", "--rate", "2"],
+                               _env(dom), stderr=ef)
+        # until it plays (its progress on stderr: the signal handlers are installed by then), not a fixed time
+        end = time.monotonic() + 60
+        while play.poll() is None and time.monotonic() < end and err_file.stat().st_size == 0:
+            time.sleep(0.05)
         assert play.poll() is None
         os.killpg(play.pid, signal.SIGINT)
         rc, _out, err = _wait(play, 10, "fcp-replay after SIGINT")
@@ -436,6 +446,56 @@ def test_a_cut_file_is_reported_and_recovered(walk, tmp_path):
     (d / "walk.mcap").write_bytes(b"not an mcap file")
     with pytest.raises(bagmod.BagError, match="not an MCAP file"):
         BagReader(str(d))
+
+
+def test_a_corrupted_file_is_reported_and_recover_reads_the_intact_chunks(walk, tmp_path):
+    """1 KB overwritten in the middle of a complete bag: reading it reports it corrupted (no KeyError); fcp-metrics
+    and fcp-replay exit 3 naming --recover; --recover reads every intact chunk."""
+    from fcp_bringup.recording.bag import CorruptBagError
+    d = tmp_path / "corrupt"
+    d.mkdir()
+    data = bytearray((walk["bag"] / "walk.mcap").read_bytes())
+    good = BagReader(str(walk["bag"]))
+    n_all = good.message_count
+    assert len(good._chunk_indexes) >= 3
+    mid = len(data) // 2
+    data[mid:mid + 1024] = bytes((i * 37 + 11) % 256 for i in range(1024))
+    (d / "walk.mcap").write_bytes(bytes(data))
+    r = BagReader(str(d))                                 # the summary is intact
+    with pytest.raises(CorruptBagError, match="corrupted .*--recover"):
+        list(r.messages())
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(d), "--out", str(tmp_path / "m")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 3 and "corrupted" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    p = subprocess.run([os.path.join(BIN, "fcp-replay"), str(d), "--rate", "100", "--no-progress"],
+                       capture_output=True, text=True, timeout=120, env=walk["env"])
+    assert p.returncode == 3 and "corrupted" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    rec = BagReader(str(d), recover=True)
+    assert rec.corrupted and "damaged chunks" in rec.note
+    assert 0.3 * n_all < rec.message_count < n_all
+    times = [m.log_time for m in rec.messages()]
+    assert times == sorted(times)
+    p = subprocess.run([os.path.join(BIN, "fcp-metrics"), str(d), "--recover", "--out", str(tmp_path / "m"),
+                        "--quiet", "--no-plots"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "corrupted" in p.stderr, p.stderr
+    # a complete, intact bag read with --recover gives the same messages as without
+    same = BagReader(str(walk["bag"]), recover=True)
+    assert [(m.topic, m.log_time) for m in same.messages()] == [(m.topic, m.log_time) for m in good.messages()]
+
+
+def test_the_tools_agree_on_exit_codes_for_a_truncated_bag(walk, tmp_path):
+    """fcp-metrics and fcp-replay: 3 for a truncated bag (the README's exit-code table), 2 for a missing one."""
+    d = tmp_path / "cut"
+    d.mkdir()
+    data = (walk["bag"] / "walk.mcap").read_bytes()
+    (d / "walk.mcap").write_bytes(data[: len(data) // 2])
+    for tool, extra in (("fcp-metrics", ["--out", str(tmp_path / "m")]), ("fcp-replay", ["--no-progress"])):
+        p = subprocess.run([os.path.join(BIN, tool), str(d), *extra], capture_output=True, text=True, timeout=60,
+                           env=walk["env"])
+        assert p.returncode == 3 and "truncated" in p.stderr, (tool, p.stderr)
+        p = subprocess.run([os.path.join(BIN, tool), str(tmp_path / "nope"), *extra], capture_output=True,
+                           text=True, timeout=60, env=walk["env"])
+        assert p.returncode == 2 and "Traceback" not in p.stderr, (tool, p.stderr)
 
 
 def test_recorder_refuses_an_existing_bag_and_bad_arguments(walk):

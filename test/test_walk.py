@@ -160,3 +160,37 @@ def test_segments_subscribe_to_nothing_but_what_the_decentralisation_rule_allows
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             raise
+
+
+def _stored_meta(out) -> dict:
+    from fcp_bringup.recording.bag import BagReader
+    return BagReader(str(out)).fcp_meta() or {}
+
+
+def test_realtime_straight_walk(ros_env, tmp_path):
+    """Every CLI mode is exercised (issue 12): `--realtime`, S = 3 `straight`. The bridge steps on the wall clock
+    with the latest commands, so the physics depends on the machine's speed and load (measured here: a fall at a
+    real-time factor of 0.63 on a loaded machine): what must hold is the mode itself - the run lasts its
+    --duration, every segment's commands reach the bridge and move the robot along f, nothing is rejected."""
+    m, out = _walk(ros_env, tmp_path, 3, extra=("--realtime", "--duration", "15"))
+    assert m["mode"] == "realtime" and m["reason"] == "duration", m["reason"]
+    assert m["sim_time_s"] == pytest.approx(15.0, abs=0.05)
+    assert m["feet"]["steps"] >= 3
+    assert m["u_reached"]["head"] > 0.1                     # u(1, 0) = 0: the robot walked along f
+    assert m["rejected_messages"] == {} and m["intruders"] == []
+    assert _stored_meta(out)["mode"] == "realtime"
+    from fcp_bringup.recording.bag import BagReader
+    counts = {t: i.count for t, i in BagReader(str(out)).topics.items()}
+    for s in (1, 2, 3):
+        assert counts.get(names.joint_commands(s), 0) > 100, counts.get(names.joint_commands(s))
+    print(json.dumps({k: m[k] for k in ("falls", "feet", "real_time_factor", "u_reached")}))
+
+
+def test_single_model_straight_walk_completes(ros_env, tmp_path):
+    """Every CLI mode is exercised (issue 12): `--model single` (one multibody for the whole robot), S = 3
+    `straight`, lockstep: completes within the floors, like the per-segment model."""
+    m, out = _walk(ros_env, tmp_path, 3, extra=("--model", "single"))
+    _assert_floors(m)
+    assert _stored_meta(out)["model"] == "single"
+    assert m["rejected_messages"] == {} and m["intruders"] == []
+    print(json.dumps({k: m[k] for k in ("per_segment", "feet", "real_time_factor")}, indent=1))
