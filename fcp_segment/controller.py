@@ -42,6 +42,16 @@ from .posture import (
 )
 
 SIDES = names.LEGS                 # ("R", "L")
+# SegmentController.state(): [version, s] then per leg (R, L) [mode, cp, last_cp, t_mode, start x y z,
+# has_x4, x4 x y z, has_cp_pos, cp_pos x y z] (the held stance target and descend CP; has_* = 0: none yet), then
+# [has_joint, beta*, gamma*] (the held intersegment target) and [missing_cp_lookups]
+STATE_VERSION = 1
+STATE_FIELDS = (("version", 1), ("segment", 1),
+                *[(f"{side}_{f}", n) for side in ("R", "L") for f, n in
+                  (("mode", 1), ("cp", 1), ("last_cp", 1), ("t_mode", 1), ("start", 3), ("has_x4", 1), ("x4", 3),
+                   ("has_cp_pos", 1), ("cp_pos", 3))],
+                ("has_joint", 1), ("joint", 2), ("missing_cp_lookups", 1))
+STATE_SIZE = sum(n for _, n in STATE_FIELDS)
 GAIT_COL = {"R": (0, 1), "L": (2, 3)}    # (mode, cp) columns of /segN/gait
 FRAME_ROW = {"R": names.FRAME_RIGHT_FOOT, "L": names.FRAME_LEFT_FOOT}
 
@@ -148,11 +158,53 @@ class SegmentController:
         self.legs = {side: LegState(mode=STANCE, cp=int(c), last_cp=int(c))
                      for side, c in zip(SIDES, initial_cp)}
         self.n_joints = len(names.segment_joint_names(s))
-        self._last_targets: Optional[np.ndarray] = None
         self._last_x4 = {side: None for side in SIDES}
         self._last_cp_pos = {side: None for side in SIDES}
         self._last_joint = None
         self.missing_cp_lookups = 0
+
+    # -- checkpoint: everything the controller carries from tick to tick --------------------------------------
+    def state(self) -> np.ndarray:
+        """The controller's whole tick-to-tick state as a flat float64 vector (layout STATE_FIELDS, STATE_SIZE
+        values; pure, exact: restore(state()) gives a controller whose steps are bit-identical to this one's).
+        Everything else it holds (robot, plan, u(n, 0), du, options) is configuration from the parameters and the
+        plan."""
+        v = [float(STATE_VERSION), float(self.s)]
+        for side in SIDES:
+            leg = self.legs[side]
+            v += [float(leg.mode), float(leg.cp), float(leg.last_cp), float(leg.t_mode)]
+            v += [float(x) for x in np.asarray(leg.start, dtype=float).reshape(3)]
+            for held in (self._last_x4[side], self._last_cp_pos[side]):
+                v += [0.0, 0.0, 0.0, 0.0] if held is None else [1.0] + [float(x) for x in np.reshape(held, 3)]
+        j = self._last_joint
+        v += [0.0, 0.0, 0.0] if j is None else [1.0, float(j[0]), float(j[1])]
+        v.append(float(self.missing_cp_lookups))
+        return np.array(v, dtype=np.float64)
+
+    def restore(self, state) -> None:
+        """Set the tick-to-tick state from a vector of state() (of a controller of the same segment). ValueError
+        for a vector of another size, version or segment."""
+        v = np.asarray(state, dtype=np.float64).reshape(-1)
+        if v.size != STATE_SIZE or int(v[0]) != STATE_VERSION:
+            raise ValueError(f"controller state: {v.size} values (version {v[0] if v.size else '?'}); expected "
+                             f"{STATE_SIZE} (version {STATE_VERSION})")
+        if int(v[1]) != self.s:
+            raise ValueError(f"controller state of segment {int(v[1])} given to segment {self.s}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError("controller state has non-finite values")
+        i = 2
+        for side in SIDES:
+            self.legs[side] = LegState(mode=int(v[i]), cp=int(v[i + 1]), last_cp=int(v[i + 2]), t_mode=float(v[i + 3]),
+                                       start=v[i + 4:i + 7].copy())
+            i += 7
+            held = []
+            for _ in range(2):
+                held.append(v[i + 1:i + 4].copy() if v[i] else None)
+                i += 4
+            self._last_x4[side], self._last_cp_pos[side] = held
+        self._last_joint = (float(v[i + 1]), float(v[i + 2])) if v[i] else None
+        i += 3
+        self.missing_cp_lookups = int(v[i])
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _split(self, q):

@@ -8,7 +8,7 @@ from typing import Collection, Dict, Sequence, Tuple
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
-from std_msgs.msg import Int32MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
 from .. import names
 from .messages import pose_msg, pose_msg_to_matrix, pq_msg, stamp, stamp_ns
@@ -47,6 +47,42 @@ def gait_from_msg(msg: Int32MultiArray) -> Tuple[int, np.ndarray]:
     if len(msg.data) != 4:
         raise MessageError(f"expected 4 values [mode_R, cp_R, mode_L, cp_L], got {len(msg.data)}")
     return int(dims[0].size), np.array(msg.data, dtype=int)
+
+
+# --- /segN/checkpoint -----------------------------------------------------------------------------------------
+CHECKPOINT_PARTS = ("state", "q_target", "frames", "gait")
+
+
+def checkpoint_msg(tick: int, state, q_target, frames, gait) -> Float64MultiArray:
+    """A segment's checkpoint after answering `tick`: the controller's state() (fcp_segment.controller STATE_FIELDS)
+    and that tick's answer (joint targets, the (3, 4, 4) frames as 48 row-major values, gait (4,)), concatenated in
+    CHECKPOINT_PARTS order. layout.dim[0] = (label "tick", size = tick); dim[1..4] = (label = the part, size = its
+    number of values). float64 carries every value exactly (the ints too), so a restore is bit-identical."""
+    parts = [np.asarray(state, dtype=np.float64).reshape(-1), np.asarray(q_target, dtype=np.float64).reshape(-1),
+             np.asarray(frames, dtype=np.float64).reshape(-1), np.asarray(gait, dtype=np.float64).reshape(-1)]
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0)] + [
+        MultiArrayDimension(label=lab, size=int(p.size), stride=int(p.size)) for lab, p in zip(CHECKPOINT_PARTS, parts)]
+    msg.data = np.concatenate(parts).tolist()
+    return msg
+
+
+def checkpoint_from_msg(msg: Float64MultiArray):
+    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int) of a /segN/checkpoint message; MessageError for
+    another layout."""
+    dims = msg.layout.dim
+    labels = [d.label for d in dims]
+    if labels != [names.GAIT_TICK_LABEL, *CHECKPOINT_PARTS]:
+        raise MessageError(f"expected layout dims {[names.GAIT_TICK_LABEL, *CHECKPOINT_PARTS]}, got {labels}")
+    sizes = [int(d.size) for d in dims[1:]]
+    data = np.asarray(msg.data, dtype=np.float64)
+    if sum(sizes) != data.size or sizes[2] != 48 or sizes[3] != 4:
+        raise MessageError(f"{data.size} values for parts of sizes {sizes} (frames 48, gait 4)")
+    if not np.all(np.isfinite(data)):
+        raise MessageError("non-finite values")
+    cut = np.cumsum(sizes)[:-1]
+    state, q, frames, gait = np.split(data, cut)
+    return int(dims[0].size), state.copy(), q.copy(), frames.reshape(3, 4, 4).copy(), gait.astype(int)
 
 
 # --- /segN/frames ---------------------------------------------------------------------------------------------
