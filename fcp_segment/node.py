@@ -3,7 +3,14 @@
 Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_states, /segN/foot_contacts, the
 head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
 the neighbours' /segM/frames and /segM/gait for M in s-2 .. s+1. Publications: /segN/joint_commands (stamp = the
-tick it answers), /segN/frames, /segN/gait.
+tick it answers), /segN/frames, /segN/gait, and /segN/checkpoint (latched: the controller's state and the answer of
+the last tick, after every tick).
+
+Restart (`restore:=FILE`, a /segN/checkpoint message that fcp-walk kept when the previous process of this segment
+died): the controller resumes from the checkpoint's state, the node publishes that tick's answer again (receivers
+take a repeated answer as the same), then answers the following ticks as usual. The sensors and the neighbours'
+messages of those ticks come from the writers' history (LOCKSTEP_QOS, transient local): docs/DESIGN.md, restart
+protocol.
 
 Lockstep: the answer to tick k is computed once the segment holds its own sensors of tick k and every existing
 neighbour's frames and gait of tick k-1; results are then the same run to run.
@@ -15,15 +22,16 @@ from typing import Dict, Optional
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState, PointCloud2
-from std_msgs.msg import Int32MultiArray
+from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
 from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
-from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
+from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from fcp_common.trajectory import Trajectory
 
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
@@ -50,6 +58,8 @@ PARAMS = (
           "connections", (0.1, 3600.0)),
     Param("latency_compensation", bool, True, "carry one-tick-old neighbour frames along the desired motion"),
     Param("robot_file", str, "", "robot description YAML; '' = config/robot.yaml"),
+    Param("restore", str, "", "restart from this checkpoint file (a serialized /segN/checkpoint message, written by "
+          "fcp-walk); '' = a fresh start at tick 0"),
 )
 SUMMARY = "One segment of the fcp_walker robot: the FCP automaton of its two legs and its intersegment joint."
 
@@ -107,11 +117,26 @@ class SegmentNode(Node):
         self._stop_signal = None
         self.error: Optional[str] = None
         self.ticks_done = 0
+        self._restore = self._read_checkpoint(pv["restore"]) if pv["restore"] else None
+        self._resumed = self._restore is None      # the checkpoint's answer published again
         self._make_topics()
         self.get_logger().info(
             f"segment {self.s}/{self.S}: intersegment {pv['intersegment']}, "
             f"{'lockstep' if self.lockstep else 'real time'}, neighbours {self.neighbours}; waiting for "
             f"{', '.join(self._plan_needed)}")
+
+    def _read_checkpoint(self, path: str):
+        """(tick, state, q_target, frames, gait) of a checkpoint file; ConfigError naming the parameter."""
+        try:
+            with open(path, "rb") as f:
+                msg = deserialize_message(f.read(), Float64MultiArray)
+            cp = walk_msgs.checkpoint_from_msg(msg)
+        except (OSError, walk_msgs.MessageError, RuntimeError, ValueError) as e:
+            raise ConfigError(f"parameter restore = {path!r}: not a checkpoint of this segment ({e})") from None
+        if len(cp[2]) != len(names.segment_joint_names(self.s)):
+            raise ConfigError(f"parameter restore = {path!r}: {len(cp[2])} joint targets, segment {self.s} has "
+                              f"{len(names.segment_joint_names(self.s))}")
+        return cp
 
     @staticmethod
     def _plan_topics(pv) -> list:
@@ -133,18 +158,19 @@ class SegmentNode(Node):
         self.subs = [
             *[sub(catalogue.topic(t).type, t, lambda m, t=t: self._on_plan(t, m), LATCHED_QOS)
               for t in self._plan_needed],
-            sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m), SENSOR_QOS),
+            sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m), LOCKSTEP_QOS),
         ]
         if s == 1:
-            self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m), SENSOR_QOS))
+            self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m), LOCKSTEP_QOS))
         if s <= 2:
             self.subs.append(sub(PointCloud2, names.perception(s), lambda m: self._store(self._perception, m),
-                                 SENSOR_QOS))
+                                 LOCKSTEP_QOS))
         for n in self.neighbours:
-            self.subs.append(sub(PoseArray, names.frames(n), lambda m, n=n: self._on_frames(n, m), SENSOR_QOS))
-            self.subs.append(sub(Int32MultiArray, names.gait(n), lambda m, n=n: self._on_gait(n, m), SENSOR_QOS))
-        self.pub_frames = self.create_publisher(PoseArray, names.frames(s), SENSOR_QOS)
-        self.pub_gait = self.create_publisher(Int32MultiArray, names.gait(s), SENSOR_QOS)
+            self.subs.append(sub(PoseArray, names.frames(n), lambda m, n=n: self._on_frames(n, m), LOCKSTEP_QOS))
+            self.subs.append(sub(Int32MultiArray, names.gait(n), lambda m, n=n: self._on_gait(n, m), LOCKSTEP_QOS))
+        self.pub_frames = self.create_publisher(PoseArray, names.frames(s), LOCKSTEP_QOS)
+        self.pub_gait = self.create_publisher(Int32MultiArray, names.gait(s), LOCKSTEP_QOS)
+        self.pub_checkpoint = self.create_publisher(Float64MultiArray, names.checkpoint(s), LATCHED_QOS)
         self.joint_names = names.segment_joint_names(s)
         # the segments that listen to this one: those that have s among their neighbours s-2 .. s+1
         self.listeners = [n for n in (s + 2, s + 1, s - 1) if 1 <= n <= self.S]
@@ -165,8 +191,8 @@ class SegmentNode(Node):
         if not (nb_ok and out_ok):
             return False
         self.subs.append(self.create_subscription(JointState, names.joint_states(self.s),
-                                                  lambda m: self._store(self._joints, m), SENSOR_QOS))
-        self.pub_cmd = self.create_publisher(JointState, names.joint_commands(self.s), SENSOR_QOS)
+                                                  lambda m: self._store(self._joints, m), LOCKSTEP_QOS))
+        self.pub_cmd = self.create_publisher(JointState, names.joint_commands(self.s), LOCKSTEP_QOS)
         self.get_logger().info(f"neighbours {self.neighbours} connected; ready for the bridge")
         return True
 
@@ -216,12 +242,40 @@ class SegmentNode(Node):
         if len(u0) != self.S:
             raise ConfigError(f"{names.PLAN_INITIAL_U} has {len(u0)} values but num_segments = {self.S}")
         traj = Trajectory(u_end, pos, tan)
-        self.ctrl = SegmentController(self.robot, self.s, traj, frames, u0[self.s - 1], du, initial_cp,
-                                      intersegment=pv["intersegment"], u0_all=u0,
-                                      latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
+        ctrl = SegmentController(self.robot, self.s, traj, frames, u0[self.s - 1], du, initial_cp,
+                                 intersegment=pv["intersegment"], u0_all=u0,
+                                 latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
+        if self._restore is not None:
+            try:
+                ctrl.restore(self._restore[1])
+            except ValueError as e:
+                raise ConfigError(f"parameter restore = {pv['restore']!r}: {e}") from None
+            self._next_tick = self._restore[0] + 1
+            self.get_logger().info(f"restored from the checkpoint of tick {self._restore[0]}: next tick "
+                                   f"{self._next_tick}")
+        self.ctrl = ctrl
         self.get_logger().info(
             f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m; u(s,0) = "
             f"{u0[self.s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
+
+    def _resume(self) -> bool:
+        """After a restart: once the bridge and every other reader of the commands is matched, publish the
+        checkpoint's answer again (its gait, frames and command: a receiver that got them from the previous process
+        takes them as the same message again, one that did not gets them now). True once done."""
+        if self._resumed:
+            return True
+        cmd = names.joint_commands(self.s)
+        readers = len(self.get_subscriptions_info_by_topic(cmd))
+        if self.pub_cmd.get_subscription_count() < max(1, readers):
+            return False
+        k, _, q, frames, gait = self._restore
+        t_ns = k * self.dt_ns
+        self.pub_gait.publish(walk_msgs.gait_msg(gait, k))
+        self.pub_frames.publish(walk_msgs.frames_msg(frames, self.s, t_ns))
+        self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, q, s=self.s, t_ns=t_ns))
+        self._resumed = True
+        self.get_logger().info(f"resumed: the answer of tick {k} published again; answering from tick {k + 1}")
+        return True
 
     # -- the control step ------------------------------------------------------------------------------------
     def _ready(self, k: int) -> bool:
@@ -296,6 +350,7 @@ class SegmentNode(Node):
         self.pub_gait.publish(walk_msgs.gait_msg(out.gait, k))
         self.pub_frames.publish(walk_msgs.frames_msg(out.frames, self.s, t_ns))
         self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, out.q_target, s=self.s, t_ns=t_ns))
+        self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait))
         self.ticks_done += 1
         # forget what is no longer needed
         for buf in (self._joints, self._contacts, self._imu, self._perception):
@@ -313,7 +368,7 @@ class SegmentNode(Node):
         try:
             while self._stop_signal is None:
                 executor.spin_once(timeout_sec=0.05)
-                if self._connect():
+                if self._connect() and self._resume():
                     self.poll()
                 if self.pub_cmd is None and self._plan_wait_expired():
                     missing = [t for t in self._plan_needed if t not in self._plan]

@@ -48,7 +48,7 @@ from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
-from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
+from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
 from . import urdf
 from .anchors import GaitAnchors
@@ -158,6 +158,7 @@ class SimBridge(Node):
         self._pending: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._last_heard: Dict[int, float] = {}
+        self._heard_tick: Dict[int, int] = {}        # the newest tick heard from each segment
         self._warned: set = set()
 
     # -- the world, from the plan ----------------------------------------------------------------------------
@@ -235,11 +236,15 @@ class SimBridge(Node):
         self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, SENSOR_QOS)
         self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
         self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
-        self.pub_imu = self.create_publisher(Imu, names.imu(1), SENSOR_QOS)
-        self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), SENSOR_QOS) for s in (1, 2)}
-        self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), SENSOR_QOS)
+        # the sensors a segment reads keep a short history for a segment process restarted mid-walk (LOCKSTEP_QOS);
+        # the commands and gait are read volatile (SENSOR_QOS matches any writer), and a restarted segment waits
+        # until this reader is matched before it sends
+        self.pub_imu = self.create_publisher(Imu, names.imu(1), LOCKSTEP_QOS)
+        self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), LOCKSTEP_QOS)
+                               for s in (1, 2)}
+        self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), LOCKSTEP_QOS)
                            for s in range(1, S + 1)}
-        self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), SENSOR_QOS)
+        self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), LOCKSTEP_QOS)
                              for s in range(1, S + 1)}
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
                                                          lambda m, s=s: self._on_command(s, m), SENSOR_QOS)
@@ -272,7 +277,11 @@ class SimBridge(Node):
         for n in foreign:
             self._warn_once(("name", s, n), f"{names.joint_commands(s)}: joint {n!r} is not one of segment {s}'s "
                                             f"{self._seg_names[s]}; ignored")
-        self._last_heard[s] = time.monotonic()
+        # "heard" only for a tick not heard before: a frozen segment whose old commands are repeated (or a
+        # publisher sending stale stamps) stays silent
+        if tick > self._heard_tick.get(s, -1):
+            self._heard_tick[s] = tick
+            self._last_heard[s] = time.monotonic()
         if self.lockstep and self.wait:
             if tick >= self.world.tick:
                 self._pending[s][tick] = targets

@@ -1,7 +1,6 @@
 """The topic catalogue is the one table of types and QoS: what the bridge and a segment node really create (their
 publishers and subscriptions, read back from the nodes themselves) has exactly the catalogue's type and QoS."""
 import rclpy
-from rclpy.qos import DurabilityPolicy
 
 from fcp_common import names
 from fcp_common.ros import catalogue
@@ -19,7 +18,7 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
         S = 3
         table = catalogue.walk_topics(S)
         made = {}
-        for pub in [seg.pub_frames, seg.pub_gait]:
+        for pub in [seg.pub_frames, seg.pub_gait, seg.pub_checkpoint]:
             made[pub.topic_name] = (pub.msg_type, pub.qos_profile)
         for sub in seg.subs:
             made[sub.topic_name] = (sub.msg_type, sub.qos_profile)
@@ -45,7 +44,8 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
             entry = table.get(pub.topic_name)
             assert entry is not None, f"the bridge publishes {pub.topic_name}, which is not in the catalogue"
             assert pub.msg_type is entry.type, pub.topic_name
-            assert (pub.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL) == entry.latched, pub.topic_name
+            assert pub.qos_profile.durability == entry.qos.durability, pub.topic_name
+            assert pub.qos_profile.depth == entry.qos.depth, pub.topic_name
             checked += 1
         assert checked >= 9 + 2 * S
         br.destroy_node()

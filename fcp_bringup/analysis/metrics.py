@@ -115,6 +115,10 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
     rec = meta.get("recorder")
     if isinstance(rec, dict):
         out["recorder"] = rec
+    if isinstance(meta.get("restarts"), list):       # fcp-walk: every segment process restarted (issue 12)
+        out["restarts"] = meta["restarts"]
+        if isinstance(meta.get("restart"), dict):
+            out["restart"] = meta["restart"]
     return out
 
 

@@ -177,7 +177,10 @@ class SeriesBuilder:
             ticks = np.array([r[0] for r in rows], dtype=np.int64)
             data = np.array([r[1] for r in rows], dtype=np.int64).reshape(-1, 4)
             order = np.argsort(ticks, kind="stable")
-            gait[s] = (ticks[order], data[order])
+            ticks, data = ticks[order], data[order]
+            # one row per tick: a segment restarted from its checkpoint publishes that tick's answer again
+            keep = np.concatenate([[True], ticks[1:] != ticks[:-1]]) if len(ticks) else np.zeros(0, dtype=bool)
+            gait[s] = (ticks[keep], data[keep])
         return WalkSeries(
             body_t=body_t, body_pos=body_pos, body_quat=body_quat, feet_t=feet_t, feet_pos=feet_pos,
             gait=gait,

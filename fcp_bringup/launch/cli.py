@@ -1,7 +1,7 @@
 """`fcp-walk`: run one walk end to end (docs/DESIGN.md section 5).
 
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
-             [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single]
+             [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single] [--no-restart]
 
 What it does, in order:
 
@@ -33,7 +33,11 @@ What it does, in order:
      - the bridge ends the plan's max_sim_time without completion    -> failure;
      - head or tail more than LOST_PITCHES segment pitches from f     -> failure, "the robot left f" (fallen);
      - the bridge reports an error (e.g. a segment timed out)         -> failure, the bridge's error text;
-     - a child exits                                                  -> failure naming it and its exit code;
+     - the planner or the bridge exits                                -> failure naming it and its exit code;
+     - a segment process dies, or hangs (its checkpoint does not advance for HANG_TIMEOUT = 2 s while it owes
+       the bridge's tick: killed)                                     -> restarted from its latest checkpoint
+       (docs/DESIGN.md, restart protocol; every restart in metrics.json "restarts" and the summary); with
+       --no-restart, or after MAX_RESTARTS of one segment            -> failure naming it and its exit code;
      - SIGINT / SIGTERM to fcp-walk                                   -> reason "interrupted by SIGINT" ...
 8. Stops every child (SIGINT to its process group, SIGTERM after STOP_GRACE s, SIGKILL after KILL_GRACE s more)
    and reaps it, closes the recording, writes DIR/metrics.json, errors.png, path.png (fcp_bringup.analysis, from
@@ -67,7 +71,7 @@ from .children import stop_children
 from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
 from .options import UsageError, parse_args
-from .run import CONTROL_DT, Stop, Walk
+from .run import CONTROL_DT, HANG_TIMEOUT, Stop, Walk
 from .sinks import CollectorSink, RecorderSink
 from .summary import summary
 
@@ -175,6 +179,8 @@ def _run(args, plan, env, domain) -> int:
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
             "exit_codes": codes,
+            "restart": {"enabled": walk.restart, "hang_timeout_s": HANG_TIMEOUT},
+            "restarts": walk.restart_report(),
             "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop
     ru = resource.getrusage(resource.RUSAGE_SELF)

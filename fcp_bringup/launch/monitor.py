@@ -1,5 +1,6 @@
 """The launcher's own node: the bridge's status, the latest ground-truth bodies, the planner's /plan/initial_u,
-the idle publishers that announce the walk's topics to the recorder, and the bridge's start gate."""
+the segments' latest checkpoints, the idle publishers that announce the walk's topics to the recorder, and the
+bridge's start gate."""
 import json
 import time
 from typing import Dict, List, Optional
@@ -10,12 +11,13 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from fcp_common import names
-from fcp_common.ros import catalogue
+from fcp_common.ros import catalogue, walk_msgs
 
 from ..rosutil import make_executor
 
 _STATUS, _BODIES, _INITIAL_U, _START = (catalogue.topic(t) for t in (
     names.BRIDGE_STATUS, names.GROUND_TRUTH_BODIES, names.PLAN_INITIAL_U, names.BRIDGE_START))
+_CHECKPOINT_TYPE = catalogue.topic(names.checkpoint(1)).type
 
 
 class Monitor:
@@ -33,6 +35,8 @@ class Monitor:
         self.initial_u: Optional[List[float]] = None
         self._announce = []
         self._gate = None
+        self.checkpoints: Dict[int, bytes] = {}      # s -> the latest /segS/checkpoint (serialized)
+        self._ck_parsed: Dict[int, tuple] = {}      # s -> (bytes, tick) of the last one parsed
         latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(_STATUS.type, _STATUS.name, self._on_status, _STATUS.qos)
         self.node.create_subscription(_BODIES.type, _BODIES.name, self._on_bodies, latest, raw=True)
@@ -62,6 +66,29 @@ class Monitor:
         msg = deserialize_message(self._bodies_raw, _BODIES.type)
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         return t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]).reshape(-1, 3)
+
+    def watch_checkpoints(self, S: int) -> None:
+        """Keep the latest /segS/checkpoint of every segment s = 1 .. S (the callback only stores the bytes)."""
+        for s in range(1, S + 1):
+            t = catalogue.topic(names.checkpoint(s), S)
+            self.node.create_subscription(t.type, t.name, lambda data, s=s: self.checkpoints.__setitem__(s, data),
+                                          t.qos, raw=True)
+
+    def checkpoint_tick(self, s: int) -> Optional[int]:
+        """The tick of segment s's latest checkpoint (the last tick it answered), None before its first."""
+        data = self.checkpoints.get(s)
+        if data is None:
+            return None
+        last = self._ck_parsed.get(s)
+        if last is not None and last[0] is data:
+            return last[1]
+        try:
+            tick = walk_msgs.checkpoint_from_msg(deserialize_message(data, _CHECKPOINT_TYPE))[0]
+        except walk_msgs.MessageError:           # not a checkpoint: keep the last good one
+            self.checkpoints[s] = last[0] if last is not None else None
+            return last[1] if last is not None else None
+        self._ck_parsed[s] = (data, tick)
+        return tick
 
     def _on_initial_u(self, msg) -> None:
         self.initial_u = [float(v) for v in msg.data]

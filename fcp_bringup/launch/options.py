@@ -47,6 +47,9 @@ def _parser():
                         "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
                         "RANGE=LOCALHOST: loses participants beyond about 32), subnet (multicast on the network: "
                         "for segments on other hosts)")
+    p.add_argument("--no-restart", action="store_true",
+                   help="a segment process that dies or hangs ends the walk, naming it (default: it is restarted "
+                        "from its last checkpoint and the walk goes on unchanged)")
     p.add_argument("--discovery-address", default="127.0.0.1", metavar="IPV4",
                    help="with --discovery server: the address the server listens on (default 127.0.0.1; an "
                         "address the other hosts reach for segments started there)")

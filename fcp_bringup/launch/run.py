@@ -23,6 +23,11 @@ STARTUP_TIMEOUT = 120.0         # [s wall] bridge + segments until the first tic
 LOOP_PERIOD = 0.1               # [s wall] the run loop: ground truth, status and children checked this often
 LOST_PITCHES = 2.0              # a head or tail farther than this many segment pitches from f ends the run: fallen
 SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
+HANG_TIMEOUT = 2.0              # [s wall] a segment that owes the bridge's tick and whose checkpoint has not advanced
+                                # for this long is hung: killed (SIGKILL) and restarted
+MAX_RESTARTS = 5                # restarts of one segment before the walk is given up
+RESTART_TIMEOUT = STARTUP_TIMEOUT   # [s wall] the bridge's timeout and the segments' neighbour_timeout when
+                                # restarting (the launcher watches for silence itself)
 
 
 def segment_topics(S: int) -> List[str]:
@@ -77,6 +82,12 @@ class Walk:
         self.bridge_duration = args.duration if args.duration is not None else plan.max_sim_time()
         self.bar = None
         self.t_stop: Optional[float] = None
+        self.restart = not getattr(args, "no_restart", False)
+        self.restarts: List[dict] = []            # every restart: segment, tick, cause, times (metrics.json)
+        self._seg_ros: Dict[int, List[str]] = {}   # the ROS arguments each segment was started with
+        self._replaced: set = set()               # ids of the Child objects of dead segment processes
+        self._recovering: Dict[int, dict] = {}    # s -> its restart event, until the new process answers a tick
+        self._ck_seen: Dict[int, tuple] = {}      # s -> (checkpoint tick, wall time it last changed)
 
     # -- signals ---------------------------------------------------------------------------------------------
     def on_signal(self, signum, frame) -> None:
@@ -95,10 +106,11 @@ class Walk:
         self.children.append(c)
         return c
 
-    def check_children(self, expected_exit: Optional[Child] = None) -> None:
-        """Stop the run, naming the child and its exit, when any child but `expected_exit` has exited."""
+    def check_children(self, expected_exit: Optional[Child] = None, segments: bool = True) -> None:
+        """Stop the run, naming the child and its exit, when any child but `expected_exit` (and, segments =
+        False, but a segment: those are restarted) has exited. Replaced segment processes are not looked at."""
         for c in self.children:
-            if c is expected_exit:
+            if c is expected_exit or id(c) in self._replaced or (not segments and c in self.segments):
                 continue
             code = c.poll()
             if code is not None:
@@ -139,13 +151,14 @@ class Walk:
                + ros_param("duration", float(self.bridge_duration)) + ros_param("wait_for_segments", True)
                + ros_param("startup_timeout", STARTUP_TIMEOUT)
                + ros_param("perception_noise", float(a.perception_noise)))
+        if self.restart:            # a segment being restarted is not a timeout: the launcher watches for hangs
+            ros += ros_param("timeout", RESTART_TIMEOUT)
         self.bridge = self._child("bridge", "bridge (fcp-sim-bridge)", node_argv("fcp-sim-bridge", ros))
         self.bridge.start(self.env)
 
     def start_segments(self, u0: List[float]) -> None:
         """Start the S segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD) with u(s, 0) = u0."""
         a = self.args
-        custom = os.environ.get(SEGMENT_CMD_ENV, "").strip()
         for s in range(1, self.S + 1):
             right, left = (int(v) for v in self.plan.initial_cp[s - 1])
             ros = (ros_param("segment_index", s) + ros_param("num_segments", self.S)
@@ -153,10 +166,90 @@ class Walk:
                    + ros_param("du", float(self.plan.scenario.du)) + ros_param("initial_cp", [right, left])
                    + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
                    + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True))
-            argv = command_argv(shlex.split(custom), ros) if custom else node_argv("fcp-segment", ros)
-            c = self._child(f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})", argv)
+            if self.restart:
+                ros += ros_param("neighbour_timeout", RESTART_TIMEOUT)
+            self._seg_ros[s] = ros
+            c = self._child(f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})", self._seg_argv(ros))
             c.start(self.env)
             self.segments.append(c)
+
+    def _seg_argv(self, ros: List[str]) -> List[str]:
+        custom = os.environ.get(SEGMENT_CMD_ENV, "").strip()
+        return command_argv(shlex.split(custom), ros) if custom else node_argv("fcp-segment", ros)
+
+    # -- restarts --------------------------------------------------------------------------------------------
+    def supervise(self, monitor) -> None:
+        """Restart every segment process that died, and kill and restart every hung one (docs/DESIGN.md, restart
+        protocol): hung = it owes the bridge's current tick and its checkpoint has not advanced for HANG_TIMEOUT s
+        (nothing but its own checkpoint counts, so repeated old commands or stamps do not hide a hang). While a
+        restarted segment has not answered a new tick, its neighbours wait for it and nobody is judged hung."""
+        now = time.monotonic()
+        st = monitor.status or {}
+        bridge_tick = st.get("tick") if isinstance(st.get("tick"), int) else None
+        for s, c in enumerate(list(self.segments), start=1):
+            ck = monitor.checkpoint_tick(s)
+            if self._ck_seen.get(s, (None,))[0] != ck:
+                self._ck_seen[s] = (ck, now)
+            ev = self._recovering.get(s)
+            if ev is not None and ck is not None and ck > ev["checkpoint_tick"]:
+                ev["recovered_after_s"] = round(now - ev["_detected"], 3)
+                del self._recovering[s]
+                self.note(f"segment {s} recovered: answered tick {ck} {ev['recovered_after_s']:.2f} s after the "
+                          f"{'hang' if ev['cause'].startswith('hung') else 'death'} was detected")
+                self._ck_seen = {n: (v[0], now) for n, v in self._ck_seen.items()}   # silence counts from here
+            code = c.poll()
+            if code is not None:
+                self._restart(s, describe_exit(code), monitor, now)
+        if self._recovering or bridge_tick is None:
+            return
+        for s, c in enumerate(list(self.segments), start=1):
+            ck, since = self._ck_seen.get(s, (None, now))
+            owes = ck is None or ck < bridge_tick
+            if owes and now - since >= HANG_TIMEOUT:
+                silent = now - since
+                c.signal(signal.SIGKILL)
+                try:
+                    c.proc.wait(timeout=10.0)
+                except Exception:  # noqa: BLE001 - reaped later by stop_children
+                    pass
+                self._restart(s, f"hung: no answer to tick {bridge_tick} for {silent:.2f} s (threshold "
+                                 f"{HANG_TIMEOUT:g} s), killed by SIGKILL", monitor, now, detected_after=silent)
+
+    def _restart(self, s: int, cause: str, monitor, detected: float, detected_after: Optional[float] = None) -> None:
+        """Start segment s again from its latest checkpoint (written to logs/segS.checkpoint); Stop after
+        MAX_RESTARTS of it."""
+        old = self.segments[s - 1]
+        self._replaced.add(id(old))
+        n = sum(1 for r in self.restarts if r["segment"] == s) + 1
+        where = f"at sim time {self.sim_time:.2f} s"
+        if n > MAX_RESTARTS:
+            raise Stop(f"{old.label} {cause} {where}; not restarted again ({MAX_RESTARTS} restarts)")
+        ck_tick = monitor.checkpoint_tick(s)
+        ros = list(self._seg_ros[s])
+        if ck_tick is not None:
+            path = os.path.join(self.log_dir, f"seg{s}.checkpoint")
+            with open(path, "wb") as f:
+                f.write(monitor.checkpoints[s])
+            ros += ros_param("restore", path)
+        c = Child(old.name, old.label, self._seg_argv(ros), os.path.join(self.log_dir, f"seg{s}.restart{n}.log"))
+        self.children.append(c)
+        self.segments[s - 1] = c
+        c.start(self.env)
+        t_start = time.monotonic()
+        ev = {"segment": s, "tick": 0 if ck_tick is None else ck_tick + 1,
+              "checkpoint_tick": -1 if ck_tick is None else ck_tick, "cause": cause,
+              "sim_time_s": round(self.sim_time, 6),
+              "detected_after_s": None if detected_after is None else round(detected_after, 3),
+              "restarted_after_s": round(t_start - detected, 3), "recovered_after_s": None,
+              "old_pid": old.pid, "new_pid": c.pid, "_detected": detected}
+        self.restarts.append(ev)
+        self._recovering[s] = ev
+        self.note(f"{old.label} {cause} {where}; restarted (pid {c.pid}) from "
+                  + (f"its checkpoint of tick {ck_tick}" if ck_tick is not None else "the start (no checkpoint yet)"))
+
+    def restart_report(self) -> List[dict]:
+        """The restarts for metrics.json (without the internal wall stamps)."""
+        return [{k: v for k, v in r.items() if not k.startswith("_")} for r in self.restarts]
 
     # -- progress --------------------------------------------------------------------------------------------
     def update_u(self, monitor) -> None:
@@ -228,6 +321,8 @@ class Walk:
             bridge_topics = [t for t in topics if t not in set(seg_topics)]
             self.wait_for("the bridge's publishers", lambda: monitor.has_publishers(bridge_topics),
                           STARTUP_TIMEOUT, monitor)
+            if self.restart:
+                monitor.watch_checkpoints(self.S)
             self.start_segments(u0)
             self.bar = ProgressBar()
             # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
@@ -303,5 +398,7 @@ class Walk:
                     raise Stop(f"bridge: {fin.get('error')}")
                 self.check_children()             # names the bridge and its exit code
                 raise Stop(f"{self.bridge.label} stopped unexpectedly (state {fin.get('state')!r})")
-            self.check_children(expected_exit=None)
+            if self.restart:
+                self.supervise(monitor)
+            self.check_children(expected_exit=None, segments=not self.restart)
             self.progress()

@@ -31,6 +31,11 @@ def summary(m: dict, out_dir: str, files: List[str], timings: Optional[dict] = N
                      f"{_fmt(f['stance_slip_max_m'], 1000, 'mm')}")
     else:
         lines.append(f"  feet: {f['steps']} steps")
+    for r in m.get("restarts") or []:
+        rec_s = r.get("recovered_after_s")
+        lines.append(f"  restart: segment {r['segment']} at tick {r['tick']} ({r['cause']}); restarted after "
+                     f"{r['restarted_after_s']:.2f} s, "
+                     + (f"recovered after {rec_s:.2f} s" if rec_s is not None else "not recovered"))
     rec = m.get("recorder")
     if isinstance(rec, dict):
         lines.append(f"  recorder: {rec.get('received')} messages, dropped {rec.get('dropped')}")

@@ -15,7 +15,7 @@ from std_msgs.msg import Empty, Float64MultiArray, Int32MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from .. import names
-from .qos import LATCHED_QOS, SENSOR_QOS
+from .qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
 
 @dataclass(frozen=True)
@@ -55,21 +55,23 @@ def bridge_topics(S: int) -> List[Topic]:
          Topic(names.GROUND_TRUTH_BODIES, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_FEET, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_CONTACTS, PoseArray, LATCHED_QOS, B),
-         Topic(names.imu(1), Imu, SENSOR_QOS, B),
-         Topic(names.perception(1), PointCloud2, SENSOR_QOS, B),
-         Topic(names.perception(2), PointCloud2, SENSOR_QOS, B)]
+         Topic(names.imu(1), Imu, LOCKSTEP_QOS, B),
+         Topic(names.perception(1), PointCloud2, LOCKSTEP_QOS, B),
+         Topic(names.perception(2), PointCloud2, LOCKSTEP_QOS, B)]
     for s in range(1, S + 1):
-        t += [Topic(names.joint_states(s), JointState, SENSOR_QOS, B),
-              Topic(names.foot_contacts(s), JointState, SENSOR_QOS, B)]
+        t += [Topic(names.joint_states(s), JointState, LOCKSTEP_QOS, B),
+              Topic(names.foot_contacts(s), JointState, LOCKSTEP_QOS, B)]
     return t
 
 
 def segment_topics(S: int) -> List[Topic]:
     """What the segment nodes publish."""
     G = "segment"
-    return [Topic(n, typ, SENSOR_QOS, G) for s in range(1, S + 1)
-            for n, typ in ((names.joint_commands(s), JointState), (names.frames(s), PoseArray),
-                           (names.gait(s), Int32MultiArray))]
+    return [Topic(n, typ, qos, G) for s in range(1, S + 1)
+            for n, typ, qos in ((names.joint_commands(s), JointState, LOCKSTEP_QOS),
+                                (names.frames(s), PoseArray, LOCKSTEP_QOS),
+                                (names.gait(s), Int32MultiArray, LOCKSTEP_QOS),
+                                (names.checkpoint(s), Float64MultiArray, LATCHED_QOS))]
 
 
 def launcher_topics() -> List[Topic]:
