@@ -30,6 +30,7 @@ SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything els
 """
 import json
 import math
+import os
 import sys
 import time
 from typing import Dict, List, Optional, Tuple
@@ -119,6 +120,7 @@ class SimBridge(Node):
 
     def __init__(self, **kwargs):
         super().__init__("sim_bridge", **params.NODE_OPTIONS, **kwargs)
+        self._ppid = os.getppid()
         self.params = self._declare_all()
         pv = self.params
         if self.get_parameter("use_sim_time").value:
@@ -487,8 +489,10 @@ class SimBridge(Node):
         self.state = state
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
         self.publish_status()
-        # the final status is what a launcher reads: let every matched reader acknowledge it before exiting
-        self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
+        # the final status is what a launcher reads: let every matched reader acknowledge it before exiting (not
+        # when the parent that started this process is gone: its readers died with it)
+        if os.getppid() == self._ppid:
+            self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
         how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"
                                                                     if self._stop_signal else ""),
                "error": "error"}[state]

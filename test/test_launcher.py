@@ -150,7 +150,7 @@ def walks():
 def read_metrics(out: Path) -> dict:
     m = json.loads((out / "metrics.json").read_text())
     assert METRICS_KEYS <= set(m), sorted(METRICS_KEYS - set(m))
-    assert set(m) - METRICS_KEYS <= {"recorder"}
+    assert set(m) - METRICS_KEYS <= {"recorder", "restarts", "restart"}
     assert set(m["u_reached"]) == {"head", "tail"}
     assert set(m["feet"]) == FEET_KEYS
     assert sorted(m["per_segment"], key=int) == [str(s) for s in range(1, m["segments"] + 1)]
@@ -244,7 +244,7 @@ def test_signal_to_the_launcher_stops_everything(ros_env, walks, tmp_path, sig, 
 
 def test_a_killed_segment_ends_the_run_naming_it(ros_env, walks, tmp_path):
     out = tmp_path / "run"
-    w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video"], ros_env)
+    w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video", "--no-restart"], ros_env)
     w.wait_for_line("running: first tick", 90)
     time.sleep(1.0)
     seg2 = [pid for pid, cmd in children_of(w.proc.pid).items() if "segment_index:=2 " in cmd + " "]
@@ -263,8 +263,8 @@ def test_a_killed_segment_ends_the_run_naming_it(ros_env, walks, tmp_path):
 
 def test_a_crashing_segment_is_named_with_its_exit_code(ros_env, walks, tmp_path):
     out = tmp_path / "run"
-    w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video", "--no-record"],
-              ros_env, extra_env={"STUB_CRASH_AT_TICK": "40", "STUB_CRASH_SEGMENT": "3"})
+    w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video", "--no-record",
+               "--no-restart"], ros_env, extra_env={"STUB_CRASH_AT_TICK": "40", "STUB_CRASH_SEGMENT": "3"})
     assert w.wait(90) == 1, w.stderr
     assert "segment 3 (fcp-segment, node seg3) exited with code 7" in w.stderr
     m = read_metrics(out)          # --no-record: live metrics

@@ -31,8 +31,9 @@ RESTART_TIMEOUT = STARTUP_TIMEOUT   # [s wall] the bridge's timeout and the segm
 
 
 def segment_topics(S: int) -> List[str]:
-    """What the segment nodes publish."""
-    return [t.name for t in catalogue.segment_topics(S)]
+    """What every segment node publishes (the checkpoints are optional: a FCP_WALK_SEGMENT_CMD may not)."""
+    ck = {names.checkpoint(s) for s in range(1, S + 1)}
+    return [t.name for t in catalogue.segment_topics(S) if t.name not in ck]
 
 
 def walk_topics(S: int) -> Dict[str, tuple]:
@@ -88,6 +89,7 @@ class Walk:
         self._replaced: set = set()               # ids of the Child objects of dead segment processes
         self._recovering: Dict[int, dict] = {}    # s -> its restart event, until the new process answers a tick
         self._ck_seen: Dict[int, tuple] = {}      # s -> (checkpoint tick, wall time it last changed)
+        self._checkpointed: set = set()           # segments that published a checkpoint: watched for hangs
 
     # -- signals ---------------------------------------------------------------------------------------------
     def on_signal(self, signum, frame) -> None:
@@ -190,6 +192,8 @@ class Walk:
             ck = monitor.checkpoint_tick(s)
             if self._ck_seen.get(s, (None,))[0] != ck:
                 self._ck_seen[s] = (ck, now)
+            if ck is not None:
+                self._checkpointed.add(s)
             ev = self._recovering.get(s)
             if ev is not None and ck is not None and ck > ev["checkpoint_tick"]:
                 ev["recovered_after_s"] = round(now - ev["_detected"], 3)
@@ -204,6 +208,8 @@ class Walk:
             return
         for s, c in enumerate(list(self.segments), start=1):
             ck, since = self._ck_seen.get(s, (None, now))
+            if s not in self._checkpointed:
+                continue          # a segment command that publishes no checkpoint (FCP_WALK_SEGMENT_CMD) is not judged
             owes = ck is None or ck < bridge_tick
             if owes and now - since >= HANG_TIMEOUT:
                 silent = now - since
@@ -318,7 +324,7 @@ class Walk:
             if max(abs(a - float(b)) for a, b in zip(u0, self.plan.u0)) > 1e-9:
                 self.note(f"warning: {names.PLAN_INITIAL_U} {u0} differs from the in-process plan "
                           f"{list(self.plan.u0)}; using the planner's")
-            bridge_topics = [t for t in topics if t not in set(seg_topics)]
+            bridge_topics = [t.name for t in catalogue.bridge_topics(self.S)]
             self.wait_for("the bridge's publishers", lambda: monitor.has_publishers(bridge_topics),
                           STARTUP_TIMEOUT, monitor)
             if self.restart:

@@ -1,0 +1,173 @@
+"""Restart with exact recovery (issue 12, part 1): real process trees of S = 3 `straight` walks through fcp-walk.
+
+- a segment process killed (SIGKILL) at a seeded random tick - the middle one and the tail - is restarted from its
+  checkpoint; the walk ends with metrics.json and the recorded ground truth identical to the unbroken run's;
+- a hung segment (SIGSTOP), also while stale junk commands are published in its name, is detected by the 2 s
+  silence threshold (its checkpoint does not advance), killed, restarted, and the walk is again unchanged;
+- a dead bridge or planner ends the walk at once (exit 1, a readable MCAP, nothing left running);
+- SIGKILL to fcp-walk during start-up leaves nothing running after 3 s.
+The measured times (detection, restart, recovery) are printed (run with -s), not asserted: load changes them.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import test_launcher
+from test_launcher import Walk, children_of
+
+from fcp_bringup.analysis.series import WalkSeries
+from fcp_bringup.launch import run
+from fcp_bringup.launch.domains import isolated_env, release_domain, reserve_domain
+
+HERE = Path(__file__).resolve().parent
+INJECTOR = HERE / "fixtures" / "fault_injector.py"
+DURATION = "8"                     # [s sim] 384 ticks of S = 3 straight
+ARGS = ["--segments", "3", "--scenario", "straight", "--no-video", "--duration", DURATION,
+        "--discovery", "localhost"]          # localhost: the fault injector joins the run's domain
+WALL_KEYS = {"wall_time_s", "real_time_factor", "recorder", "restarts", "restart"}
+TIMEOUT = 600
+walks = test_launcher.walks        # the fixture: fcp-walk runs that never leave a process behind
+
+
+def _env():
+    dom, lock = reserve_domain()
+    env = isolated_env(dom)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env, lock
+
+
+@pytest.fixture(scope="module")
+def unbroken(tmp_path_factory):
+    """The unbroken walk: (metrics, series of the recording)."""
+    env, lock = _env()
+    out = tmp_path_factory.mktemp("unbroken") / "run"
+    try:
+        w = Walk(ARGS + ["--out", str(out)], env, stub=False)
+        code = w.wait(TIMEOUT)
+        assert code == 0, w.stderr
+        assert w.leftovers() == []
+    finally:
+        release_domain(lock)
+    return json.loads((out / "metrics.json").read_text()), WalkSeries.from_bag(str(out / "walk.mcap"))
+
+
+def _faulty_walk(env, out, seg, tick, sig, junk=False):
+    """fcp-walk with the fault injector armed; returns (exit code, walk, injector's report, metrics)."""
+    w = Walk(ARGS + ["--out", str(out)], env, stub=False)
+    inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), str(seg), str(tick), sig]
+                           + (["--junk"] if junk else []), env=env, stdout=subprocess.PIPE, text=True,
+                           start_new_session=True)
+    try:
+        code = w.wait(TIMEOUT)
+    finally:
+        if inj.poll() is None:
+            inj.send_signal(signal.SIGTERM)
+        try:
+            inj.wait(20)
+        except subprocess.TimeoutExpired:
+            inj.kill()
+            inj.wait()
+    lines = inj.stdout.read().splitlines()
+    inj.stdout.close()
+    assert lines, f"the injector never fired:\n{w.stderr}"
+    return code, w, json.loads(lines[0]), json.loads((out / "metrics.json").read_text())
+
+
+def _assert_unchanged(unbroken, m, out):
+    """metrics.json and the recorded ground truth of the faulty run equal the unbroken run's."""
+    m0, series0 = unbroken
+    a = {k: v for k, v in m0.items() if k not in WALL_KEYS}
+    b = {k: v for k, v in m.items() if k not in WALL_KEYS}
+    assert a == b
+    s1 = WalkSeries.from_bag(str(out / "walk.mcap"))
+    for name in ("body_t", "body_pos", "body_quat", "feet_t", "feet_pos"):
+        x, y = getattr(series0, name), getattr(s1, name)
+        assert x.shape == y.shape and x.size > 0, name
+        assert np.max(np.abs(x - y)) <= 1e-9, name
+    assert sorted(series0.gait) == sorted(s1.gait)
+    for s in series0.gait:
+        assert np.array_equal(series0.gait[s][0], s1.gait[s][0]) and np.array_equal(series0.gait[s][1], s1.gait[s][1])
+
+
+def _report(kind, inj, r):
+    print(f"\n[{kind}] signal at checkpoint tick {inj['tick']}: restart {r}")
+
+
+@pytest.mark.parametrize("seg,seed", [(2, 1), (3, 2)], ids=["middle", "tail"])
+def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_path, unbroken, seg, seed):
+    tick = int(np.random.default_rng(seed).integers(30, 300))
+    out = tmp_path / "run"
+    code, w, inj, m = _faulty_walk(ros_env, out, seg, tick, "KILL")
+    assert code == 0, w.stderr
+    assert w.leftovers() == []
+    assert m["reason"] == "duration" and m["restart"] == {"enabled": True, "hang_timeout_s": run.HANG_TIMEOUT}
+    assert len(m["restarts"]) == 1, m["restarts"]
+    r = m["restarts"][0]
+    _report(f"SIGKILL seg{seg}", inj, r)
+    assert r["segment"] == seg and r["old_pid"] == inj["pid"] and "killed by SIGKILL" in r["cause"]
+    assert r["tick"] == r["checkpoint_tick"] + 1 and r["checkpoint_tick"] >= inj["tick"]
+    assert r["recovered_after_s"] is not None and r["restarted_after_s"] >= 0.0
+    assert (out / "logs" / f"seg{seg}.restart1.log").exists() and (out / "logs" / f"seg{seg}.checkpoint").exists()
+    assert f"restart: segment {seg} at tick {r['tick']}" in w.stderr          # the summary lists it
+    _assert_unchanged(unbroken, m, out)
+
+
+@pytest.mark.parametrize("junk", [False, True], ids=["sigstop", "sigstop_and_stale_commands"])
+def test_a_hung_segment_is_detected_killed_and_restarted(ros_env, tmp_path, unbroken, junk):
+    tick = int(np.random.default_rng(3 + junk).integers(30, 300))
+    out = tmp_path / "run"
+    code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "STOP", junk=junk)
+    assert code == 0, w.stderr
+    assert w.leftovers() == []
+    assert len(m["restarts"]) == 1, m["restarts"]
+    r = m["restarts"][0]
+    _report("SIGSTOP seg2" + (" + stale commands" if junk else ""), inj, r)
+    assert r["segment"] == 2 and r["old_pid"] == inj["pid"] and r["cause"].startswith("hung: no answer to tick")
+    assert run.HANG_TIMEOUT <= r["detected_after_s"]          # the silence it measured (printed above)
+    assert r["recovered_after_s"] is not None
+    _assert_unchanged(unbroken, m, out)
+
+
+@pytest.mark.parametrize("who", ["bridge", "planner"])
+def test_a_dead_bridge_or_planner_ends_the_walk_at_once(ros_env, walks, tmp_path, who):
+    out = tmp_path / "run"
+    w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video"], ros_env)   # stubs
+    w.wait_for_line("running: first tick", 120)
+    prog = {"bridge": "fcp-sim-bridge", "planner": "fcp-planner"}[who]
+    pid = [p for p, cmd in children_of(w.proc.pid).items() if f" {prog} " in cmd]
+    assert len(pid) == 1
+    t0 = time.monotonic()
+    os.kill(pid[0], signal.SIGKILL)
+    assert w.wait(60) == 1, w.stderr
+    print(f"\n[SIGKILL {who}] fcp-walk exited {time.monotonic() - t0:.1f} s later")
+    assert w.leftovers() == []
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["completed"] is False and m["reason"].startswith(f"{who} ({prog}) was killed by SIGKILL"), m["reason"]
+    assert m["restarts"] == []
+    series = WalkSeries.from_bag(str(out / "walk.mcap"))         # a valid, indexed recording up to the end
+    assert series.note in (None, "") and len(series.body_t) > 0
+
+
+def test_killing_fcp_walk_during_start_up_leaves_nothing_after_3_s(ros_env, walks, tmp_path):
+    out = tmp_path / "run"
+    w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video"], ros_env)
+    end = time.monotonic() + 120
+    while time.monotonic() < end:          # the bridge and the segments started, the walk not yet ticking
+        kids = children_of(w.proc.pid).values()
+        if sum(" fcp-sim-bridge " in c for c in kids) and sum("segment_index:=" in c for c in kids) == 3:
+            break
+        time.sleep(0.02)
+    assert not any("running: first tick" in ln for ln in w.lines)
+    w.proc.send_signal(signal.SIGKILL)
+    w.proc.wait(10)
+    t0 = time.monotonic()
+    left = w.leftovers(timeout=3.0)
+    print(f"\n[SIGKILL fcp-walk at start-up] children gone {time.monotonic() - t0:.2f} s later")
+    assert left == []
+
