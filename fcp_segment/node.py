@@ -15,6 +15,7 @@ protocol.
 Lockstep: the answer to tick k is computed once the segment holds its own sensors of tick k and every existing
 neighbour's frames and gait of tick k-1; results are then the same run to run.
 """
+import os
 import sys
 import time
 from typing import Dict, Optional
@@ -37,6 +38,7 @@ from fcp_common.trajectory import Trajectory
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
+RESUME_MATCH_WAIT = 10.0       # [s wall] a restarted segment waits this long for every reader of its answers
 
 PARAMS = (
     Param("segment_index", int, 1, "this segment s (1 = head, num_segments = tail)", (1, names.MAX_SEGMENTS)),
@@ -117,8 +119,10 @@ class SegmentNode(Node):
         self._stop_signal = None
         self.error: Optional[str] = None
         self.ticks_done = 0
+        self._pid = os.getpid()
         self._restore = self._read_checkpoint(pv["restore"]) if pv["restore"] else None
         self._resumed = self._restore is None      # the checkpoint's answer published again
+        self._resume_wait: Optional[float] = None
         self._make_topics()
         self.get_logger().info(
             f"segment {self.s}/{self.S}: intersegment {pv['intersegment']}, "
@@ -259,16 +263,23 @@ class SegmentNode(Node):
             f"{u0[self.s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
 
     def _resume(self) -> bool:
-        """After a restart: once the bridge and every other reader of the commands is matched, publish the
-        checkpoint's answer again (its gait, frames and command: a receiver that got them from the previous process
-        takes them as the same message again, one that did not gets them now). True once done."""
+        """After a restart: once every reader the graph lists for the commands, gait and frames (the bridge, the
+        neighbours, a recorder) is matched - at least the bridge, and at most RESUME_MATCH_WAIT s for the others -
+        publish the checkpoint's answer again (its gait, frames and command: a receiver that got them from the
+        previous process takes them as the same message again, one that did not gets them now). True once done."""
         if self._resumed:
             return True
-        cmd = names.joint_commands(self.s)
-        readers = len(self.get_subscriptions_info_by_topic(cmd))
-        if self.pub_cmd.get_subscription_count() < max(1, readers):
+        if self._resume_wait is None:
+            self._resume_wait = time.monotonic() + RESUME_MATCH_WAIT
+        pubs = ((self.pub_cmd, names.joint_commands(self.s)), (self.pub_gait, names.gait(self.s)),
+                (self.pub_frames, names.frames(self.s)))
+        unmatched = [t for p, t in pubs if p.get_subscription_count() < len(self.get_subscriptions_info_by_topic(t))]
+        if self.pub_cmd.get_subscription_count() < 1 or (unmatched and time.monotonic() < self._resume_wait):
             return False
-        k, _, q, frames, gait = self._restore
+        if unmatched:
+            self.get_logger().warning(f"resuming with readers of {', '.join(unmatched)} not matched after "
+                                      f"{RESUME_MATCH_WAIT} s")
+        k, _, q, frames, gait, _ = self._restore
         t_ns = k * self.dt_ns
         self.pub_gait.publish(walk_msgs.gait_msg(gait, k))
         self.pub_frames.publish(walk_msgs.frames_msg(frames, self.s, t_ns))
@@ -350,7 +361,8 @@ class SegmentNode(Node):
         self.pub_gait.publish(walk_msgs.gait_msg(out.gait, k))
         self.pub_frames.publish(walk_msgs.frames_msg(out.frames, self.s, t_ns))
         self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, out.q_target, s=self.s, t_ns=t_ns))
-        self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait))
+        self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait,
+                                                             self._pid))
         self.ticks_done += 1
         # forget what is no longer needed
         for buf in (self._joints, self._contacts, self._imu, self._perception):

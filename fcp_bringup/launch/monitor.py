@@ -76,19 +76,23 @@ class Monitor:
 
     def checkpoint_tick(self, s: int) -> Optional[int]:
         """The tick of segment s's latest checkpoint (the last tick it answered), None before its first."""
+        return self.checkpoint_source(s)[0]
+
+    def checkpoint_source(self, s: int) -> tuple:
+        """(tick, pid of the publishing process) of segment s's latest checkpoint; (None, None) before its first."""
         data = self.checkpoints.get(s)
         if data is None:
-            return None
+            return None, None
         last = self._ck_parsed.get(s)
         if last is not None and last[0] is data:
             return last[1]
         try:
-            tick = walk_msgs.checkpoint_from_msg(deserialize_message(data, _CHECKPOINT_TYPE))[0]
+            cp = walk_msgs.checkpoint_from_msg(deserialize_message(data, _CHECKPOINT_TYPE))
         except walk_msgs.MessageError:           # not a checkpoint: keep the last good one
             self.checkpoints[s] = last[0] if last is not None else None
-            return last[1] if last is not None else None
-        self._ck_parsed[s] = (data, tick)
-        return tick
+            return last[1] if last is not None else (None, None)
+        self._ck_parsed[s] = (data, (cp[0], cp[5]))
+        return cp[0], cp[5]
 
     def _on_initial_u(self, msg) -> None:
         self.initial_u = [float(v) for v in msg.data]

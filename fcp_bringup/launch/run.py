@@ -189,13 +189,14 @@ class Walk:
         st = monitor.status or {}
         bridge_tick = st.get("tick") if isinstance(st.get("tick"), int) else None
         for s, c in enumerate(list(self.segments), start=1):
-            ck = monitor.checkpoint_tick(s)
+            ck, pid = monitor.checkpoint_source(s)
             if self._ck_seen.get(s, (None,))[0] != ck:
                 self._ck_seen[s] = (ck, now)
             if ck is not None:
                 self._checkpointed.add(s)
             ev = self._recovering.get(s)
-            if ev is not None and ck is not None and ck > ev["checkpoint_tick"]:
+            # recovered: the new process answered a tick (a late checkpoint of the dead one does not count)
+            if ev is not None and ck is not None and pid == c.pid and ck > ev["checkpoint_tick"]:
                 ev["recovered_after_s"] = round(now - ev["_detected"], 3)
                 del self._recovering[s]
                 self.note(f"segment {s} recovered: answered tick {ck} {ev['recovered_after_s']:.2f} s after the "
@@ -213,6 +214,8 @@ class Walk:
             owes = ck is None or ck < bridge_tick
             if owes and now - since >= HANG_TIMEOUT:
                 silent = now - since
+                self.note(f"segment {s} silent: checkpoint {ck} for {silent:.2f} s, bridge at tick {bridge_tick}; "
+                          "checkpoints " + ", ".join(f"seg{n} {v[0]}" for n, v in sorted(self._ck_seen.items())))
                 c.signal(signal.SIGKILL)
                 try:
                     c.proc.wait(timeout=10.0)
@@ -333,6 +336,8 @@ class Walk:
             self.bar = ProgressBar()
             # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
             # and the bridge has seen every segment (state 'gated'): tick 0 is then recorded from every process
+            if not os.environ.get(SEGMENT_CMD_ENV, "").strip():
+                seg_topics += [names.checkpoint(s) for s in range(1, self.S + 1)]   # recorded from tick 0 too
             self.wait_for("the segments' publishers and the bridge at its start gate",
                           lambda: monitor.has_publishers(seg_topics)
                           and sink.matched([t for t in seg_topics if t in wanted])
