@@ -30,6 +30,7 @@ SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything els
 """
 import json
 import math
+import os
 import sys
 import time
 from typing import Dict, List, Optional, Tuple
@@ -48,7 +49,7 @@ from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
-from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
+from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 from fcp_common.ros.rejections import RejectionReporter
 
 from . import urdf
@@ -120,6 +121,7 @@ class SimBridge(Node):
 
     def __init__(self, **kwargs):
         super().__init__("sim_bridge", **params.NODE_OPTIONS, **kwargs)
+        self._ppid = os.getppid()
         self.params = self._declare_all()
         pv = self.params
         if self.get_parameter("use_sim_time").value:
@@ -161,6 +163,7 @@ class SimBridge(Node):
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._held_tick: Dict[int, int] = {}       # the newest command tick taken per segment
         self._last_heard: Dict[int, float] = {}
+        self._heard_tick: Dict[int, int] = {}        # the newest tick heard from each segment
         self._warned: set = set()
         self._limits: Dict[int, Dict[str, Tuple[float, float]]] = {}    # joint limits of the robot model
         self._latest_gait: Dict[int, int] = {}                             # realtime: the newest gait tick taken
@@ -252,11 +255,15 @@ class SimBridge(Node):
         self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, SENSOR_QOS)
         self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
         self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
-        self.pub_imu = self.create_publisher(Imu, names.imu(1), SENSOR_QOS)
-        self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), SENSOR_QOS) for s in (1, 2)}
-        self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), SENSOR_QOS)
+        # the sensors a segment reads keep a short history for a segment process restarted mid-walk (LOCKSTEP_QOS);
+        # the commands and gait are read volatile (SENSOR_QOS matches any writer), and a restarted segment waits
+        # until this reader is matched before it sends
+        self.pub_imu = self.create_publisher(Imu, names.imu(1), LOCKSTEP_QOS)
+        self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), LOCKSTEP_QOS)
+                               for s in (1, 2)}
+        self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), LOCKSTEP_QOS)
                            for s in range(1, S + 1)}
-        self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), SENSOR_QOS)
+        self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), LOCKSTEP_QOS)
                              for s in range(1, S + 1)}
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
                                                          lambda m, s=s: self._on_command(s, m), SENSOR_QOS)
@@ -308,7 +315,11 @@ class SimBridge(Node):
         for n in foreign:
             self._warn_once(("name", s, n), f"{topic}: joint {n!r} is not one of segment {s}'s "
                                             f"{self._seg_names[s]}; ignored")
-        self._last_heard[s] = time.monotonic()
+        # "heard" only for a tick not heard before: a frozen segment whose old commands are repeated (or a
+        # publisher sending stale stamps) stays silent
+        if tick > self._heard_tick.get(s, -1):
+            self._heard_tick[s] = tick
+            self._last_heard[s] = time.monotonic()
         if self.lockstep and self.wait:
             self._pending[s][tick] = targets
         self._latest[s] = (tick, targets)
@@ -530,8 +541,10 @@ class SimBridge(Node):
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
         self.publish_status()
         self.rejections.close()
-        # the final status is what a launcher reads: let every matched reader acknowledge it before exiting
-        self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
+        # the final status is what a launcher reads: let every matched reader acknowledge it before exiting (not
+        # when the parent that started this process is gone: its readers died with it)
+        if os.getppid() == self._ppid:
+            self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
         how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"
                                                                     if self._stop_signal else ""),
                "error": "error"}[state]

@@ -119,6 +119,10 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
     for key in ("recorder", "recorder_failure"):
         if isinstance(meta.get(key), dict):
             out[key] = meta[key]
+    if isinstance(meta.get("restarts"), list):       # fcp-walk: every segment process restarted (issue 12)
+        out["restarts"] = meta["restarts"]
+        if isinstance(meta.get("restart"), dict):
+            out["restart"] = meta["restart"]
     return out
 
 

@@ -69,6 +69,9 @@ def _parser():
     p.add_argument("--domain", type=int, metavar="ID",
                    help="ROS_DOMAIN_ID of the run (0 .. 232; default $ROS_DOMAIN_ID, else a free one reserved for "
                         "the run). Two runs on one domain need --discovery localhost|subnet and two namespaces")
+    p.add_argument("--no-restart", action="store_true",
+                   help="a segment process that dies or hangs ends the walk, naming it (default: it is restarted "
+                        "from its last checkpoint and the walk goes on unchanged)")
     p.add_argument("--discovery-address", default="127.0.0.1", metavar="IPV4",
                    help="with --discovery server: the address the server listens on (default 127.0.0.1; an "
                         "address the other hosts reach for segments started there)")
