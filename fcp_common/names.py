@@ -25,6 +25,9 @@ GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = r
 GROUND_TRUTH_CONTACTS = "/ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
 BRIDGE_STATUS = "/bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
 BRIDGE_START = "/bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
+TF = "/tf"                                        # tf2_msgs/TFMessage (recorder): world -> segN_body, body -> legs
+TF_STATIC = "/tf_static"                          # tf2_msgs/TFMessage (recorder, latched): feet, IMU
+JOINT_STATES = "/joint_states"                    # sensor_msgs/JointState (recorder): every joint of the robot
 
 
 def seg_ns(s: int) -> str:
@@ -126,3 +129,14 @@ def metrics_errors(s: int) -> str:
 
 # u [m] of the nearest point of f, position error [m], orientation error [deg], tilt [deg], 1.0 when on f else 0.0
 METRICS_ERRORS_FIELDS = ("u", "position_error_m", "orientation_error_deg", "tilt_deg", "on_f")
+
+
+# --- the live view (fcp_bringup.viewer.live: Foxglove WebSocket channels, not ROS topics) --------------------
+VIEW_SCENE = "/view/scene"                        # foxglove.SceneUpdate: bodies, legs, feet, foot targets
+VIEW_PLAN = "/view/plan"                          # foxglove.SceneUpdate: the CPs coloured by state, f
+VIEW_TF = "/view/tf"                              # foxglove.FrameTransforms: the frames of /tf
+
+
+def view_errors(s: int) -> str:
+    """JSON channel of the live view: segment s's METRICS_ERRORS_FIELDS with a header stamp (sim time)."""
+    return f"/view/seg{s}/errors"

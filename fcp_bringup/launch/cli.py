@@ -58,15 +58,19 @@ from typing import List, Optional
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
+from ..analysis.mp4 import render_mp4
 from ..analysis.video import render_gif
+from ..recording.bag import message_definition
 from . import discovery, domains
 from .children import stop_children
 from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
 from .options import UsageError, parse_args
+from .progress import ProgressBar
 from .run import CONTROL_DT, Stop, Walk
 from .sinks import CollectorSink, RecorderSink
 from .summary import summary
@@ -123,7 +127,7 @@ def _run(args, plan, env, domain) -> int:
     """Run the walk in this ROS environment, stop every child, write the outputs and the summary; returns the
     exit code."""
     logs = os.path.join(args.out, "logs")
-    stale = ["walk.gif", "metrics.json", "errors.png", "path.png"] + [os.path.join("logs", f) for f in
+    stale = ["walk.gif", "walk.mp4", "metrics.json", "errors.png", "path.png"] + [os.path.join("logs", f) for f in
                                                                        os.listdir(logs) if f.endswith(".log")]
     for name in stale:                                   # outputs of an earlier run into the same DIR
         try:
@@ -138,10 +142,23 @@ def _run(args, plan, env, domain) -> int:
           f"{'realtime' if args.realtime else 'lockstep'}, ROS_DOMAIN_ID {domain}, output {args.out}",
           file=sys.stderr, flush=True)
     rclpy.init(args=["fcp-walk"], signal_handler_options=SignalHandlerOptions.NO)
-    sink = monitor = None
+    sink = monitor = view = None
     stop = None
     try:
-        sink = (CollectorSink(args.out) if args.no_record else RecorderSink(args.out)).start()
+        if args.view is not None:
+            from ..viewer.live import LiveView
+            try:
+                view = LiveView(port=args.view, segments=plan.segments)
+            except Exception as exc:  # noqa: BLE001 - e.g. the port is taken
+                print(f"fcp-walk: --view {args.view}: cannot serve: {exc}", file=sys.stderr, flush=True)
+                rclpy.shutdown()
+                return EXIT_FAILED
+            view.forward(names.ROBOT_DESCRIPTION, "std_msgs/msg/String", message_definition("std_msgs/msg/String"),
+                         latched=True)
+            print(f"fcp-walk: live view on ws://localhost:{view.port} (Foxglove: open connection, "
+                  "then import config/foxglove_layout.json)", file=sys.stderr, flush=True)
+        sink = (CollectorSink(args.out) if args.no_record
+                else RecorderSink(args.out, tap=view.feed if view is not None else None)).start()
         monitor = Monitor()
         for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
             signal.signal(sg, walk.on_signal)
@@ -199,10 +216,12 @@ def _run(args, plan, env, domain) -> int:
             pass
         if monitor is not None:
             monitor.close()
+        if view is not None:
+            view.close()
         if rclpy.ok():
             rclpy.shutdown()
     if len(walk.signals) > 1:
-        walk.note("a second signal: walk.gif skipped")
+        walk.note("a second signal: walk.gif and walk.mp4 skipped")
     elif not args.no_video and series is not None:
         try:
             t_video = time.monotonic()
@@ -210,11 +229,24 @@ def _run(args, plan, env, domain) -> int:
                               title=f"{plan.scenario.name} S={plan.segments}")
             if info:
                 files.append("walk.gif")
-                timings["video_s"] = round(time.monotonic() - t_video, 3)
+                timings["gif_s"] = round(time.monotonic() - t_video, 3)
             else:
                 walk.note("no ground truth recorded: walk.gif not written")
         except Exception as exc:  # noqa: BLE001
             walk.note(f"could not render walk.gif: {exc!r}")
+        try:
+            t_mp4 = time.monotonic()
+            bar = ProgressBar()
+            info = render_mp4(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.mp4"),
+                              speedup=args.video_speedup, title=f"{plan.scenario.name} S={plan.segments}",
+                              u_end=float(plan.scenario.u_end), progress=bar.update)
+            if info:
+                bar.finish(1.0, f"walk.mp4: {info['frames']} frames, {info['size'][0]}x{info['size'][1]}, "
+                                f"{info['fps']} fps, x{info['speedup']:g}")
+                files.append("walk.mp4")
+                timings["mp4_s"] = round(time.monotonic() - t_mp4, 3)
+        except Exception as exc:  # noqa: BLE001
+            walk.note(f"could not render walk.mp4: {exc!r}")
     if m is not None:
         print(summary(m, args.out, files, timings), file=sys.stderr, flush=True)
     if stop.signum is not None:

@@ -10,6 +10,7 @@ INTERSEGMENT = ("active", "passive")
 MODELS = ("per_segment", "single")
 MAX_DURATION = 1e7              # the bridge's range for `duration`
 DISCOVERY = ("server", "localhost", "subnet")
+VIEW_PORT = 8765                # --view's default port (Foxglove's)
 
 
 class UsageError(Exception):
@@ -36,7 +37,13 @@ def _parser():
                    help=f"stop after this much sim time (0 < SECONDS <= {MAX_DURATION:g}); not a failure")
     p.add_argument("--no-record", action="store_true",
                    help="no walk.mcap: metrics from live subscriptions instead")
-    p.add_argument("--no-video", action="store_true", help="no walk.gif")
+    p.add_argument("--no-video", action="store_true", help="no walk.gif and no walk.mp4")
+    p.add_argument("--video-speedup", type=float, default=1.0, metavar="X",
+                   help="walk.mp4 plays X times faster than sim time (1 = real time, default; 0.5 .. 100)")
+    p.add_argument("--view", nargs="?", const=str(VIEW_PORT), default=None, metavar="PORT",
+                   help=f"serve the walk live over the Foxglove WebSocket protocol on ws://localhost:PORT "
+                        f"(default {VIEW_PORT}; 0 = any free port, printed); open it in the Foxglove app with "
+                        "config/foxglove_layout.json")
     p.add_argument("--model", choices=MODELS, default="per_segment",
                    help="physics model of the bridge (single: S <= 16)")
     p.add_argument("--perception-noise", type=float, default=0.0, metavar="SIGMA_M",
@@ -73,6 +80,17 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
     if not (0.0 <= args.perception_noise <= 0.1):
         raise UsageError(f"--perception-noise {args.perception_noise:g} is out of range: allowed 0 .. 0.1 m")
+    if not (0.5 <= args.video_speedup <= 100.0):
+        raise UsageError(f"--video-speedup {args.video_speedup:g} is out of range: allowed 0.5 .. 100")
+    if args.view is not None:
+        try:
+            args.view = int(args.view)
+        except ValueError:
+            raise UsageError(f"--view {args.view!r}: a port number 0 .. 65535") from None
+        if not 0 <= args.view <= 65535:
+            raise UsageError(f"--view {args.view} is out of range: allowed 0 .. 65535 (0 = any free port)")
+        if args.no_record:
+            raise UsageError("--view goes without --no-record: the view feeds on the recorder's messages")
     import socket
     try:
         socket.inet_aton(args.discovery_address)

@@ -11,8 +11,8 @@ class RecorderSink:
     """The Recorder into out_dir; the metrics from the closed recording (the same bytes fcp-metrics reads)."""
     kind = "recorder"
 
-    def __init__(self, out_dir: str):
-        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1)
+    def __init__(self, out_dir: str, tap=None):
+        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, tap=tap)
 
     def start(self):
         """Start recording (a spinning thread); returns self."""

@@ -519,6 +519,12 @@ class BagReader:
             self._add_topic(ch, counts.get(cid, 0))
         return None
 
+    def definition(self, topic: str) -> str:
+        """The recorded ros2msg schema text of `topic`'s type."""
+        ch = self._channels[self.topics[topic].channel_id]
+        schema = self._schemas.get(ch.schema_id)
+        return schema.data.decode("utf-8") if schema is not None else ""
+
     def _add_topic(self, ch: Channel, count: int) -> None:
         schema = self._schemas.get(ch.schema_id)
         md = ch.metadata or {}

@@ -15,8 +15,13 @@ stores a run description (JSON) read at close, ``--report FILE`` writes what was
 What is written (see fcp_bringup.recording.bag): DIR/walk.mcap (profile ros2, zstd chunks, summary, indexes, log time =
 receive time, publish time = send time) and DIR/metadata.yaml. The recorder also writes, for viewers,
 ``names.PLAN_MARKERS`` (the plan as a MarkerArray, whenever the plan arrives) and, at close,
-``names.metrics_errors(s)`` (per-sample errors from ground truth, fcp_bringup.analysis.geometry, see names.py);
-their types and QoS are the catalogue's (fcp_common.ros.catalogue.recorder_topics).
+``names.metrics_errors(s)`` (per-sample errors from ground truth, fcp_bringup.analysis.geometry, see names.py),
+and the frames a viewer draws the robot with (fcp_bringup.viewer.frames): ``/tf`` (world -> segN_body from
+ground truth, body -> leg links from the joint states, at most TF_RATE a second of sim time), ``/tf_static``
+(feet, IMU) and one ``/joint_states`` with every joint per tick; their types and QoS are the catalogue's
+(fcp_common.ros.catalogue.recorder_topics). ``/robot_description`` is the bridge's, recorded as it came.
+A ``tap`` (callable(topic, data, log_time_ns)) sees every message as it is written: the live view
+(fcp_bringup.viewer.live) feeds on it, so it adds no subscription to the graph.
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
 the numbers missing up to the last message it got (also those sent before it was subscribed: ``missed_at_start``).
@@ -42,9 +47,14 @@ from fcp_common.ros import catalogue
 from ..analysis.geometry import pose_errors, resolve_u_end, trajectory
 from ..analysis.series import SeriesBuilder, pose_arrays
 from ..rosutil import SpinThread, deserialize, make_executor, split_ros_args, wait_until
+from ..viewer.frames import body_transforms, joint_transforms, static_transforms
 from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, offered_qos_dict, reindex
 from .markers import plan_markers_from_bytes
+from .tf_msgs import TF_TYPE, serialize_tf, tf_definition, tf_type_hash
 from .topic_follower import TopicFollower, topic_regex
+
+TF_RATE = 25.0                # [1/s of sim time] /tf samples at most this often (a viewer's frame rate)
+_JOINT_STATE_TOPICS = {names.joint_states(s): s for s in range(1, names.MAX_SEGMENTS + 1)}
 
 
 class _SeqTrack:
@@ -89,10 +99,12 @@ class Recorder:
                  context=None, node_name: str = "fcp_recorder", file_name: str = DEFAULT_MCAP_FILE,
                  depth: int = 1000, discovery_period: float = 0.2, markers: bool = True,
                  derived_errors: bool = True, chunk_size: int = 1 << 20, flush_period: float = 1.0,
-                 overwrite: bool = False):
+                 overwrite: bool = False, frames: bool = True, tap=None):
         self.out_dir = out_dir
         self._include = topic_regex(topics) if topics is not None else None
         excl = list(exclude)
+        if frames:
+            excl += [names.TF, names.TF_STATIC, names.JOINT_STATES]     # written by the recorder itself
         if markers:
             excl.append(names.PLAN_MARKERS)          # the recorder writes this one itself
         self._exclude = topic_regex(excl)
@@ -102,6 +114,8 @@ class Recorder:
         self.discovery_period = discovery_period
         self.markers = markers
         self.derived_errors = derived_errors
+        self.frames = frames
+        self.tap = tap
         self.writer = BagWriter(out_dir, file_name, chunk_size=chunk_size, flush_period=flush_period,
                                 overwrite=overwrite)
         self.path = self.writer.path
@@ -113,7 +127,8 @@ class Recorder:
         self._counts: Dict[str, int] = {}
         self._seq: Dict[str, _SeqTrack] = {}
         self._plan: Dict[str, bytes] = {}
-        self._bodies: List = []                     # (log_time, data) for the derived errors
+        self._bodies: List = []                     # (log_time, data) for the derived errors and /tf
+        self._joints: List = []                     # (segment, data) of /segN/joint_states for /tf
         self._closed = False
         self._stored_meta = None
         self.wall_start_ns = time.time_ns()
@@ -178,13 +193,23 @@ class Recorder:
             self._plan[topic] = bytes(data)
             if self.markers:
                 self._write_markers(recv)
-        elif topic == names.GROUND_TRUTH_BODIES and self.derived_errors:
+        elif topic == names.GROUND_TRUTH_BODIES and (self.derived_errors or self.frames):
             self._bodies.append((recv, bytes(data)))
+        elif self.frames and topic in _JOINT_STATE_TOPICS:
+            self._joints.append((_JOINT_STATE_TOPICS[topic], bytes(data)))
+        if self.tap is not None:
+            try:
+                self.tap(topic, data, recv)
+            except Exception:  # noqa: BLE001 - a viewer must never cost the recording
+                pass
 
     def _add_derived_topic(self, topic: str, S: int = names.MAX_SEGMENTS):
         """Announce a topic the recorder writes itself, with its catalogue type and QoS; returns the entry."""
         entry = catalogue.topic(topic, S)
-        self.writer.add_topic(topic, entry.type_name, [offered_qos_dict(entry.qos)])
+        if entry.type_name == TF_TYPE:            # no wheel: definition and hash from rosbags
+            self.writer.add_topic(topic, TF_TYPE, [offered_qos_dict(entry.qos)], tf_type_hash(), tf_definition())
+        else:
+            self.writer.add_topic(topic, entry.type_name, [offered_qos_dict(entry.qos)])
         return entry
 
     def _write_markers(self, log_time: int) -> None:
@@ -282,6 +307,12 @@ class Recorder:
             except Exception as exc:  # noqa: BLE001 - viewer extras must never cost the recording
                 if self.node is not None:
                     self.node.get_logger().warning(f"derived error topics not written: {exc}")
+        if self.frames:
+            try:
+                self._write_frames(stored)
+            except Exception as exc:  # noqa: BLE001 - viewer extras must never cost the recording
+                if self.node is not None:
+                    self.node.get_logger().warning(f"/tf and /joint_states not written: {exc}")
         self.writer.add_metadata(FCP_META_RECORD, {"meta": json.dumps(stored, sort_keys=True),
                                                    "recording": json.dumps(report, sort_keys=True)})
         bag_meta = self.writer.close()
@@ -332,6 +363,62 @@ class Recorder:
                 out.data = [float(u[i, j]), float(dist[i, j]), float(ori[i, j]), float(tilt[i, j]),
                             1.0 if on[i, j] else 0.0]
                 self.writer.write(names.metrics_errors(s), dds_padded(serialize_message(out)), lt, lt)
+
+
+    def _write_frames(self, meta: dict) -> None:
+        """/tf_static once, /joint_states (every joint) for every tick with every segment's joint state, and /tf
+        (bodies from ground truth, legs and intersegment links from those joints) at most TF_RATE a second, each
+        at the log time of the tick's ground truth."""
+        if not self._bodies:
+            return
+        from fcp_common.robot import load_robot
+        js_entry = catalogue.topic(names.JOINT_STATES)
+        js_type = js_entry.type
+        body_type = catalogue.topic(names.GROUND_TRUTH_BODIES).type_name
+        joints: Dict[int, Dict[str, tuple]] = {}          # stamp [ns] -> {joint: (angle, velocity, effort)}
+        seen: Dict[int, set] = {}
+        for s, data in self._joints:
+            m = deserialize(data, js_entry.type_name)
+            st = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            n = len(m.name)
+            vel = list(m.velocity) if len(m.velocity) == n else [0.0] * n
+            eff = list(m.effort) if len(m.effort) == n else [0.0] * n
+            joints.setdefault(st, {}).update(zip(m.name, zip(m.position, vel, eff)))
+            seen.setdefault(st, set()).add(s)
+        msgs = [(lt, deserialize(d, body_type)) for lt, d in self._bodies]
+        S = max(len(m.poses) for _, m in msgs)
+        if S < names.MIN_SEGMENTS:
+            return
+        robot = load_robot(segments=S)
+        for topic in (names.TF, names.TF_STATIC, names.JOINT_STATES):
+            self._add_derived_topic(topic, S)
+        first = min(lt for lt, _ in msgs)
+        data = dds_padded(serialize_tf(static_transforms(robot, S), 0))
+        self.writer.write(names.TF_STATIC, data, first, first)
+        order = [n for s in range(1, S + 1) for n in names.segment_joint_names(s)]
+        period_ns = int(round(1e9 / TF_RATE))
+        next_tf = None
+        for lt, m in sorted(msgs, key=lambda x: x[0]):
+            if len(m.poses) != S:
+                continue
+            st = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            q = joints.get(st, {})
+            if len(seen.get(st, ())) == S:
+                out = js_type()
+                out.header.stamp = m.header.stamp
+                out.name = order
+                # velocity and effort too: an empty float64 sequence after the positions is CDR that rosbags
+                # (0.11) misreads (it aligns the empty sequence)
+                out.position = [float(q[n][0]) for n in order]
+                out.velocity = [float(q[n][1]) for n in order]
+                out.effort = [float(q[n][2]) for n in order]
+                self.writer.write(names.JOINT_STATES, dds_padded(serialize_message(out)), lt, lt)
+            if next_tf is not None and st < next_tf:
+                continue
+            next_tf = st + period_ns - period_ns // 10        # tolerate stamps a little early
+            pos, quat = pose_arrays(m)
+            tfs = body_transforms(pos, quat) + joint_transforms(robot, S, {k: float(v[0]) for k, v in q.items()})
+            self.writer.write(names.TF, dds_padded(serialize_tf(tfs, st)), lt, lt)
 
 
 # --- command line ----------------------------------------------------------------------------------------------

@@ -6,6 +6,11 @@ deadline, lifespan, liveliness; history keep_last, depth >= 10). Messages are pu
 bytes, in log-time order, at their log-time offsets from the first message scaled by 1 / rate, ``/clock``
 included, so nodes with ``use_sim_time`` follow the recording. A progress bar goes to stderr. Ctrl-C or SIGTERM
 stops cleanly with exit status 0.
+
+Types without a Python message package here (tf2_msgs/msg/TFMessage of ``/tf`` and ``/tf_static``: no wheel) cannot
+get an rclpy publisher and are not republished into ROS (a note says which); ``--view [PORT]`` serves every
+recorded topic, those included, raw (cdr with its recorded ros2msg schema) over the Foxglove WebSocket protocol,
+with the scene of fcp_bringup.viewer.live, as the recording plays.
 """
 import argparse
 import gc
@@ -34,7 +39,8 @@ class Player:
     progress bar on stderr)."""
 
     def __init__(self, bag: str, rate: float = 1.0, topics: Optional[Iterable[str]] = None, loop: bool = False,
-                 context=None, node_name: str = "fcp_replay", recover: bool = False, progress: bool = True):
+                 context=None, node_name: str = "fcp_replay", recover: bool = False, progress: bool = True,
+                 view=None):
         if not rate > 0:
             raise ValueError(f"rate = {rate}: must be > 0 (1 = recorded speed)")
         self.reader = BagReader(bag, recover=recover)
@@ -52,16 +58,30 @@ class Player:
         self.context = context
         self.node = rclpy.create_node(node_name, context=context, start_parameter_services=False)
         self.publishers = {}
+        self.view = view
+        self.unpublishable = []                 # topics of a type without a message package here
         for t in self.topics:
             info = self.reader.topics[t]
             if not info.count:
                 continue
             profiles = info.offered_qos_profiles
             qos = qos_from_dict(profiles[0] if profiles else {})
-            self.publishers[t] = self.node.create_publisher(message_class(info.type), t, qos)
-        counts = [self.reader.topics[t].count for t in self.publishers]
+            if view is not None:
+                view.forward(t, info.type, self.reader.definition(t), latched=qos.durability.name == "TRANSIENT_LOCAL")
+            try:
+                cls = message_class(info.type)
+            except ValueError:
+                self.unpublishable.append(t)
+                continue
+            self.publishers[t] = self.node.create_publisher(cls, t, qos)
+        if self.unpublishable:
+            print(f"fcp-replay: not republished into ROS (no message package for their type here): "
+                  f"{', '.join(self.unpublishable)}" + ("; served by --view" if view is not None else
+                                                        "; --view serves them"), file=sys.stderr)
+        self._played = list(self.publishers) + (self.unpublishable if view is not None else [])
+        counts = [self.reader.topics[t].count for t in self._played]
         self.total = sum(counts)
-        if set(self.publishers) == {t for t, i in self.reader.topics.items() if i.count}:
+        if set(self._played) == {t for t, i in self.reader.topics.items() if i.count}:
             self.t_first, self.t_last = self.reader.start_time, self.reader.end_time
         else:
             times = [m.log_time for m in self._first_last()]
@@ -71,7 +91,7 @@ class Player:
 
     def _first_last(self):
         first = last = None
-        for m in self.reader.messages(topics=list(self.publishers)):
+        for m in self.reader.messages(topics=list(self._played)):
             if first is None:
                 first = m
             last = m
@@ -119,7 +139,7 @@ class Player:
     def _play(self, stop: threading.Event, bar: "_Progress") -> None:
         while not stop.is_set():
             t0 = None
-            pre = _Prefetch(self.reader, list(self.publishers), stop)
+            pre = _Prefetch(self.reader, list(self._played), stop)
             pre.wait_ready()
             for m in pre:
                 if t0 is None:      # the clock starts when the first message is at hand
@@ -130,7 +150,11 @@ class Player:
                 late = time.perf_counter() - target
                 if late > self.lateness_max_s:
                     self.lateness_max_s = late
-                self.publishers[m.topic].publish(m.data)
+                pub = self.publishers.get(m.topic)
+                if pub is not None:
+                    pub.publish(m.data)
+                if self.view is not None:
+                    self.view.feed(m.topic, m.data, m.log_time)
                 self.published += 1
                 bar.update(time.perf_counter() - t0, self.published)
             if not self.loop or t0 is None:
@@ -288,6 +312,9 @@ def _parser() -> argparse.ArgumentParser:
                         "machine; default 0 = normal scheduling")
     p.add_argument("--recover", action="store_true", help="replay a truncated bag (recorder killed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--view", nargs="?", const="8765", default=None, metavar="PORT",
+                   help="serve the replay over the Foxglove WebSocket protocol on ws://localhost:PORT (default "
+                        "8765; 0 = any free port): every recorded topic, /tf included, and the robot scene")
     return p
 
 
@@ -302,6 +329,30 @@ def main(argv: Optional[List[str]] = None) -> int:
             parser.error(f"--{name.replace('_', '-')} {getattr(args, name)}: must be >= 0 seconds")
     if not 0 <= args.realtime_priority <= 99:
         parser.error(f"--realtime-priority {args.realtime_priority}: allowed 0 (off) or 1 .. 99")
+    view = None
+    if args.view is not None:
+        try:
+            port = int(args.view)
+            if not 0 <= port <= 65535:
+                raise ValueError
+        except ValueError:
+            parser.error(f"--view {args.view}: allowed a port 0 .. 65535 (0 = any free port)")
+        import re
+
+        from ..recording.bag import BagReader as _Reader
+        from ..viewer.live import LiveView
+        try:
+            topics = _Reader(args.bag, recover=args.recover).topics
+        except BagError as exc:
+            print(f"fcp-replay: {exc}", file=sys.stderr)
+            return 2
+        S = len([t for t in topics if re.fullmatch(r"/seg\d+/joint_states", t)]) or None
+        try:
+            view = LiveView(port=port, segments=S)
+        except Exception as exc:  # noqa: BLE001 - e.g. the port is taken
+            print(f"fcp-replay: --view {port}: cannot serve: {exc}", file=sys.stderr)
+            return 1
+        print(f"fcp-replay: live view on ws://localhost:{view.port}", file=sys.stderr, flush=True)
     if args.realtime_priority:
         set_realtime_priority(args.realtime_priority)
     stop = threading.Event()
@@ -315,9 +366,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         try:
             player = Player(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
-                            recover=args.recover, progress=not args.no_progress)
+                            recover=args.recover, progress=not args.no_progress, view=view)
         except (BagError, ValueError) as exc:
             print(f"fcp-replay: {exc}", file=sys.stderr)
+            if view is not None:
+                view.close()
             return 2
         if args.wait_for_subscribers > 0:
             if not player.wait_for_subscribers(args.wait_for_subscribers, stop):
@@ -330,6 +383,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         player.close(0.0 if stop.is_set() else args.linger)
         return 0
     finally:
+        if view is not None:
+            view.close()
         if rclpy.ok():
             rclpy.shutdown()
 

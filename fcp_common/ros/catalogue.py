@@ -17,17 +17,21 @@ from visualization_msgs.msg import MarkerArray
 from .. import names
 from .qos import LATCHED_QOS, SENSOR_QOS
 
+TF_TYPE = "tf2_msgs/msg/TFMessage"    # no wheel: the recorder serialises it with rosbags
+
 
 @dataclass(frozen=True)
 class Topic:
     name: str
-    type: type            # the message class
+    type: object          # the message class, or 'pkg/msg/Type' for a type without a wheel (tf2_msgs)
     qos: object           # an rclpy QoSProfile
     publisher: str        # who publishes it: planner, bridge, segment, launcher
 
     @property
     def type_name(self) -> str:
         """'pkg/msg/Type' of the message class."""
+        if isinstance(self.type, str):
+            return self.type
         mod = self.type.__module__.split(".")[0]
         return f"{mod}/msg/{self.type.__name__}"
 
@@ -79,7 +83,9 @@ def launcher_topics() -> List[Topic]:
 def recorder_topics(S: int) -> List[Topic]:
     """What the recorder derives for viewers and writes into the bag itself (never published)."""
     R = "recorder"
-    return ([Topic(names.PLAN_MARKERS, MarkerArray, LATCHED_QOS, R)]
+    return ([Topic(names.PLAN_MARKERS, MarkerArray, LATCHED_QOS, R),
+             Topic(names.TF, TF_TYPE, SENSOR_QOS, R), Topic(names.TF_STATIC, TF_TYPE, LATCHED_QOS, R),
+             Topic(names.JOINT_STATES, JointState, SENSOR_QOS, R)]
             + [Topic(names.metrics_errors(s), Float64MultiArray, SENSOR_QOS, R) for s in range(1, S + 1)])
 
 

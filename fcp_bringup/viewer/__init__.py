@@ -1,0 +1,1 @@
+"""What viewers draw: the robot's link frames (tf), the live Foxglove view, the scene of a walk."""
