@@ -122,10 +122,14 @@ CONTROL_DT = 5.0 / 240.0          # [s] the default control tick: 5 physics step
 
 # --- recording (fcp_bringup) ---------------------------------------------------------------------------------
 def metrics_errors(s: int) -> str:
-    """std_msgs/Float64MultiArray the recorder derives from ground truth for viewers (Foxglove plots):
-    one message per /ground_truth/bodies sample, same log time, data laid out as METRICS_ERRORS_FIELDS."""
+    """sensor_msgs/JointState the recorder derives from ground truth for viewers (Foxglove plots against sim
+    time): one message per /ground_truth/bodies sample, same log time and header stamp (sim time), name =
+    METRICS_ERRORS_FIELDS, position = their values, velocity and effort zeros (rosbags 0.11 misreads a JointState
+    with an empty float64 sequence after a filled one). The live view serves the same layout as JSON."""
     return f"/metrics/seg{s}/errors"
 
+
+METRICS_TAIL_ERRORS = "/metrics/tail/errors"      # the same as metrics_errors(S): a layout that fits any S
 
 # u [m] of the nearest point of f, position error [m], orientation error [deg], tilt [deg], 1.0 when on f else 0.0
 METRICS_ERRORS_FIELDS = ("u", "position_error_m", "orientation_error_deg", "tilt_deg", "on_f")
@@ -135,8 +139,4 @@ METRICS_ERRORS_FIELDS = ("u", "position_error_m", "orientation_error_deg", "tilt
 VIEW_SCENE = "/view/scene"                        # foxglove.SceneUpdate: bodies, legs, feet, foot targets
 VIEW_PLAN = "/view/plan"                          # foxglove.SceneUpdate: the CPs coloured by state, f
 VIEW_TF = "/view/tf"                              # foxglove.FrameTransforms: the frames of /tf
-
-
-def view_errors(s: int) -> str:
-    """JSON channel of the live view: segment s's METRICS_ERRORS_FIELDS with a header stamp (sim time)."""
-    return f"/view/seg{s}/errors"
+# and, as JSON in the layout of the recording: metrics_errors(s) and METRICS_TAIL_ERRORS

@@ -5,12 +5,27 @@ import sys
 _HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+PACKAGE = "fcp_walker"
+
+
+def _ament_share() -> list:
+    """share/fcp_walker of the ament index (AMENT_PREFIX_PATH; ament_index_python's rule, read directly so that
+    this pure module imports no ROS): every prefix whose share/ament_index/resource_index/packages lists the
+    package."""
+    out = []
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and os.path.isfile(os.path.join(prefix, "share", "ament_index", "resource_index", "packages",
+                                                  PACKAGE)):
+            out.append(os.path.join(prefix, "share", PACKAGE, "config"))
+    return out
+
+
 def config_dir() -> str:
-    """The `config/` folder: next to the sources (editable install, clone) or in share/fcp_walker."""
-    candidates = [
-        os.path.join(os.path.dirname(_HERE), "config"),
-        os.path.join(sys.prefix, "share", "fcp_walker", "config"),
-    ]
+    """The `config/` folder: next to the sources (editable install, clone), else the ament index's
+    share/fcp_walker/config (a colcon or pip install on AMENT_PREFIX_PATH), else this interpreter's
+    share/fcp_walker/config (setup.py's data_files)."""
+    candidates = ([os.path.join(os.path.dirname(_HERE), "config")] + _ament_share()
+                  + [os.path.join(sys.prefix, "share", PACKAGE, "config")])
     for path in candidates:
         if os.path.isfile(os.path.join(path, "robot.yaml")):
             return path

@@ -314,12 +314,19 @@ def test_foxglove_layout_shows_the_scene_and_the_error_plots():
     assert set(shown) == set(panels)
     scene = panels[next(p for p in shown if p.startswith("3D!"))]
     assert scene["followTf"] == names.WORLD_FRAME
-    assert scene["topics"][names.PLAN_MARKERS]["visible"] and scene["topics"][names.GROUND_TRUTH_BODIES]["visible"]
-    plotted = [path["value"] for p in shown if p.startswith("Plot!") for path in panels[p]["paths"]]
+    for t in (names.PLAN_MARKERS, names.VIEW_SCENE, names.VIEW_PLAN):
+        assert scene["topics"][t]["visible"], t
+    assert scene["layers"]["urdf"]["topic"] == names.ROBOT_DESCRIPTION
+    series = [path for p in shown if p.startswith("Plot!") for path in panels[p]["paths"]]
+    plotted = [path["value"] for path in series]
     fields = {names.METRICS_ERRORS_FIELDS.index(f) for f in ("position_error_m", "orientation_error_deg",
                                                                "tilt_deg")}
     assert {int(v.split("[")[1].rstrip("]")) for v in plotted} == fields
-    assert {v.split(".")[0] for v in plotted} == {names.metrics_errors(s) for s in (1, 5, 10)}
+    assert all(v.split(".")[1].startswith("position[") for v in plotted)
+    # any S: the head, segment 2 (S >= 3) and the tail's own topic; against sim time (header stamps)
+    assert {v.split(".")[0] for v in plotted} == {names.metrics_errors(1), names.metrics_errors(2),
+                                                  names.METRICS_TAIL_ERRORS}
+    assert {path["timestampMethod"] for path in series} == {"headerStamp"}
 
 
 def test_bringup_modules_import_each_other_without_a_circle():

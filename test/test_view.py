@@ -87,15 +87,15 @@ def test_a_websocket_client_sees_the_channels_and_scenes(walk):
     assert ch[names.VIEW_TF]["schemaName"] == "foxglove.FrameTransforms"
     assert ch[names.ROBOT_DESCRIPTION] == {**ch[names.ROBOT_DESCRIPTION], "encoding": "cdr",
                                            "schemaName": "std_msgs/msg/String"}
-    for s in range(1, S + 1):
-        assert ch[names.view_errors(s)]["encoding"] == "json"
+    for t in [names.metrics_errors(s) for s in range(1, S + 1)] + [names.METRICS_TAIL_ERRORS]:
+        assert ch[t]["encoding"] == "json"
     assert c["counts"][names.VIEW_SCENE] >= 10 and c["counts"][names.VIEW_PLAN] >= 1
     assert c["status"] == []                                         # no refused subscription
-    e = c["json"][names.view_errors(1)][0]
-    assert set(names.METRICS_ERRORS_FIELDS) <= set(e)
+    e = c["json"][names.metrics_errors(1)][0]
+    assert e["name"] == list(names.METRICS_ERRORS_FIELDS)
     stamp = e["header"]["stamp"]["sec"] + e["header"]["stamp"]["nsec"] * 1e-9
     assert 0 <= stamp <= DURATION + 0.1                              # sim time, not wall time
-    assert e["position_error_m"] < 0.05                              # S = 3 on the straight: millimetres
+    assert e["position"][1] < 0.05                              # S = 3 on the straight: millimetres
     assert all(0 <= t * 1e-9 <= DURATION + 0.1 for t in c["time"])   # the server's clock is sim time
 
 
@@ -195,3 +195,27 @@ def test_cp_states_and_frame_times():
     idx = frame_samples(t, speedup=1.0, fps=25)
     assert len(idx) == 101 and idx[-1] == 192 and np.all(np.diff(t[idx]) > 0)
     assert len(frame_samples(t, speedup=4.0, fps=25)) == 26
+
+
+def test_config_dir_of_an_installed_package(tmp_path):
+    """config_dir() without the source tree: the ament index's share/fcp_walker/config (AMENT_PREFIX_PATH), else
+    the interpreter's share/fcp_walker/config."""
+    import shutil
+    site = tmp_path / "site"
+    shutil.copytree(Path(__file__).resolve().parent.parent / "fcp_common", site / "fcp_common",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    prefix = tmp_path / "prefix"
+    (prefix / "share" / "ament_index" / "resource_index" / "packages").mkdir(parents=True)
+    (prefix / "share" / "ament_index" / "resource_index" / "packages" / "fcp_walker").write_text("")
+    cfg = prefix / "share" / "fcp_walker" / "config"
+    cfg.mkdir(parents=True)
+    (cfg / "robot.yaml").write_text("x: 1\n")
+    code = "from fcp_common import paths; print(paths.config_dir())"
+    env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(prefix))
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
+                       cwd=str(tmp_path))
+    assert r.returncode == 0 and r.stdout.strip() == str(cfg), r.stderr
+    env["AMENT_PREFIX_PATH"] = ""
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
+                       cwd=str(tmp_path))
+    assert r.returncode != 0 and "config/ not found" in r.stderr     # nothing there: a clear error

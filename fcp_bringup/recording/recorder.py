@@ -39,7 +39,6 @@ from typing import Dict, Iterable, List, Optional
 import numpy as np
 import rclpy
 from rclpy.serialization import serialize_message
-from std_msgs.msg import MultiArrayDimension
 
 from fcp_common import names
 from fcp_common.ros import catalogue
@@ -348,22 +347,30 @@ class Recorder:
         bodies_type = catalogue.topic(names.GROUND_TRUTH_BODIES).type_name
         msgs = [(lt, deserialize(d, bodies_type)) for lt, d in self._bodies]
         S = max(len(m.poses) for _, m in msgs)
-        msgs = [(lt, pose_arrays(m)) for lt, m in msgs if len(m.poses) == S]
+        msgs = [(lt, m) for lt, m in msgs if len(m.poses) == S]
+        stamps = [m.header.stamp for _, m in msgs]
+        msgs = [(lt, pose_arrays(m)) for lt, m in msgs]
         pos = np.array([p for _, (p, _) in msgs])
         quat = np.array([q for _, (_, q) in msgs])
         u, dist, ori, tilt, on = pose_errors(f, pos, quat)
-        dim = [MultiArrayDimension(label="field", size=len(names.METRICS_ERRORS_FIELDS),
-                                   stride=len(names.METRICS_ERRORS_FIELDS))]
         entries = [self._add_derived_topic(names.metrics_errors(s), S) for s in range(1, S + 1)]
+        self._add_derived_topic(names.METRICS_TAIL_ERRORS, S)
+        fields = list(names.METRICS_ERRORS_FIELDS)
+        zeros = [0.0] * len(fields)
         for i, (lt, _) in enumerate(msgs):
             for s in range(1, S + 1):
                 j = s - 1
                 out = entries[j].type()
-                out.layout.dim = dim
-                out.data = [float(u[i, j]), float(dist[i, j]), float(ori[i, j]), float(tilt[i, j]),
-                            1.0 if on[i, j] else 0.0]
-                self.writer.write(names.metrics_errors(s), dds_padded(serialize_message(out)), lt, lt)
-
+                out.header.stamp = stamps[i]
+                out.header.frame_id = names.WORLD_FRAME
+                out.name = fields
+                out.position = [float(u[i, j]), float(dist[i, j]), float(ori[i, j]), float(tilt[i, j]),
+                                1.0 if on[i, j] else 0.0]
+                out.velocity = out.effort = zeros           # see names.metrics_errors
+                data = dds_padded(serialize_message(out))
+                self.writer.write(names.metrics_errors(s), data, lt, lt)
+                if s == S:
+                    self.writer.write(names.METRICS_TAIL_ERRORS, data, lt, lt)
 
     def _write_frames(self, meta: dict) -> None:
         """/tf_static once, /joint_states (every joint) for every tick with every segment's joint state, and /tf

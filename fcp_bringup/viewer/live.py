@@ -11,8 +11,10 @@ fcp_common.names):
 - ``VIEW_PLAN`` (foxglove.SceneUpdate): the CPs C_i coloured by state - planned (orange), in stance (a foot holds
   it now, from /segN/gait: green), done (held before, released since: grey) - and f as a line strip;
 - ``VIEW_TF`` (foxglove.FrameTransforms): the frames of /tf (a 3D panel can draw /robot_description with them);
-- ``view_errors(s)`` (JSON): segment s's u, position error, orientation error, tilt, on_f
-  (names.METRICS_ERRORS_FIELDS) with ``header.stamp`` = the sample's sim time, for Plot panels;
+- ``metrics_errors(s)`` and ``METRICS_TAIL_ERRORS`` (JSON in the layout of the recording's sensor_msgs/JointState:
+  ``header.stamp`` = the sample's sim time, ``name`` = names.METRICS_ERRORS_FIELDS, ``position`` = u, position
+  error, orientation error, tilt, on_f), so that config/foxglove_layout.json plots the live walk and a recording
+  alike, for any S (head = segment 1, tail = METRICS_TAIL_ERRORS);
 - raw channels (cdr / ros2msg) of the topics given to :meth:`LiveView.forward` (fcp-replay forwards every
   recorded topic, /tf included; fcp-walk forwards /robot_description).
 
@@ -62,12 +64,12 @@ _PLAN = (names.PLAN_TRAJECTORY, names.PLAN_CONTACT_POINTS, names.PLAN_SCHEDULE)
 
 
 def errors_schema() -> dict:
-    """JSON schema of a view_errors(s) message."""
-    num = {"type": "number"}
+    """JSON schema of a metrics_errors(s) message of the live view (a sensor_msgs/JointState's fields)."""
     stamp = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
-    props = {"header": {"type": "object", "properties": {"stamp": stamp, "frame_id": {"type": "string"}}}}
-    props.update({k: num for k in names.METRICS_ERRORS_FIELDS})
-    return {"type": "object", "properties": props}
+    return {"type": "object", "properties": {
+        "header": {"type": "object", "properties": {"stamp": stamp, "frame_id": {"type": "string"}}},
+        "name": {"type": "array", "items": {"type": "string"}},
+        "position": {"type": "array", "items": {"type": "number"}}}}
 
 
 def cp_states(n_cp: int, stance: set, used: set) -> List[str]:
@@ -120,8 +122,9 @@ class LiveView:
         self._plan_ch = SceneUpdateChannel(names.VIEW_PLAN, context=self.ctx)
         self._tf = FrameTransformsChannel(names.VIEW_TF, context=self.ctx)
         self._errors: Dict[int, object] = {}
-        for s in range(1, (segments or 0) + 1):       # before any client connects (see _error_channel)
-            self._error_channel(s)
+        if segments:                                   # before any client connects (see _error_channel)
+            for s in range(0, segments + 1):
+                self._error_channel(s)
         self._lock = threading.Lock()
         self._latest: Dict[str, tuple] = {}           # topic -> (data, log_time_ns)
         self._plan_raw: Dict[str, bytes] = {}
@@ -265,18 +268,21 @@ class LiveView:
         header = {"stamp": {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000},
                   "frame_id": names.WORLD_FRAME}
         for s in range(1, S + 1):
-            ch = self._error_channel(s)
             j = s - 1
-            vals = (float(u[j]), float(dist[j]), float(ori[j]), float(tilt[j]), 1.0 if on[j] else 0.0)
-            ch.log(json.dumps(dict(zip(names.METRICS_ERRORS_FIELDS, vals), header=header)), log_time=stamp_ns)
+            vals = [float(u[j]), float(dist[j]), float(ori[j]), float(tilt[j]), 1.0 if on[j] else 0.0]
+            text = json.dumps({"header": header, "name": list(names.METRICS_ERRORS_FIELDS), "position": vals})
+            self._error_channel(s).log(text, log_time=stamp_ns)
+            if s == S:
+                self._error_channel(0).log(text, log_time=stamp_ns)
 
     def _error_channel(self, s: int):
-        """The JSON channel of view_errors(s). Made up front when the number of segments is known: a channel
-        made while a client connects was seen advertised and then refused ("Unknown channel ID") by
-        foxglove-sdk 0.30.3."""
+        """The JSON channel of metrics_errors(s) (s = 0: METRICS_TAIL_ERRORS). Made up front when the number of
+        segments is known: a channel made while a client connects was seen advertised and then refused ("Unknown
+        channel ID") by foxglove-sdk 0.30.3."""
         ch = self._errors.get(s)
         if ch is None:
-            ch = self._errors[s] = self._fg.Channel(names.view_errors(s), schema=errors_schema(), context=self.ctx)
+            topic = names.metrics_errors(s) if s else names.METRICS_TAIL_ERRORS
+            ch = self._errors[s] = self._fg.Channel(topic, schema=errors_schema(), context=self.ctx)
         return ch
 
     def _robot_scene(self, pos, quat, joints, cmds, stamp_ns: int):

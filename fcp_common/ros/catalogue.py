@@ -86,7 +86,8 @@ def recorder_topics(S: int) -> List[Topic]:
     return ([Topic(names.PLAN_MARKERS, MarkerArray, LATCHED_QOS, R),
              Topic(names.TF, TF_TYPE, SENSOR_QOS, R), Topic(names.TF_STATIC, TF_TYPE, LATCHED_QOS, R),
              Topic(names.JOINT_STATES, JointState, SENSOR_QOS, R)]
-            + [Topic(names.metrics_errors(s), Float64MultiArray, SENSOR_QOS, R) for s in range(1, S + 1)])
+            + [Topic(names.metrics_errors(s), JointState, SENSOR_QOS, R) for s in range(1, S + 1)]
+            + [Topic(names.METRICS_TAIL_ERRORS, JointState, SENSOR_QOS, R)])
 
 
 def walk_topics(S: int) -> Dict[str, Topic]:
