@@ -23,7 +23,9 @@ PLAN_MARKERS = "/plan/markers"                    # MarkerArray, for viewers
 GROUND_TRUTH_BODIES = "/ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
 GROUND_TRUTH_FEET = "/ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left
 GROUND_TRUTH_CONTACTS = "/ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
-BRIDGE_STATUS = "/bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
+DIAGNOSTICS = "/diagnostics"                      # diagnostic_msgs/DiagnosticArray (latched): the bridge's status
+BRIDGE_STATUS = DIAGNOSTICS                       # its DiagnosticStatus BRIDGE_DIAGNOSTIC: state, tick, sim time...
+BRIDGE_DIAGNOSTIC = "fcp_sim_bridge"              # DiagnosticStatus.name of the bridge's status
 BRIDGE_START = "/bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
 TF = "/tf"                                        # tf2_msgs/TFMessage (recorder): world -> segN_body, body -> legs
 TF_STATIC = "/tf_static"                          # tf2_msgs/TFMessage (recorder, latched): feet, IMU

@@ -11,7 +11,8 @@ Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fc
                                (assumption 5, fcp_common.perception): x, y, z and the CP index; empty
                                without a plan
   /ground_truth/bodies, /ground_truth/feet, /ground_truth/contacts   geometry_msgs/PoseArray (world)
-  /bridge/status               std_msgs/String (JSON), transient_local: state, tick, sim_time, falls, error ...
+  /diagnostics                 diagnostic_msgs/DiagnosticArray, transient_local: the status (state, tick,
+                               sim_time, falls, error ...) as KeyValues of one DiagnosticStatus "fcp_sim_bridge"
 Subscribes:
   /segN/joint_commands         sensor_msgs/JointState: target positions by name; stamp = the tick it answers
   /segN/gait                   std_msgs/Int32MultiArray [mode_R, cp_R, mode_L, cp_L], tick in layout.dim[0].size:
@@ -28,13 +29,13 @@ Real time (lockstep:=false): step on the wall clock, with the latest command of 
 Until a segment's first command, its joints hold the initial posture. Exit codes: 0 done / stopped by SIGINT or
 SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything else.
 """
-import json
 import math
 import sys
 import time
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Pose, PoseArray
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -55,7 +56,7 @@ from .anchors import GaitAnchors
 from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_configuration
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
-FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final /bridge/status to be acknowledged by its readers
+FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final status on /diagnostics to be acknowledged by its readers
 
 PARAM_DESCRIPTION = "The pybullet bridge of fcp_walker (see docs/DESIGN.md)."
 PARAMS = (
@@ -231,7 +232,7 @@ class SimBridge(Node):
         S = self.S
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, SENSOR_QOS)
         self.pub_description = self.create_publisher(String, names.ROBOT_DESCRIPTION, LATCHED_QOS)
-        self.pub_status = self.create_publisher(String, names.BRIDGE_STATUS, LATCHED_QOS)
+        self.pub_status = self.create_publisher(DiagnosticArray, names.BRIDGE_STATUS, LATCHED_QOS)
         self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, SENSOR_QOS)
         self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
         self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
@@ -333,7 +334,7 @@ class SimBridge(Node):
              "control_dt": self.control_dt,
              "falls": self.falls, "bodies_touching": sorted(self._touching), "error": self.error}
         d.update(extra)
-        self.pub_status.publish(String(data=json.dumps(d)))
+        self.pub_status.publish(walk_msgs.bridge_status_msg(d, int(round(tick * self.control_dt * 1e9))))
 
     # -- the loop --------------------------------------------------------------------------------------------
     def request_stop(self, signum: int) -> None:

@@ -5,8 +5,8 @@ One process answers the bridge for the segments it is given: for every /segN/joi
     q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
 where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
 at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
-(floats in repr form: bit-exact). It exits when /bridge/status reports a final state (done, error, stopped), when
-the bridge's status publisher disappears, or on SIGINT/SIGTERM.
+(floats in repr form: bit-exact). It exits when the bridge's status (/diagnostics) reports a final state (done,
+error, stopped), when the bridge's status publisher disappears, or on SIGINT/SIGTERM.
 """
 import argparse
 import json
@@ -16,12 +16,13 @@ import sys
 from typing import Dict
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
 
 from fcp_common import names
+from fcp_common.ros import walk_msgs
 
 from .node import LATCHED_QOS, SENSOR_QOS
 
@@ -40,12 +41,12 @@ class ScriptedSegments(Node):
         self.pub = {s: self.create_publisher(JointState, names.joint_commands(s), SENSOR_QOS) for s in self.segments}
         self.subs = [self.create_subscription(JointState, names.joint_states(s),
                                               lambda m, s=s: self._on_state(s, m), SENSOR_QOS) for s in self.segments]
-        self.sub_status = self.create_subscription(String, names.BRIDGE_STATUS, self._on_status, LATCHED_QOS)
+        self.sub_status = self.create_subscription(DiagnosticArray, names.BRIDGE_STATUS, self._on_status,
+                                                   LATCHED_QOS)
 
-    def _on_status(self, msg: String) -> None:
-        try:
-            d = json.loads(msg.data)
-        except ValueError:
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        d = walk_msgs.bridge_status(msg)
+        if d is None:
             return
         if d.get("state") in FINAL_STATES:
             self.final = d

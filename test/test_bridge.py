@@ -12,6 +12,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Imu, JointState, PointCloud2
@@ -123,7 +124,7 @@ def _wait_discovery(probe_obj, topic, n=1, timeout=10.0):
 def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     """Lockstep, S = 3: the bridge publishes joint states for every tick 0 .. 47 (stamp = k control_dt), waits
     for each segment's command of that tick, and ends after `duration`; the sensors carry what docs/DESIGN.md says."""
-    pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
+    pr = probe({names.BRIDGE_STATUS: (DiagnosticArray, LATCHED_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
                 names.foot_contacts(2): (JointState, SENSOR_QOS), names.imu(1): (Imu, SENSOR_QOS),
                 names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS), names.perception(1): (PointCloud2, SENSOR_QOS)})
     log = tmp_path / "cmd.json"
@@ -143,7 +144,10 @@ def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     time.sleep(0.3)
     desc = pr.get(names.ROBOT_DESCRIPTION)
     assert desc and desc[-1].data.startswith("<?xml") and "seg3_yaw" in desc[-1].data
-    status = json.loads(pr.get(names.BRIDGE_STATUS)[-1].data)
+    last = pr.get(names.BRIDGE_STATUS)[-1]
+    status = walk_msgs.bridge_status(last)
+    assert last.status[0].name == names.BRIDGE_DIAGNOSTIC and last.status[0].level == last.status[0].OK
+    assert last.header.stamp.sec == 1 and last.header.stamp.nanosec == 0       # 48 ticks: sim time 1 s
     assert status["state"] == "done" and status["falls"] == 0 and status["mode"] == "lockstep"
     contacts = [m for m in pr.get(names.foot_contacts(2)) if m.header.stamp.sec or m.header.stamp.nanosec]
     assert contacts and contacts[-1].name == names.foot_names(2)

@@ -8,7 +8,7 @@ from fixtures import synthetic
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Int32MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt
 from fcp_bringup.analysis.geometry import pose_errors, rotations
@@ -17,6 +17,7 @@ from fcp_bringup.analysis.outputs import write_outputs
 from fcp_bringup.analysis.series import SeriesBuilder
 from fcp_bringup.recording.markers import plan_markers
 from fcp_common import names
+from fcp_common.ros import walk_msgs
 from fcp_common.trajectory import Trajectory
 
 CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
@@ -128,8 +129,9 @@ def synthetic_messages(ticks):
                       synthetic.leg_cp(s, "L", k) if ml == 4 else -1]
             out.append((names.gait(s), g))
         if k % synthetic.STATUS_EVERY == 0:
-            out.append((names.BRIDGE_STATUS, String(data=json.dumps(
-                {"tick": k, "sim_time": k * synthetic.DT, "falls": 1 if k >= synthetic.FALL_TICK else 0}))))
+            out.append((names.BRIDGE_STATUS, walk_msgs.bridge_status_msg(
+                {"tick": k, "sim_time": k * synthetic.DT, "falls": 1 if k >= synthetic.FALL_TICK else 0},
+                int(round(k * synthetic.DT * 1e9)))))
     return out
 
 
@@ -215,7 +217,8 @@ def test_control_dt_from_meta_status_or_stamps():
     s.status_ticks = []
     assert resolve_control_dt(s, None) == pytest.approx(synthetic.DT)        # ground-truth stamp spacing
     b = SeriesBuilder()
-    b.add(names.BRIDGE_STATUS, String(data=json.dumps({"tick": 3, "sim_time": 0.0625, "control_dt": 5 / 240})))
+    b.add(names.BRIDGE_STATUS, walk_msgs.bridge_status_msg({"tick": 3, "sim_time": 0.0625, "control_dt": 5 / 240},
+                                                           62_500_000))
     assert resolve_control_dt(b.build(), None) == 5 / 240                      # the bridge says it
 
 

@@ -37,7 +37,7 @@ RATE = 100.0                      # ticks per wall second
 EXPECTED_TYPES = {
     names.PLAN_TRAJECTORY: "nav_msgs/msg/Path", names.PLAN_CONTACT_POINTS: "geometry_msgs/msg/PoseArray",
     names.CLOCK: "rosgraph_msgs/msg/Clock", names.GROUND_TRUTH_BODIES: "geometry_msgs/msg/PoseArray",
-    names.GROUND_TRUTH_FEET: "geometry_msgs/msg/PoseArray", names.BRIDGE_STATUS: "std_msgs/msg/String",
+    names.GROUND_TRUTH_FEET: "geometry_msgs/msg/PoseArray", names.BRIDGE_STATUS: "diagnostic_msgs/msg/DiagnosticArray",
     names.imu(1): "sensor_msgs/msg/Imu", synthetic.LATE_TOPIC: "std_msgs/msg/String",
     **{names.gait(s): "std_msgs/msg/Int32MultiArray" for s in range(1, synthetic.S + 1)}}
 META = {"scenario": "synthetic", "segments": synthetic.S, "intersegment": "active", "mode": "lockstep",

@@ -79,3 +79,19 @@ def test_contacts_imu_perception():
     per.fields = per.fields[:3]
     with pytest.raises(MessageError, match="fields"):
         walk_msgs.perception_from_msg(per)
+
+
+def test_bridge_status_as_diagnostics_round_trips():
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    d = {"state": "running", "tick": 48, "sim_time": 1.0, "falls": 0, "bodies_touching": [2, 3], "error": None}
+    msg = walk_msgs.bridge_status_msg(d, 1_000_000_000)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 0)
+    st = msg.status[0]
+    assert st.name == names.BRIDGE_DIAGNOSTIC and st.level == DiagnosticStatus.OK and st.message == "running"
+    assert walk_msgs.bridge_status(msg) == d
+    err = walk_msgs.bridge_status_msg({"state": "error", "error": "segment 2 silent"}, 0)
+    assert err.status[0].level == DiagnosticStatus.ERROR and err.status[0].message == "segment 2 silent"
+    other = walk_msgs.bridge_status_msg(d, 0)
+    other.status[0].name = "someone_else"
+    assert walk_msgs.bridge_status(other) is None                     # another node on /diagnostics

@@ -9,15 +9,16 @@ message content (header stamps, gait ticks), never on arrival times.
   layout.dim[0].size = the tick it answers;
 - ``/plan/contact_points`` PoseArray: poses[i-1] = C_i; ``/plan/trajectory`` Path: f(u) sampled uniformly in u
   from 0 to u_end, the x axis of each pose along the tangent;
-- ``/bridge/status`` String (JSON): key ``falls`` = bodies that touched the ground so far (default 0).
+- ``/diagnostics`` DiagnosticArray (the bridge's status, walk_msgs.bridge_status):
+  key ``falls`` = bodies that touched the ground so far (default 0).
 """
-import json
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 from fcp_common import names
+from fcp_common.ros import walk_msgs
 
 from ..recording.bag import BagReader
 from ..rosutil import deserialize
@@ -51,7 +52,7 @@ class WalkSeries:
     traj_quat: np.ndarray                  # (P, 4) x, y, z, w of the samples (x axis along the tangent of f)
     falls: int = 0
     status_ticks: List[Tuple[int, float]] = field(default_factory=list)   # (tick, sim time s) from status
-    status_control_dt: Optional[float] = None  # s, "control_dt" of /bridge/status
+    status_control_dt: Optional[float] = None  # s, "control_dt" of the bridge's status
     clock_range: Optional[Tuple[float, float]] = None
     meta: Optional[dict] = None            # the run description stored in a recording, if any
     note: str = ""                         # e.g. what recovery of a truncated bag found
@@ -115,7 +116,7 @@ class SeriesBuilder:
             self._traj_quat = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
                                          p.pose.orientation.w] for p in msg.poses], float).reshape(-1, 4)
         elif topic == names.BRIDGE_STATUS:
-            self._add_status(msg.data)
+            self._add_status(walk_msgs.bridge_status(msg))
         elif topic == names.CLOCK:
             t = msg.clock.sec + msg.clock.nanosec * 1e-9
             if self._clock is None:
@@ -134,11 +135,7 @@ class SeriesBuilder:
             self._gait.setdefault(s, []).append((tick, [int(v) for v in data]))
         self.count += 1
 
-    def _add_status(self, text: str) -> None:
-        try:
-            d = json.loads(text)
-        except (ValueError, TypeError):
-            return
+    def _add_status(self, d: Optional[dict]) -> None:
         if not isinstance(d, dict):
             return
         try:

@@ -1,6 +1,5 @@
 """The launcher's own node: the bridge's status, the latest ground-truth bodies, the planner's /plan/initial_u,
 the idle publishers that announce the walk's topics to the recorder, and the bridge's start gate."""
-import json
 import time
 from typing import Dict, List, Optional
 
@@ -10,7 +9,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from fcp_common import names
-from fcp_common.ros import catalogue
+from fcp_common.ros import catalogue, walk_msgs
 
 from ..rosutil import make_executor
 
@@ -39,10 +38,7 @@ class Monitor:
         self.node.create_subscription(_INITIAL_U.type, _INITIAL_U.name, self._on_initial_u, _INITIAL_U.qos)
 
     def _on_status(self, msg) -> None:
-        try:
-            d = json.loads(msg.data)
-        except ValueError:
-            return
+        d = walk_msgs.bridge_status(msg)
         if not isinstance(d, dict):
             return
         self.status = d

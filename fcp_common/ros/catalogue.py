@@ -7,6 +7,7 @@ read it; test_catalogue.py checks that the bridge and the segment nodes offer ex
 from dataclasses import dataclass
 from typing import Dict, List
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
@@ -55,7 +56,7 @@ def plan_topics() -> List[Topic]:
 def bridge_topics(S: int) -> List[Topic]:
     B = "bridge"
     t = [Topic(names.CLOCK, Clock, SENSOR_QOS, B), Topic(names.ROBOT_DESCRIPTION, String, LATCHED_QOS, B),
-         Topic(names.BRIDGE_STATUS, String, LATCHED_QOS, B),
+         Topic(names.BRIDGE_STATUS, DiagnosticArray, LATCHED_QOS, B),
          Topic(names.GROUND_TRUTH_BODIES, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_FEET, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_CONTACTS, PoseArray, LATCHED_QOS, B),

@@ -3,9 +3,11 @@ functions, tested), used by the bridge and the segment nodes alike.
 
 Lockstep stamps: tick k is stamped k * control_dt of sim time (integer nanoseconds); tick_of inverts it.
 """
-from typing import Collection, Dict, Sequence, Tuple
+import json
+from typing import Collection, Dict, Optional, Sequence, Tuple
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
@@ -179,3 +181,37 @@ def joint_targets(msg: JointState, allowed: Collection[str]) -> Tuple[Dict[str, 
         else:
             foreign.append(n)
     return targets, foreign
+
+
+# --- the bridge's status: diagnostic_msgs/DiagnosticArray on names.DIAGNOSTICS ---------------------------------
+def bridge_status_msg(status: dict, t_ns: int) -> DiagnosticArray:
+    """The bridge's status (a dict: state, tick, sim_time, falls, error, ...) as a DiagnosticArray stamped t_ns
+    (sim time) with one DiagnosticStatus named names.BRIDGE_DIAGNOSTIC: level ERROR when state is "error" (else
+    OK), message = the error text or the state, one KeyValue per key with the value as JSON (lossless)."""
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp(int(t_ns))
+    st = DiagnosticStatus()
+    st.name = names.BRIDGE_DIAGNOSTIC
+    st.hardware_id = "pybullet"
+    error = status.get("state") == "error"
+    st.level = DiagnosticStatus.ERROR if error else DiagnosticStatus.OK
+    st.message = str(status.get("error") or status.get("state", "")) if error else str(status.get("state", ""))
+    st.values = [KeyValue(key=str(k), value=json.dumps(v)) for k, v in status.items()]
+    msg.status = [st]
+    return msg
+
+
+def bridge_status(msg) -> Optional[dict]:
+    """The status dict of a DiagnosticArray from the bridge (inverse of bridge_status_msg); None when it holds
+    no status named names.BRIDGE_DIAGNOSTIC (other nodes may publish on /diagnostics too)."""
+    for st in getattr(msg, "status", ()):
+        if st.name != names.BRIDGE_DIAGNOSTIC:
+            continue
+        out = {}
+        for kv in st.values:
+            try:
+                out[kv.key] = json.loads(kv.value)
+            except ValueError:
+                out[kv.key] = kv.value
+        return out
+    return None
