@@ -99,6 +99,36 @@ def test_a_websocket_client_sees_the_channels_and_scenes(walk):
     assert all(0 <= t * 1e-9 <= DURATION + 0.1 for t in c["time"])   # the server's clock is sim time
 
 
+def test_replay_view_serves_the_recording_tf_included(walk):
+    """fcp-replay --view: every recorded topic raw (cdr + its ros2msg schema), /tf included, and the scene."""
+    dom, lock = reserve_domain()
+    try:
+        env = isolated_env(dom)
+        port = _free_port()
+        out = walk["out"].parent / "replay_client.json"
+        rp = subprocess.Popen([sys.executable, "-m", "fcp_bringup.recording.replay", str(walk["out"]), "--view",
+                               str(port), "--rate", "2", "--no-progress", "--delay", "2"], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        client = subprocess.run([sys.executable, str(HERE / "fixtures" / "foxglove_client.py"), "--url",
+                                 f"ws://127.0.0.1:{port}", "--out", str(out), "--timeout", "120", "--want", "5"],
+                                env=env, capture_output=True, text=True, timeout=180)
+        try:
+            _, err = rp.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            os.killpg(rp.pid, 9)
+            _, err = rp.communicate()
+        assert client.returncode == 0, client.stderr
+        assert rp.returncode == 0, err
+        assert "not republished into ROS" in err and names.TF in err
+        c = json.loads(out.read_text())
+        assert c["channels"][names.TF] == {**c["channels"][names.TF], "encoding": "cdr",
+                                           "schemaName": "tf2_msgs/msg/TFMessage"}
+        assert c["channels"][names.GROUND_TRUTH_BODIES]["encoding"] == "cdr"
+        assert c["counts"].get(names.TF, 0) >= 1 and c["counts"][names.VIEW_SCENE] >= 5
+    finally:
+        release_domain(lock)
+
+
 def test_rosbags_decodes_every_topic_and_tf_puts_the_bodies_on_ground_truth(walk):
     from rosbags.highlevel import AnyReader
     robot = load_robot(segments=S)
@@ -219,3 +249,14 @@ def test_config_dir_of_an_installed_package(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
                        cwd=str(tmp_path))
     assert r.returncode != 0 and "config/ not found" in r.stderr     # nothing there: a clear error
+
+
+def test_the_plain_node_commands_are_in_the_venv_bin():
+    """`segment`, `planner`, `sim_bridge` (the names `ros2 run fcp_walker NAME` uses) beside the fcp-* names, in the
+    bin/ of the interpreter running the tests (make's editable install), each answering --help."""
+    bindir = Path(sys.prefix) / "bin"
+    for name in ("segment", "planner", "sim_bridge", "fcp-segment", "fcp-planner", "fcp-sim-bridge", "fcp-walk",
+                 "fcp-replay", "fcp-record", "fcp-metrics"):
+        assert (bindir / name).is_file() and os.access(bindir / name, os.X_OK), name
+    r = subprocess.run([str(bindir / "planner"), "--help"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "num_segments" in r.stdout + r.stderr

@@ -1,7 +1,8 @@
 """`fcp-walk`: run one walk end to end (docs/DESIGN.md section 5).
 
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
-             [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single]
+             [--duration SECONDS] [--no-record] [--no-video] [--video-speedup X] [--view [PORT]]
+             [--model per_segment|single]
 
 What it does, in order:
 
@@ -12,7 +13,8 @@ What it does, in order:
    test/conftest.py (an exclusive flock on $TMPDIR/fcp_walker_ros_domains/ID.lock, held for the run). Children
    get that id and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS removed).
 3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
-   monitor node (/bridge/status, /ground_truth/bodies, /plan/initial_u).
+   monitor node (the bridge's status on /diagnostics, /ground_truth/bodies, /plan/initial_u). With --view, the
+   live view (fcp_bringup.viewer.live) on the recorder's messages.
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
    subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
@@ -37,8 +39,8 @@ What it does, in order:
      - SIGINT / SIGTERM to fcp-walk                                   -> reason "interrupted by SIGINT" ...
 8. Stops every child (SIGINT to its process group, SIGTERM after STOP_GRACE s, SIGKILL after KILL_GRACE s more)
    and reaps it, closes the recording, writes DIR/metrics.json, errors.png, path.png (fcp_bringup.analysis, from
-   the recording: the same code as fcp-metrics) and DIR/walk.gif (fcp_bringup.analysis.video, unless --no-video), prints
-   a summary.
+   the recording: the same code as fcp-metrics), DIR/walk.gif (fcp_bringup.analysis.video) and DIR/walk.mp4
+   (fcp_bringup.analysis.mp4; both unless --no-video), prints a summary.
 
 Exit codes: 0 completed, or ended by --duration without a failure; 1 the walk failed (reason in metrics.json and
 on stderr); 2 bad option, scenario or plan; 130 / 143 stopped by SIGINT / SIGTERM.
