@@ -52,7 +52,8 @@ def walk(tmp_path_factory):
     client_out = out.parent / "client.json"
     try:
         walk = subprocess.Popen([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", str(S), "--scenario",
-                                 "straight", "--duration", str(DURATION), "--out", str(out), "--view", str(port)],
+                                 "straight", "--duration", str(DURATION), "--out", str(out), "--view", str(port),
+                                 "--video-speedup", "1"],
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 start_new_session=True)
         client = subprocess.run([sys.executable, str(HERE / "fixtures" / "foxglove_client.py"), "--url",

@@ -19,6 +19,8 @@ from fcp_common import names
 from fcp_common.kinematics import leg_ik
 from fcp_common.transforms import quat_to_matrix
 
+from ..viewer.frames import leg_points
+
 SIZE = (960, 540)
 FPS = 25
 FOV_DEG = 45.0
@@ -36,6 +38,8 @@ LIGHT = np.array([0.4, -0.6, 1.0]) / np.linalg.norm([0.4, -0.6, 1.0])
 # box faces as corner indices (corners: bit 0 = +x, bit 1 = +y, bit 2 = +z), with outward normals in the body
 _FACES = [((1, 3, 7, 5), (1, 0, 0)), ((0, 4, 6, 2), (-1, 0, 0)), ((2, 6, 7, 3), (0, 1, 0)),
           ((0, 1, 5, 4), (0, -1, 0)), ((4, 5, 7, 6), (0, 0, 1)), ((0, 2, 3, 1), (0, 0, -1))]
+_FACE_INDEX = np.array([f for f, _ in _FACES])
+_FACE_NORMALS = np.array([n for _, n in _FACES], float)
 
 
 class Camera:
@@ -65,7 +69,6 @@ class Camera:
 
 
 def _leg_points(robot, side, foot_b) -> np.ndarray:
-    from ..viewer.live import leg_points
     return leg_points(robot, side, leg_ik(robot, side, foot_b).q)
 
 
@@ -88,6 +91,11 @@ class _Painter:
         self.terrain = terrain
         self.cps = np.asarray(cps, float).reshape(-1, 3)
         self.traj = np.asarray(traj, float).reshape(-1, 3)
+        if len(self.traj) > 2:                      # f drawn through points ~5 cm apart
+            step = max(1, int(0.05 / max(1e-6, float(np.linalg.norm(self.traj[1] - self.traj[0])))))
+            self.f_line = np.vstack([self.traj[::step], self.traj[-1:]])
+        else:
+            self.f_line = self.traj
         self.size = size
         a, b, c = (float(v) / 2 for v in robot.body_size)
         self.corners = np.array([[(a if i & 1 else -a), (b if i & 2 else -b), (c if i & 4 else -c)]
@@ -130,8 +138,8 @@ class _Painter:
             if np.all(z > 0.05):
                 d.polygon([tuple(v) for v in px], fill=rgb, outline=(150, 146, 136))
         # f and the CPs
-        if len(self.traj) >= 2:
-            px, z = cam.project(self.traj)
+        if len(self.f_line) >= 2:
+            px, z = cam.project(self.f_line)
             pts = [tuple(v) for v, zz in zip(px, z) if zz > 0.05]
             if len(pts) >= 2:
                 d.line(pts, fill=F_RGB, width=2)
@@ -152,14 +160,15 @@ class _Painter:
             corners = p0 + self.corners @ R.T
             px, z = cam.project(corners)
             base = HEAD_RGB if s == 1 else BODY_RGB
-            for idx, n in _FACES:
-                nw = R @ np.asarray(n, float)
-                centre = corners[list(idx)].mean(axis=0)
-                if np.dot(nw, centre - cam.eye) >= 0:           # back face
-                    continue
-                shade = 0.55 + 0.45 * max(0.0, float(nw @ LIGHT))
-                rgb = tuple(int(v) for v in np.clip(base * shade, 0, 255))
-                items.append((float(cam.cam(centre)[2]), "poly", [tuple(px[i]) for i in idx], rgb))
+            normals = _FACE_NORMALS @ R.T                        # (6, 3) in the world
+            centres = corners[_FACE_INDEX].mean(axis=1)          # (6, 3)
+            front = np.einsum("ij,ij->i", normals, centres - cam.eye) < 0
+            depth = (centres - cam.eye) @ cam.R[2]
+            shade = 0.55 + 0.45 * np.maximum(0.0, normals @ LIGHT)
+            pts = px.tolist()
+            for k in np.flatnonzero(front):
+                rgb = tuple(int(v) for v in np.clip(base * shade[k], 0, 255))
+                items.append((float(depth[k]), "poly", [tuple(pts[i]) for i in _FACE_INDEX[k]], rgb))
             if feet is None:
                 continue
             for col, side in enumerate(names.LEGS):
@@ -241,7 +250,7 @@ def render_mp4(series, robot, terrain, path: str, size: Tuple[int, int] = SIZE, 
     tmp = path + ".tmp.mp4"
     writer = imageio_ffmpeg.write_frames(tmp, (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
                                          macro_block_size=2, ffmpeg_log_level="error",
-                                         output_params=["-preset", "veryfast", "-crf", "26"])
+                                         output_params=["-preset", "ultrafast", "-crf", "28"])
     writer.send(None)
     n = 0
     try:

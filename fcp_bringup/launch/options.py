@@ -11,6 +11,7 @@ MODELS = ("per_segment", "single")
 MAX_DURATION = 1e7              # the bridge's range for `duration`
 DISCOVERY = ("server", "localhost", "subnet")
 VIEW_PORT = 8765                # --view's default port (Foxglove's)
+VIDEO_SPEEDUP = 2.0             # --video-speedup's default (walk.mp4 at 2x sim time; README "Watching a walk")
 
 
 class UsageError(Exception):
@@ -38,8 +39,9 @@ def _parser():
     p.add_argument("--no-record", action="store_true",
                    help="no walk.mcap: metrics from live subscriptions instead")
     p.add_argument("--no-video", action="store_true", help="no walk.gif and no walk.mp4")
-    p.add_argument("--video-speedup", type=float, default=1.0, metavar="X",
-                   help="walk.mp4 plays X times faster than sim time (1 = real time, default; 0.5 .. 100)")
+    p.add_argument("--video-speedup", type=float, default=VIDEO_SPEEDUP, metavar="X",
+                   help=f"walk.mp4 plays X times faster than sim time (1 = real time; default {VIDEO_SPEEDUP:g}: "
+                        "the video step stays a small part of an S = 10 walk's wall time; 0.5 .. 100)")
     p.add_argument("--view", nargs="?", const=str(VIEW_PORT), default=None, metavar="PORT",
                    help=f"serve the walk live over the Foxglove WebSocket protocol on ws://localhost:PORT "
                         f"(default {VIEW_PORT}; 0 = any free port, printed); open it in the Foxglove app with "

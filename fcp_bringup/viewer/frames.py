@@ -18,6 +18,7 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 
 from fcp_common import names
+from fcp_common.kinematics import leg_fk
 from fcp_common.robot import Robot, side_sign
 from fcp_common.transforms import matrix_to_quat, rot_x, rot_y, rot_z
 
@@ -98,3 +99,14 @@ def compose(transforms: Sequence[Transform], frame: str) -> np.ndarray:
         f = p
     raise KeyError(f"frame {frame!r}: chain longer than 64 (a cycle?)")
 
+
+def leg_points(robot, side: str, q) -> np.ndarray:
+    """(4, 3) hip, end of the coxa, knee and foot of a leg in its body's frame (the kinematics docstring)."""
+    g = robot.leg
+    sg = side_sign(side)
+    q1, q2, _ = q
+    d = np.array([-sg * np.sin(q1), sg * np.cos(q1), 0.0])
+    hip = np.asarray(robot.hip(side), float)
+    coxa = hip + g.coxa * d
+    knee = coxa + g.femur * (np.cos(q2) * d + np.sin(q2) * np.array([0.0, 0.0, 1.0]))
+    return np.array([hip, coxa, knee, leg_fk(robot, side, q)])

@@ -35,10 +35,9 @@ import numpy as np
 
 from fcp_common import names
 from fcp_common.kinematics import leg_fk
-from fcp_common.robot import side_sign
 from fcp_common.transforms import matrix_to_quat, quat_to_matrix
 
-from .frames import body_transforms, joint_transforms, static_transforms
+from .frames import body_transforms, joint_transforms, leg_points, static_transforms
 
 DEFAULT_PORT = 8765
 DEFAULT_RATE = 20.0              # [1/s wall] scene updates at most this often
@@ -86,18 +85,6 @@ def _segment_pose(a: np.ndarray, b: np.ndarray):
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return (a + b) / 2.0, matrix_to_quat(np.column_stack([x, y, z])), length
-
-
-def leg_points(robot, side: str, q) -> np.ndarray:
-    """(4, 3) hip, end of the coxa, knee and foot of a leg in its body's frame (the kinematics docstring)."""
-    g = robot.leg
-    sg = side_sign(side)
-    q1, q2, _ = q
-    d = np.array([-sg * np.sin(q1), sg * np.cos(q1), 0.0])
-    hip = np.asarray(robot.hip(side), float)
-    coxa = hip + g.coxa * d
-    knee = coxa + g.femur * (np.cos(q2) * d + np.sin(q2) * np.array([0.0, 0.0, 1.0]))
-    return np.array([hip, coxa, knee, leg_fk(robot, side, q)])
 
 
 class LiveView:
