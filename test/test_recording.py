@@ -301,8 +301,13 @@ def test_replay_delivers_every_message_in_order(walk, tmp_path):
         procs.cleanup()
         release_domain(lock)
     recorded = collections.defaultdict(list)
-    for m in BagReader(str(walk["bag"])).messages():
-        recorded[m.topic].append((m.log_time, hashlib.sha1(m.data).hexdigest()))
+    reader = BagReader(str(walk["bag"]))
+    no_wheel = {t for t, i in reader.topics.items() if i.type == "tf2_msgs/msg/TFMessage"}
+    assert no_wheel == {names.TF, names.TF_STATIC}
+    assert "not republished into ROS" in play_err and names.TF in play_err     # and it says so
+    for m in reader.messages():
+        if m.topic not in no_wheel:                     # /tf, /tf_static: no tf2_msgs package for rclpy here
+            recorded[m.topic].append((m.log_time, hashlib.sha1(m.data).hexdigest()))
     got = collections.defaultdict(list)
     for line in probe_out.read_text().splitlines():
         g = json.loads(line)

@@ -118,6 +118,7 @@ def _msg_dependencies(text: str, package: str) -> List[str]:
 
 
 _DEF_CACHE: Dict[str, str] = {}
+_WITHOUT_WHEEL = ("tf2_msgs/msg/TFMessage",)   # types the recorder writes with rosbags (fcp_bringup.recording.tf_msgs)
 
 
 def message_definition(type_name: str) -> str:
@@ -128,6 +129,14 @@ def message_definition(type_name: str) -> str:
     """
     if type_name in _DEF_CACHE:
         return _DEF_CACHE[type_name]
+    try:
+        interface_file(type_name, ".msg")
+    except BagError:
+        if type_name in _WITHOUT_WHEEL:          # e.g. tf2_msgs: rosbags' text, in the same format
+            from .tf_msgs import tf_definition
+            _DEF_CACHE[type_name] = tf_definition()
+            return _DEF_CACHE[type_name]
+        raise
     seen = set()
 
     def rec(name: str, depth: int) -> str:
@@ -152,6 +161,9 @@ def type_description_hash(type_name: str) -> str:
     try:
         path = interface_file(type_name, ".json")
     except BagError:
+        if type_name in _WITHOUT_WHEEL:
+            from .tf_msgs import tf_type_hash
+            return tf_type_hash()
         return ""
     with open(path, encoding="utf-8") as f:
         desc = json.load(f)

@@ -49,7 +49,7 @@ from ..rosutil import SpinThread, deserialize, make_executor, split_ros_args, wa
 from ..viewer.frames import body_transforms, joint_transforms, static_transforms
 from .bag import DEFAULT_MCAP_FILE, FCP_META_RECORD, BagError, BagWriter, dds_padded, offered_qos_dict, reindex
 from .markers import plan_markers_from_bytes
-from .tf_msgs import TF_TYPE, serialize_tf, tf_definition, tf_type_hash
+from .tf_msgs import serialize_tf
 from .topic_follower import TopicFollower, topic_regex
 
 TF_RATE = 25.0                # [1/s of sim time] /tf samples at most this often (a viewer's frame rate)
@@ -205,10 +205,7 @@ class Recorder:
     def _add_derived_topic(self, topic: str, S: int = names.MAX_SEGMENTS):
         """Announce a topic the recorder writes itself, with its catalogue type and QoS; returns the entry."""
         entry = catalogue.topic(topic, S)
-        if entry.type_name == TF_TYPE:            # no wheel: definition and hash from rosbags
-            self.writer.add_topic(topic, TF_TYPE, [offered_qos_dict(entry.qos)], tf_type_hash(), tf_definition())
-        else:
-            self.writer.add_topic(topic, entry.type_name, [offered_qos_dict(entry.qos)])
+        self.writer.add_topic(topic, entry.type_name, [offered_qos_dict(entry.qos)])   # tf2_msgs: bag.py via rosbags
         return entry
 
     def _write_markers(self, log_time: int) -> None:
