@@ -211,6 +211,44 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
+def painted_frames(series, robot, terrain, idx, size: Tuple[int, int], title: str = "",
+                   u_end: Optional[float] = None, note: str = "", smooth_frames: int = FPS):
+    """Pillow images (RGB, `size`) of the ground-truth samples `idx` of a WalkSeries: the camera follows the
+    robot's centre smoothed over `smooth_frames` frames; sim time, the head's u and `note` on each."""
+    from PIL import Image, ImageDraw
+    w, h = size
+    S = series.body_pos.shape[1]
+    robot = robot.with_segments(S) if robot.segments != S else robot
+    centre = series.body_pos[idx].mean(axis=1)
+    k = min(len(centre), max(1, int(smooth_frames)))
+    kernel = np.ones(k) / k
+    pad = (k // 2, k - 1 - k // 2)
+    smooth = np.column_stack([np.convolve(np.pad(centre[:, j], pad, mode="edge"), kernel, mode="valid")
+                              for j in range(3)])
+    distance = 0.8 * max(1.5, S * robot.segment_pitch) + 1.5
+    head_u = None
+    if len(series.traj) >= 2 and len(idx):
+        from .geometry import horizontal_length, trajectory
+        f = trajectory(series, u_end or horizontal_length(series.traj))
+        head_u = f.nearest_points(series.body_pos[idx, 0, :])[0]
+    painter = _Painter(robot, terrain, series.cp_pos, series.traj, size)
+    font = _font(max(11, h // 30))
+    for n, i in enumerate(idx):
+        feet = None
+        if len(series.feet_t):
+            j = int(np.clip(np.searchsorted(series.feet_t, series.body_t[i]), 0, len(series.feet_t) - 1))
+            feet = series.feet_pos[j] if series.feet_pos.shape[1] == 2 * S else None
+        # at this pitch and field of view the horizon is above the image: the background is ground
+        im = Image.new("RGB", (w, h), GROUND)
+        cam = Camera(smooth[n], distance, YAW_DEG, PITCH_DEG, size)
+        painter.draw(im, cam, series.body_pos[i], series.body_quat[i], feet, smooth[n])
+        text = f"{title}   t = {series.body_t[i]:7.2f} s".strip()
+        if head_u is not None:
+            text += f"   u = {float(head_u[n]):6.3f} m (head)"
+        ImageDraw.Draw(im).text((max(4, w // 80), max(3, h // 70)), text + note, fill=(20, 20, 20), font=font)
+        yield im
+
+
 def render_mp4(series, robot, terrain, path: str, size: Tuple[int, int] = SIZE, fps: int = FPS,
                speedup: float = 1.0, title: str = "", u_end: Optional[float] = None,
                progress: Optional[Callable[[float, str], None]] = None) -> Optional[dict]:
@@ -220,32 +258,14 @@ def render_mp4(series, robot, terrain, path: str, size: Tuple[int, int] = SIZE, 
     import time
 
     import imageio_ffmpeg
-    from PIL import Image, ImageDraw
     w, h = size
     if w % 2 or h % 2:
         raise ValueError(f"size {size}: width and height must be even (H.264, yuv420p)")
     if len(series.body_t) == 0 or series.body_pos.ndim != 3 or series.body_pos.shape[1] == 0:
         return None
     t0 = time.monotonic()
-    S = series.body_pos.shape[1]
-    robot = robot.with_segments(S) if robot.segments != S else robot
     idx = frame_samples(series.body_t, speedup, fps)
-    centre = series.body_pos[idx].mean(axis=1)
-    k = min(len(centre), max(1, int(fps)))                     # ~1 s of video: a steady camera
-    kernel = np.ones(k) / k
-    pad = (k // 2, k - 1 - k // 2)
-    smooth = np.column_stack([np.convolve(np.pad(centre[:, j], pad, mode="edge"), kernel, mode="valid")
-                              for j in range(3)])
-    distance = 0.8 * max(1.5, S * robot.segment_pitch) + 1.5
-    f = None
-    if len(series.traj) >= 2 and len(idx):
-        from .geometry import horizontal_length, trajectory
-        f = trajectory(series, u_end or horizontal_length(series.traj))
-    head_u = None
-    if f is not None:
-        head_u = f.nearest_points(series.body_pos[idx, 0, :])[0]
-    painter = _Painter(robot, terrain, series.cp_pos, series.traj, size)
-    font = _font(max(12, h // 30))
+    note = f"   x{speedup:g}" if speedup != 1.0 else ""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     tmp = path + ".tmp.mp4"
     writer = imageio_ffmpeg.write_frames(tmp, (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
@@ -254,21 +274,7 @@ def render_mp4(series, robot, terrain, path: str, size: Tuple[int, int] = SIZE, 
     writer.send(None)
     n = 0
     try:
-        for n, i in enumerate(idx, start=1):
-            feet = None
-            if len(series.feet_t):
-                j = int(np.clip(np.searchsorted(series.feet_t, series.body_t[i]), 0, len(series.feet_t) - 1))
-                feet = series.feet_pos[j] if series.feet_pos.shape[1] == 2 * S else None
-            # at this pitch and field of view the horizon is above the image: the background is ground
-            im = Image.new("RGB", (w, h), GROUND)
-            cam = Camera(smooth[n - 1], distance, YAW_DEG, PITCH_DEG, size)
-            painter.draw(im, cam, series.body_pos[i], series.body_quat[i], feet, smooth[n - 1])
-            text = f"{title}   t = {series.body_t[i]:7.2f} s".strip()
-            if head_u is not None:
-                text += f"   u = {float(head_u[n - 1]):6.3f} m (head)"
-            if speedup != 1.0:
-                text += f"   x{speedup:g}"
-            ImageDraw.Draw(im).text((12, 8), text, fill=(20, 20, 20), font=font)
+        for n, im in enumerate(painted_frames(series, robot, terrain, idx, size, title, u_end, note), start=1):
             writer.send(np.asarray(im, dtype=np.uint8))
             if progress is not None:
                 progress(n / len(idx), f"walk.mp4 frame {n}/{len(idx)}")
@@ -277,4 +283,3 @@ def render_mp4(series, robot, terrain, path: str, size: Tuple[int, int] = SIZE, 
     os.replace(tmp, path)
     return {"frames": n, "size": [w, h], "fps": fps, "speedup": speedup,
             "seconds": round(time.monotonic() - t0, 3)}
-
