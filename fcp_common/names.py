@@ -30,10 +30,15 @@ PLAN_MARKERS = "plan/markers"                    # MarkerArray, for viewers
 GROUND_TRUTH_BODIES = "ground_truth/bodies"      # PoseArray, poses[s-1] = body s in world
 GROUND_TRUTH_FEET = "ground_truth/feet"          # PoseArray, poses[2(s-1)] = right foot of s, [2(s-1)+1] left
 GROUND_TRUTH_CONTACTS = "ground_truth/contacts"  # PoseArray, poses[i-1].position = where C_i was taken (nan if not)
-BRIDGE_STATUS = "bridge/status"                  # std_msgs/String, JSON: tick, sim time, state, error
+DIAGNOSTICS = "diagnostics"                      # diagnostic_msgs/DiagnosticArray (latched): the bridge's status
+BRIDGE_STATUS = DIAGNOSTICS                      # its DiagnosticStatus BRIDGE_DIAGNOSTIC: state, tick, sim time...
+BRIDGE_DIAGNOSTIC = "fcp_sim_bridge"             # DiagnosticStatus.name of the bridge's status
 BRIDGE_START = "bridge/start"                    # std_msgs/Empty (latched): opens the bridge's start gate
 REJECTED_MESSAGES = "rejected_messages"          # diagnostic_msgs/DiagnosticStatus (latched), one per node:
 #                                                  name = the node, values = {topic: messages it rejected}
+TF = "tf"                                        # tf2_msgs/TFMessage (recorder): world -> segN_body, body -> legs
+TF_STATIC = "tf_static"                          # tf2_msgs/TFMessage (recorder, latched): feet, IMU
+JOINT_STATES = "joint_states"                    # sensor_msgs/JointState (recorder): every joint of the robot
 
 
 def seg_ns(s: int) -> str:
@@ -167,10 +172,21 @@ CONTROL_DT = 5.0 / 240.0          # [s] the default control tick: 5 physics step
 
 # --- recording (fcp_bringup) ---------------------------------------------------------------------------------
 def metrics_errors(s: int) -> str:
-    """std_msgs/Float64MultiArray the recorder derives from ground truth for viewers (Foxglove plots):
-    one message per /ground_truth/bodies sample, same log time, data laid out as METRICS_ERRORS_FIELDS."""
+    """sensor_msgs/JointState the recorder derives from ground truth for viewers (Foxglove plots against sim
+    time): one message per /ground_truth/bodies sample, same log time and header stamp (sim time), name =
+    METRICS_ERRORS_FIELDS, position = their values, velocity and effort zeros (rosbags 0.11 misreads a JointState
+    with an empty float64 sequence after a filled one). The live view serves the same layout as JSON."""
     return f"metrics/seg{s}/errors"
 
 
+METRICS_TAIL_ERRORS = "metrics/tail/errors"      # the same as metrics_errors(S): a layout that fits any S
+
 # u [m] of the nearest point of f, position error [m], orientation error [deg], tilt [deg], 1.0 when on f else 0.0
 METRICS_ERRORS_FIELDS = ("u", "position_error_m", "orientation_error_deg", "tilt_deg", "on_f")
+
+
+# --- the live view (fcp_bringup.viewer.live: Foxglove WebSocket channels, not ROS topics) --------------------
+VIEW_SCENE = "/view/scene"                        # foxglove.SceneUpdate: bodies, legs, feet, foot targets
+VIEW_PLAN = "/view/plan"                          # foxglove.SceneUpdate: the CPs coloured by state, f
+VIEW_TF = "/view/tf"                              # foxglove.FrameTransforms: the frames of /tf
+# and, as JSON in the layout of the recording: metrics_errors(s) and METRICS_TAIL_ERRORS

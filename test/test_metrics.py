@@ -8,7 +8,7 @@ from fixtures import synthetic
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Int32MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt
 from fcp_bringup.analysis.geometry import pose_errors, rotations
@@ -17,6 +17,7 @@ from fcp_bringup.analysis.outputs import write_outputs
 from fcp_bringup.analysis.series import SeriesBuilder
 from fcp_bringup.recording.markers import plan_markers
 from fcp_common import names
+from fcp_common.ros import walk_msgs
 from fcp_common.trajectory import Trajectory
 
 CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
@@ -129,8 +130,9 @@ def synthetic_messages(ticks):
                       synthetic.leg_cp(s, "L", k) if ml == 4 else -1]
             out.append((names.gait(s), g))
         if k % synthetic.STATUS_EVERY == 0:
-            out.append((names.BRIDGE_STATUS, String(data=json.dumps(
-                {"tick": k, "sim_time": k * synthetic.DT, "falls": 1 if k >= synthetic.FALL_TICK else 0}))))
+            out.append((names.BRIDGE_STATUS, walk_msgs.bridge_status_msg(
+                {"tick": k, "sim_time": k * synthetic.DT, "falls": 1 if k >= synthetic.FALL_TICK else 0},
+                int(round(k * synthetic.DT * 1e9)))))
     return out
 
 
@@ -216,7 +218,8 @@ def test_control_dt_from_meta_status_or_stamps():
     s.status_ticks = []
     assert resolve_control_dt(s, None) == pytest.approx(synthetic.DT)        # ground-truth stamp spacing
     b = SeriesBuilder()
-    b.add(names.BRIDGE_STATUS, String(data=json.dumps({"tick": 3, "sim_time": 0.0625, "control_dt": 5 / 240})))
+    b.add(names.BRIDGE_STATUS, walk_msgs.bridge_status_msg({"tick": 3, "sim_time": 0.0625, "control_dt": 5 / 240},
+                                                           62_500_000))
     assert resolve_control_dt(b.build(), None) == 5 / 240                      # the bridge says it
 
 
@@ -315,13 +318,19 @@ def test_foxglove_layout_shows_the_scene_and_the_error_plots():
     assert set(shown) == set(panels)
     scene = panels[next(p for p in shown if p.startswith("3D!"))]
     assert scene["followTf"] == names.WORLD_FRAME
-    topics = {names.relative(t): v for t, v in scene["topics"].items()}      # the layout has the recorded names
-    assert topics[names.PLAN_MARKERS]["visible"] and topics[names.GROUND_TRUTH_BODIES]["visible"]
-    plotted = [path["value"] for p in shown if p.startswith("Plot!") for path in panels[p]["paths"]]
+    for t in (names.PLAN_MARKERS, names.VIEW_SCENE, names.VIEW_PLAN):
+        assert scene["topics"][names.canonical(t) if not t.startswith("/") else t]["visible"], t
+    assert scene["layers"]["urdf"]["topic"] == names.canonical(names.ROBOT_DESCRIPTION)
+    series = [path for p in shown if p.startswith("Plot!") for path in panels[p]["paths"]]
+    plotted = [path["value"] for path in series]
     fields = {names.METRICS_ERRORS_FIELDS.index(f) for f in ("position_error_m", "orientation_error_deg",
                                                                "tilt_deg")}
     assert {int(v.split("[")[1].rstrip("]")) for v in plotted} == fields
-    assert {v.split(".")[0] for v in plotted} == {names.canonical(names.metrics_errors(s)) for s in (1, 5, 10)}
+    assert all(v.split(".")[1].startswith("position[") for v in plotted)
+    # any S: the head, segment 2 (S >= 3) and the tail's own topic; against sim time (header stamps)
+    heads = (names.metrics_errors(1), names.metrics_errors(2), names.METRICS_TAIL_ERRORS)
+    assert {v.split(".")[0] for v in plotted} == {names.canonical(t) for t in heads}
+    assert {path["timestampMethod"] for path in series} == {"headerStamp"}
 
 
 def test_bringup_modules_import_each_other_without_a_circle():

@@ -1,7 +1,8 @@
 """`fcp-walk`: run one walk end to end (docs/DESIGN.md section 5).
 
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
-             [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single] [--no-restart]
+             [--duration SECONDS] [--no-record] [--no-video] [--video-speedup X] [--view [PORT]]
+             [--model per_segment|single] [--no-restart]
 
 What it does, in order:
 
@@ -12,7 +13,8 @@ What it does, in order:
    test/conftest.py (an exclusive flock on $TMPDIR/fcp_walker_ros_domains/ID.lock, held for the run). Children
    get that id and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS removed).
 3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
-   monitor node (/bridge/status, /ground_truth/bodies, /plan/initial_u).
+   monitor node (the bridge's status on /diagnostics, /ground_truth/bodies, /plan/initial_u). With --view, the
+   live view (fcp_bringup.viewer.live) on the recorder's messages.
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
    subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
@@ -41,8 +43,8 @@ What it does, in order:
      - SIGINT / SIGTERM to fcp-walk                                   -> reason "interrupted by SIGINT" ...
 8. Stops every child (SIGINT to its process group, SIGTERM after STOP_GRACE s, SIGKILL after KILL_GRACE s more)
    and reaps it, closes the recording, writes DIR/metrics.json, errors.png, path.png (fcp_bringup.analysis, from
-   the recording: the same code as fcp-metrics) and DIR/walk.gif (fcp_bringup.analysis.video, unless --no-video), prints
-   a summary.
+   the recording: the same code as fcp-metrics), DIR/walk.gif (fcp_bringup.analysis.video) and DIR/walk.mp4
+   (fcp_bringup.analysis.mp4; both unless --no-video), prints a summary.
 
 Exit codes: 0 completed, or ended by --duration without a failure; 1 the walk failed (reason in metrics.json and
 on stderr); 2 bad option, scenario or plan; 130 / 143 stopped by SIGINT / SIGTERM.
@@ -62,15 +64,19 @@ from typing import List, Optional
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
+from ..analysis.mp4 import render_mp4
 from ..analysis.video import render_gif
+from ..recording.bag import message_definition
 from . import discovery, domains, graph, params_file
 from .children import stop_children
 from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
 from .options import UsageError, parse_args
+from .progress import ProgressBar
 from .run import CONTROL_DT, HANG_TIMEOUT, Stop, Walk
 from .sinks import CollectorSink, RecorderSink
 from .summary import summary
@@ -157,7 +163,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 def _clear_earlier_outputs(out: str) -> None:
     """Remove the outputs of an earlier run in `out` (only reached with --overwrite, after every refusal)."""
     logs = os.path.join(out, "logs")
-    stale = ["walk.gif", "metrics.json", "errors.png", "path.png"]
+    stale = ["walk.gif", "walk.mp4", "metrics.json", "errors.png", "path.png"]
     if os.path.isdir(logs):
         stale += [os.path.join("logs", f) for f in os.listdir(logs) if f.endswith(".log")]
     for name in stale:
@@ -178,7 +184,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
           f"{'realtime' if args.realtime else 'lockstep'}, ROS_DOMAIN_ID {domain}, output {args.out}",
           file=sys.stderr, flush=True)
     rclpy.init(args=["fcp-walk"], signal_handler_options=SignalHandlerOptions.NO)
-    sink = monitor = None
+    sink = monitor = view = None
     stop = None
     monitor = Monitor(namespace=args.namespace)
     if args.discovery != "server":                     # a run's own discovery server keeps runs apart anyway
@@ -194,8 +200,21 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
     _clear_earlier_outputs(args.out)
     try:
         os.makedirs(os.path.join(args.out, "logs"), exist_ok=True)
+        if args.view is not None:
+            from ..viewer.live import LiveView
+            try:
+                view = LiveView(port=args.view, segments=plan.segments)
+            except Exception as exc:  # noqa: BLE001 - e.g. the port is taken
+                print(f"fcp-walk: --view {args.view}: cannot serve: {exc}", file=sys.stderr, flush=True)
+                monitor.close()
+                rclpy.shutdown()
+                return EXIT_FAILED
+            view.forward(names.canonical(names.ROBOT_DESCRIPTION), "std_msgs/msg/String",
+                         message_definition("std_msgs/msg/String"), latched=True)
+            print(f"fcp-walk: live view on ws://localhost:{view.port} (Foxglove: open connection, "
+                  "then import config/foxglove_layout.json)", file=sys.stderr, flush=True)
         sink = (CollectorSink(args.out, args.namespace) if args.no_record
-                else RecorderSink(args.out, args.namespace)).start()
+                else RecorderSink(args.out, args.namespace, tap=view.feed if view is not None else None)).start()
         for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
             signal.signal(sg, walk.on_signal)
         stop = walk.run(sink, monitor)
@@ -262,10 +281,12 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             pass
         if monitor is not None:
             monitor.close()
+        if view is not None:
+            view.close()
         if rclpy.ok():
             rclpy.shutdown()
     if len(walk.signals) > 1:
-        walk.note("a second signal: walk.gif skipped")
+        walk.note("a second signal: walk.gif and walk.mp4 skipped")
     elif not args.no_video and series is not None:
         try:
             t_video = time.monotonic()
@@ -273,11 +294,24 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
                               title=f"{plan.scenario.name} S={plan.segments}")
             if info:
                 files.append("walk.gif")
-                timings["video_s"] = round(time.monotonic() - t_video, 3)
+                timings["gif_s"] = round(time.monotonic() - t_video, 3)
             else:
                 walk.note("no ground truth recorded: walk.gif not written")
         except Exception as exc:  # noqa: BLE001
             walk.note(f"could not render walk.gif: {exc!r}")
+        try:
+            t_mp4 = time.monotonic()
+            bar = ProgressBar()
+            info = render_mp4(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.mp4"),
+                              speedup=args.video_speedup, title=f"{plan.scenario.name} S={plan.segments}",
+                              u_end=float(plan.scenario.u_end), progress=bar.update)
+            if info:
+                bar.finish(1.0, f"walk.mp4: {info['frames']} frames, {info['size'][0]}x{info['size'][1]}, "
+                                f"{info['fps']} fps, x{info['speedup']:g}")
+                files.append("walk.mp4")
+                timings["mp4_s"] = round(time.monotonic() - t_mp4, 3)
+        except Exception as exc:  # noqa: BLE001
+            walk.note(f"could not render walk.mp4: {exc!r}")
     out_dir = getattr(sink, "outputs_dir", args.out) if sink is not None else args.out
     if out_dir != args.out:
         walk.note(f"{args.out} could not take the outputs (disk full?): metrics.json and the plots are in {out_dir}; "

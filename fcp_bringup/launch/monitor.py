@@ -1,7 +1,6 @@
 """The launcher's own node: the bridge's status, the latest ground-truth bodies, the planner's /plan/initial_u,
 the segments' latest checkpoints, the idle publishers that announce the walk's topics to the recorder, and the
 bridge's start gate."""
-import json
 import time
 from typing import Dict, List, Optional
 
@@ -44,10 +43,7 @@ class Monitor:
         self.node.create_subscription(_INITIAL_U.type, _INITIAL_U.name, self._on_initial_u, _INITIAL_U.qos)
 
     def _on_status(self, msg) -> None:
-        try:
-            d = json.loads(msg.data)
-        except ValueError:
-            return
+        d = walk_msgs.bridge_status(msg)
         if not isinstance(d, dict):
             return
         self.status = d

@@ -17,8 +17,8 @@ class RecorderSink:
     """The Recorder into out_dir; the metrics from the closed recording (the same bytes fcp-metrics reads)."""
     kind = "recorder"
 
-    def __init__(self, out_dir: str, namespace: str = "/"):
-        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace)
+    def __init__(self, out_dir: str, namespace: str = "/", tap=None):
+        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace, tap=tap)
         self.outputs_dir = out_dir
 
     @property

@@ -150,6 +150,7 @@ def _msg_dependencies(text: str, package: str) -> List[str]:
 
 
 _DEF_CACHE: Dict[str, str] = {}
+_WITHOUT_WHEEL = ("tf2_msgs/msg/TFMessage",)   # types the recorder writes with rosbags (fcp_bringup.recording.tf_msgs)
 
 
 def message_definition(type_name: str) -> str:
@@ -160,6 +161,14 @@ def message_definition(type_name: str) -> str:
     """
     if type_name in _DEF_CACHE:
         return _DEF_CACHE[type_name]
+    try:
+        interface_file(type_name, ".msg")
+    except BagError:
+        if type_name in _WITHOUT_WHEEL:          # e.g. tf2_msgs: rosbags' text, in the same format
+            from .tf_msgs import tf_definition
+            _DEF_CACHE[type_name] = tf_definition()
+            return _DEF_CACHE[type_name]
+        raise
     seen = set()
 
     def rec(name: str, depth: int) -> str:
@@ -184,6 +193,9 @@ def type_description_hash(type_name: str) -> str:
     try:
         path = interface_file(type_name, ".json")
     except BagError:
+        if type_name in _WITHOUT_WHEEL:
+            from .tf_msgs import tf_type_hash
+            return tf_type_hash()
         return ""
     with open(path, encoding="utf-8") as f:
         desc = json.load(f)
@@ -565,6 +577,12 @@ class BagReader:
         for cid, ch in sorted(self._channels.items()):
             self._add_topic(ch, counts.get(cid, 0))
         return None
+
+    def definition(self, topic: str) -> str:
+        """The recorded ros2msg schema text of `topic`'s type."""
+        ch = self._channels[self.topics[topic].channel_id]
+        schema = self._schemas.get(ch.schema_id)
+        return schema.data.decode("utf-8") if schema is not None else ""
 
     def _add_topic(self, ch: Channel, count: int) -> None:
         schema = self._schemas.get(ch.schema_id)

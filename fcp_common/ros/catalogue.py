@@ -7,7 +7,7 @@ read it; test_catalogue.py checks that the bridge and the segment nodes offer ex
 from dataclasses import dataclass
 from typing import Dict, List
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
@@ -18,17 +18,21 @@ from visualization_msgs.msg import MarkerArray
 from .. import names
 from .qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
+TF_TYPE = "tf2_msgs/msg/TFMessage"    # no wheel: the recorder serialises it with rosbags
+
 
 @dataclass(frozen=True)
 class Topic:
     name: str
-    type: type            # the message class
+    type: object          # the message class, or 'pkg/msg/Type' for a type without a wheel (tf2_msgs)
     qos: object           # an rclpy QoSProfile
     publisher: str        # who publishes it: planner, bridge, segment, launcher
 
     @property
     def type_name(self) -> str:
         """'pkg/msg/Type' of the message class."""
+        if isinstance(self.type, str):
+            return self.type
         mod = self.type.__module__.split(".")[0]
         return f"{mod}/msg/{self.type.__name__}"
 
@@ -52,7 +56,7 @@ def plan_topics() -> List[Topic]:
 def bridge_topics(S: int) -> List[Topic]:
     B = "bridge"
     t = [Topic(names.CLOCK, Clock, SENSOR_QOS, B), Topic(names.ROBOT_DESCRIPTION, String, LATCHED_QOS, B),
-         Topic(names.BRIDGE_STATUS, String, LATCHED_QOS, B),
+         Topic(names.BRIDGE_STATUS, DiagnosticArray, LATCHED_QOS, B),
          Topic(names.GROUND_TRUTH_BODIES, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_FEET, PoseArray, SENSOR_QOS, B),
          Topic(names.GROUND_TRUTH_CONTACTS, PoseArray, LATCHED_QOS, B),
@@ -103,8 +107,11 @@ def single_publisher_topics(S: int) -> Dict[str, str]:
 def recorder_topics(S: int) -> List[Topic]:
     """What the recorder derives for viewers and writes into the bag itself (never published)."""
     R = "recorder"
-    return ([Topic(names.PLAN_MARKERS, MarkerArray, LATCHED_QOS, R)]
-            + [Topic(names.metrics_errors(s), Float64MultiArray, SENSOR_QOS, R) for s in range(1, S + 1)])
+    return ([Topic(names.PLAN_MARKERS, MarkerArray, LATCHED_QOS, R),
+             Topic(names.TF, TF_TYPE, SENSOR_QOS, R), Topic(names.TF_STATIC, TF_TYPE, LATCHED_QOS, R),
+             Topic(names.JOINT_STATES, JointState, SENSOR_QOS, R)]
+            + [Topic(names.metrics_errors(s), JointState, SENSOR_QOS, R) for s in range(1, S + 1)]
+            + [Topic(names.METRICS_TAIL_ERRORS, JointState, SENSOR_QOS, R)])
 
 
 def walk_topics(S: int) -> Dict[str, Topic]:
