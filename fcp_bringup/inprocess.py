@@ -1,138 +1,339 @@
-"""The walk in one process: the pybullet World and S SegmentControllers, exchanging exactly what the nodes
-exchange in lockstep (own sensors of tick k, neighbours' frames and gait of tick k-1), without ROS.
+"""The walk in one process, the distributed run's exact twin: `fcp-walk --inprocess` (and
+`python -m fcp_bringup.inprocess`).
 
-sensors -> control -> step, in one loop: the reference the distributed run must reproduce, and a fast way to
-study the physics (`python -m fcp_bringup.inprocess --scenario straight --segments 3`).
+One loop drives the very code the nodes run, without DDS: the planner's messages (fcp_planner.node.plan_messages),
+the bridge's world and sensor messages (fcp_sim_bridge.node.world_from_plan, sensor_messages, taken_msg), each
+segment's controller and its step from messages to messages (fcp_segment.node.controller_from_plan,
+answer_tick), with the parameters fcp-walk gives each node and the same encode/decode of every message. Lockstep
+as the bridge and the segments do it (docs/DESIGN.md section 4): the sensors of tick k, every segment's answer
+with its neighbours' frames and gait of tick k - 1, the commands applied in segment order, the gait of ticks < k
+anchoring the springs, then the physics. So the ground truth equals the distributed run's tick for tick, bit for
+bit (test/test_inprocess.py).
+
+Outputs go through the same code as the launcher's: every message into the Recorder (walk.mcap), metrics.json,
+errors.png and path.png from the closed recording (fcp_bringup.analysis.outputs), walk.gif; with --no-record the
+metric topics go straight into a SeriesBuilder, as the live collector would.
 """
-import argparse
-import json
+import math
+import os
+import resource
+import signal
 import sys
 import time
+from typing import Dict, List, Optional
 
-import numpy as np
+from rclpy.serialization import serialize_message
 
 from fcp_common import names
-from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
-from fcp_common.scenario import load_scenario
-from fcp_planner.plan import make_plan
-from fcp_segment.controller import NeighbourMsg, SegmentController, SegmentInputs
-from fcp_sim_bridge.anchors import GaitAnchors
-from fcp_sim_bridge.world import World
+from fcp_common.ros import catalogue, walk_msgs
+from fcp_planner.node import plan_messages
+from fcp_segment import node as segment_node
+from fcp_sim_bridge import node as bridge_node
+
+from .analysis.outputs import write_outputs
+from .analysis.series import SeriesBuilder, WalkSeries
+from .analysis.topics import is_metric_topic
+from .recording.bag import dds_padded
+from .recording.recorder import Recorder
+
+CONTROL_DT = names.CONTROL_DT
 
 
-class InProcessWalk:
-    def __init__(self, robot, plan, model="per_segment", intersegment="active", virtual_spring=True,
-                 perception_noise=0.0, perception_seed=0, **world_kw):
-        self.robot, self.plan = robot, plan
-        S = robot.segments
-        self.S = S
-        self.world = World(robot, S, model=model, terrain=plan.scenario.terrain, intersegment=intersegment,
-                           virtual_spring=virtual_spring, **world_kw)
-        self.world.set_initial_configuration(plan.initial_body_poses(), plan.initial_joint_positions())
-        dt = self.world.control_dt
-        self.ctrl = {s: SegmentController(robot, s, plan.trajectory, plan.cp_frames, plan.u0[s - 1],
-                                          plan.scenario.du, plan.initial_cp[s - 1], intersegment=intersegment,
-                                          u0_all=plan.u0, control_dt=dt) for s in range(1, S + 1)}
-        self.anchors = GaitAnchors(self.world, len(plan.cps))
-        pp = robot.perception
-        self.perception = PerceptionSensor(plan.cps, held_at_start(plan.initial_cp[0]), pp.cps_per_leg, pp.range,
-                                           perception_noise, perception_seed)
-        self.anchors.listeners.append(lambda s, gait: self.perception.head_gait(gait) if s == 1 else None)
-        self.msgs = {}
-        self.names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
-        self.log = []        # per tick: body positions (S, 3)
-        self.events = []
+class _RecordSink:
+    """Every message into a Recorder (walk.mcap), as the launcher's recorder would have received it."""
+    kind = "recorder"
 
-    def _perceive(self, s: int) -> dict:
-        """As the bridge: segment s (1 or 2) sees the CPs ahead of the head's legs, in its body frame."""
-        idx, pos = self.perception.observe(self.world.body_pose(s))
-        return dict(zip(idx.tolist(), pos))
+    def __init__(self, out_dir: str, S: int):
+        self.rec = Recorder(out_dir, overwrite=True)
+        self.topics = catalogue.walk_topics(S)
+        self.seq: Dict[str, int] = {}
 
-    def tick(self):
+    def publish(self, topic: str, msg) -> None:
+        n = self.seq.get(topic, 0) + 1
+        self.seq[topic] = n
+        entry = self.topics[topic]
+        now = time.time_ns()
+        self.rec.write_message(topic, entry.type_name, entry.qos, dds_padded(serialize_message(msg)), now, now, n)
+
+    def finish(self, meta: dict, out_dir: str):
+        stored = self.rec.close(meta)
+        series = WalkSeries.from_bag(out_dir)
+        return write_outputs(series, stored, out_dir), series
+
+    def close(self) -> None:
+        self.rec.close()
+
+
+class _SeriesSink:
+    """--no-record: the metric topics into a SeriesBuilder (what the live collector does)."""
+    kind = "collector"
+
+    def __init__(self):
+        self.builder = SeriesBuilder()
+
+    def publish(self, topic: str, msg) -> None:
+        if is_metric_topic(topic):
+            self.builder.add(topic, msg)
+
+    def finish(self, meta: dict, out_dir: str):
+        series = self.builder.build()
+        return write_outputs(series, meta, out_dir), series
+
+    def close(self) -> None:
+        pass
+
+
+class _NullSink:
+    kind = "none"
+
+    def publish(self, topic: str, msg) -> None:
+        pass
+
+
+class TwinWalk:
+    """The bridge and S segments of one fcp-walk run, in this process (module docstring).
+
+    plan: fcp_planner.plan.Plan (fcp_planner.node.load_plan); the options are fcp-walk's; sink: where every
+    published message goes (publish(topic, msg)); None: nowhere."""
+
+    def __init__(self, plan, intersegment: str = "active", model: str = "per_segment",
+                 perception_noise: float = 0.0, duration: Optional[float] = None, sink=None):
+        self.plan = plan
+        S = self.S = plan.segments
+        self.sink = sink or _NullSink()
+        self.plan_m = plan_messages(plan)
+        # -- the bridge, with the parameters fcp-walk gives it (launch.run.Walk.start_bridge)
+        bpv = bridge_node.param_defaults()
+        self.bridge_duration = duration if duration is not None else plan.max_sim_time()
+        bpv.update(plan=True, start_gate=True, num_segments=S, model=model, lockstep=True, intersegment=intersegment,
+                   control_dt=float(CONTROL_DT), duration=float(self.bridge_duration), wait_for_segments=True,
+                   perception_noise=float(perception_noise))
+        self.substeps, self.control_dt, self.control_dt_ns = bridge_node.tick_timing(bpv)
+        d = bpv["duration"]
+        self.duration_ticks = int(math.floor(d / self.control_dt + 1e-9)) if d > 0 else None
+        robot = load_robot(bpv["robot_file"] or None, segments=S)
+        bridge_plan = {t: self.plan_m[t] for t in bridge_node.PLAN_INPUTS}
+        self.world, self.cp_frames, self.anchors, self.perception = bridge_node.world_from_plan(
+            robot, S, bpv, bridge_plan, bpv["physics_dt"], self.substeps)
+        self.bpv = bpv
+        self.allowed = {s: set(names.segment_joint_names(s)) for s in range(1, S + 1)}
+        # -- the segments, with the parameters fcp-walk gives them (launch.run.Walk.start_segments)
+        u0 = [float(v) for v in self.plan_m[names.PLAN_INITIAL_U].data]    # the launcher's /plan/initial_u
+        self.ctrl, self.dt_ns, self.joint_names, self.neighbours = {}, {}, {}, {}
+        for s in range(1, S + 1):
+            right, left = (int(v) for v in plan.initial_cp[s - 1])
+            pv = segment_node.param_defaults()
+            pv.update(segment_index=s, num_segments=S, u0=list(u0), u_end=float(plan.scenario.u_end),
+                      du=float(plan.scenario.du), initial_cp=[right, left], intersegment=intersegment,
+                      control_dt=float(CONTROL_DT), lockstep=True)
+            seg_robot = load_robot(pv["robot_file"] or None, segments=S)
+            m = {t: self.plan_m[t] for t in segment_node.SegmentNode._plan_topics(pv)}
+            self.ctrl[s], _ = segment_node.controller_from_plan(seg_robot, s, S, pv, m)
+            self.dt_ns[s] = int(round(pv["control_dt"] * 1e9))
+            self.joint_names[s] = names.segment_joint_names(s)
+            self.neighbours[s] = [n for n in (s - 2, s - 1, s + 1) if 1 <= n <= S]
+        self._prev: Dict[int, tuple] = {}          # s -> (frames, gait) decoded, of the previous tick
+        self.falls = 0
+        self._touching: set = set()
+        self.bodies = None                          # (t, positions (S, 3)) of the latest ground truth
+        self.wall0 = None
+
+    def publish(self, topic: str, msg) -> None:
+        self.sink.publish(topic, msg)
+
+    def start(self) -> None:
+        """What the planner and the bridge publish before tick 0 (latched)."""
+        for topic, msg in self.plan_m.items():
+            self.publish(topic, msg)
+        self.publish(names.GROUND_TRUTH_CONTACTS, bridge_node.taken_msg(self.anchors, 0))
+        self.wall0 = time.monotonic()
+
+    def status(self, state: str, error: Optional[str] = None):
+        """/bridge/status as the bridge writes it."""
+        wall = time.monotonic() - self.wall0 if self.wall0 is not None else 0.0
+        return bridge_node.status_msg(state, self.world.tick, self.control_dt, wall, self.S, self.bpv["model"],
+                                      True, self.falls, self._touching, error)
+
+    def done(self) -> bool:
+        """The bridge's --duration reached."""
+        return self.duration_ticks is not None and self.world.tick >= self.duration_ticks
+
+    def tick(self) -> None:
+        """One lockstep tick: sensors of tick k out, every segment's answer, commands and gait applied, physics."""
         w = self.world
         k = w.tick
-        t = k * w.control_dt
-        outs = {}
+        sensors = bridge_node.sensor_messages(w, self.perception, self.S, self.control_dt_ns)
+        for topic, msg in sensors:
+            self.publish(topic, msg)
+        self.publish(names.BRIDGE_STATUS, self.status("running"))
+        got = dict(sensors)
+        bodies = got[names.GROUND_TRUTH_BODIES]
+        self.bodies = (k * self.control_dt, [(p.position.x, p.position.y, p.position.z) for p in bodies.poses])
+        pending, gaits, prev = {}, [], {}
         for s in range(1, self.S + 1):
-            jn, pos, _, _ = w.read_joint_states(s)
-            order = {n: i for i, n in enumerate(jn)}
-            q = np.array([pos[order[n]] for n in self.names[s]])
-            inp = SegmentInputs(t=t, q=q, foot_force=np.array(w.foot_contact_forces(s)),
-                                imu_orientation=np.asarray(w.imu()[0]) if s == 1 else None,
-                                perception=self._perceive(s) if s <= 2 else None,
-                                neighbours={n: self.msgs[n] for n in (s - 2, s - 1, s + 1) if n in self.msgs})
-            outs[s] = self.ctrl[s].step(inp)
-        for s, out in outs.items():
-            w.apply_commands(dict(zip(self.names[s], out.q_target)))
-            self.anchors.push(k, s, out.gait)
-            for tr in out.diagnostics.transitions:
-                self.events.append((k, s) + tuple(tr))
-        # as the bridge: the gait of tick k sets spring anchors from tick k + 1 on
-        self.anchors.apply(before_tick=k)
-        self.msgs = {s: NeighbourMsg(t, outs[s].frames, outs[s].gait) for s in outs}
+            dt_ns = self.dt_ns[s]
+            nb_frames = {n: {k - 1: self._prev[n][0]} for n in self.neighbours[s]} if k > 0 else {}
+            nb_gait = {n: {k - 1: self._prev[n][1]} for n in self.neighbours[s]} if k > 0 else {}
+            nb = segment_node.lockstep_neighbours(k, dt_ns, nb_frames, nb_gait)
+            _, (gait, frames, cmd) = segment_node.answer_tick(
+                self.ctrl[s], s, self.joint_names[s], dt_ns, k, got[names.joint_states(s)],
+                got[names.foot_contacts(s)], got.get(names.imu(1)), got.get(names.perception(s)), nb)
+            for topic, msg in ((names.gait(s), gait), (names.frames(s), frames), (names.joint_commands(s), cmd)):
+                self.publish(topic, msg)
+            # what the neighbours decode (fcp_segment.node: _on_frames, _on_gait)
+            g_tick, g = walk_msgs.gait_from_msg(gait)
+            prev[s] = (walk_msgs.frames_from_msg(frames), g)
+            # what the bridge decodes (fcp_sim_bridge.node: _on_command, _on_gait)
+            pending[s], _ = walk_msgs.joint_targets(cmd, self.allowed[s])
+            gaits.append((g_tick, s, list(g)))
+        self._prev = prev
+        # the bridge's lockstep step (SimBridge.run, _apply_gait, _step)
+        for s in range(1, self.S + 1):
+            w.apply_commands(pending[s])
+        for g_tick, s, g in gaits:
+            self.anchors.push(g_tick, s, g)
+        if self.anchors.apply(before_tick=k):
+            self.publish(names.GROUND_TRUTH_CONTACTS, bridge_node.taken_msg(self.anchors, w.tick * self.control_dt_ns))
         w.step_control_tick()
-        return outs
+        touching = set(w.body_ground_contacts())
+        self.falls += len(touching - self._touching)
+        self._touching = touching
 
-    def run(self, duration=None, progress=True):
-        plan = self.plan
-        dt = self.world.control_dt
-        t_end = duration if duration else plan.max_sim_time()
-        wall0 = time.monotonic()
-        falls = 0
-        touching = set()
-        next_print = 0.0
-        while self.world.tick * dt < t_end:
-            self.tick()
-            now = set(self.world.body_ground_contacts())
-            falls += len(now - touching)
-            touching = now
-            self.log.append(self.world.body_poses())
-            t = self.world.tick * dt
-            u_tail = plan.u0[-1] + plan.scenario.du * t
-            if progress and t >= next_print:
-                print(f"t {t:7.2f} s  u_tail {u_tail:6.3f} / {plan.scenario.u_end}  falls {falls}  "
-                      f"RTF {t / (time.monotonic() - wall0):.2f}", file=sys.stderr, flush=True)
-                next_print += 5.0
-            if u_tail >= plan.scenario.u_end:
-                break
-        return {"sim_time": self.world.tick * dt, "wall": time.monotonic() - wall0, "falls": falls}
-
-    def errors(self):
-        """Per segment: max/mean distance of the body centre to f and orientation error [deg], over the walk."""
-        tr = self.plan.trajectory
-        out = {}
-        poses = np.array(self.log)
-        for s in range(1, self.S + 1):
-            d, o = [], []
-            u_guess = None
-            for T in poses[::10, s - 1]:
-                u, _, tg, dist = tr.nearest(T[:3, 3], u_guess, 0.5) if u_guess is not None else tr.nearest(T[:3, 3])
-                u_guess = u
-                if 0 <= u <= tr.u_end:
-                    d.append(dist)
-                    o.append(np.degrees(np.arccos(np.clip(np.dot(T[:3, 0], tg), -1, 1))))
-            out[s] = {"pos_mean": float(np.mean(d)) if d else None, "pos_max": float(np.max(d)) if d else None,
-                      "ori_mean": float(np.mean(o)) if o else None, "ori_max": float(np.max(o)) if o else None}
-        return out
+    def close(self) -> None:
+        self.world.close()
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="straight")
-    ap.add_argument("--segments", type=int, default=3)
-    ap.add_argument("--duration", type=float, default=None)
-    ap.add_argument("--intersegment", default="active", choices=("active", "passive"))
-    ap.add_argument("--model", default="per_segment")
-    ap.add_argument("--no-spring", action="store_true")
-    a = ap.parse_args(argv)
-    robot = load_robot(segments=a.segments)
-    plan = make_plan(robot, load_scenario(a.scenario))
-    walk = InProcessWalk(robot, plan, model=a.model, intersegment=a.intersegment, virtual_spring=not a.no_spring)
-    res = walk.run(a.duration)
-    res["errors"] = walk.errors()
-    print(json.dumps(res, indent=1))
+# --- fcp-walk --inprocess ----------------------------------------------------------------------------------------
+class _Bodies:
+    """What launch.run.Walk.update_u reads of its monitor."""
+
+    def __init__(self, twin):
+        self.twin = twin
+
+    @property
+    def bodies(self):
+        if self.twin.bodies is None:
+            return None
+        import numpy as np
+        t, pos = self.twin.bodies
+        return t, np.array(pos)
+
+
+def run_walk(args, plan) -> int:
+    """fcp-walk --inprocess: the walk of `args` in this process; writes the outputs as fcp-walk does and returns
+    its exit code (0 completed or ended by --duration, 1 failed, 130 / 143 on SIGINT / SIGTERM)."""
+    from .analysis.video import render_gif
+    from .launch.progress import ProgressBar
+    from .launch.run import LOST_PITCHES, Stop, Walk
+    from .launch.summary import summary
+
+    EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+    os.makedirs(args.out, exist_ok=True)
+    for name in ("walk.gif", "metrics.json", "errors.png", "path.png"):
+        try:
+            os.unlink(os.path.join(args.out, name))
+        except FileNotFoundError:
+            pass
+    walk = Walk(args, plan, dict(os.environ), None)
+    for sg in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sg, walk.on_signal)
+    print(f"fcp-walk: {plan.scenario.name}, S = {plan.segments}, {args.intersegment}, lockstep, in process, "
+          f"output {args.out}", file=sys.stderr, flush=True)
+    sink = _SeriesSink() if args.no_record else _RecordSink(args.out, plan.segments)
+    twin = TwinWalk(plan, intersegment=args.intersegment, model=args.model,
+                    perception_noise=args.perception_noise, duration=args.duration, sink=sink)
+    monitor = _Bodies(twin)
+    u_end = plan.scenario.u_end
+    lost = LOST_PITCHES * plan.robot.segment_pitch
+    state = "stopped"
+    twin.start()
+    walk.run_wall_start = twin.wall0
+    walk.bar = ProgressBar()
+    last_draw = 0.0
+    try:
+        while True:
+            walk.check_signal()
+            if twin.done():
+                state = "done"
+                if args.duration is not None:
+                    raise Stop("duration", failed=False)
+                raise Stop(f"max_sim_time = {twin.bridge_duration:.1f} s of sim time reached before the tail "
+                           f"reached u_end = {u_end:g} m (tail at u = {walk.u_tail:.3f} m)")
+            twin.tick()
+            walk.sim_time = twin.bodies[0]
+            walk.update_u(monitor)
+            if walk.off_f > lost:
+                raise Stop(f"the robot left f: head or tail {walk.off_f:.2f} m from it (> {LOST_PITCHES} segment "
+                           f"pitches) at sim time {walk.sim_time:.1f} s")
+            if walk.u_tail >= u_end:
+                raise Stop("completed", completed=True, failed=False)
+            now = time.monotonic()
+            if now - last_draw > 0.1:
+                walk.progress()
+                last_draw = now
+    except Stop as s:
+        stop = s
+    walk.t_stop = time.monotonic()
+    walk.progress(force=True)
+    walk.bar.clear()
+    twin.publish(names.BRIDGE_STATUS, twin.status(state))
+    wall = walk.t_stop - twin.wall0
+    sim_time = twin.world.tick * twin.control_dt
+    twin.close()
+    if stop.failed:
+        walk.note(f"the walk failed: {stop.reason}")
+    meta = {"scenario": plan.scenario.name, "segments": plan.segments, "intersegment": args.intersegment,
+            "mode": "lockstep", "completed": bool(stop.completed), "reason": stop.reason,
+            "u_end": float(u_end), "sim_time_s": float(sim_time), "wall_time_s": float(wall),
+            "real_time_factor": (float(sim_time) / wall) if wall else None,
+            "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT, "model": args.model,
+            "du": float(plan.scenario.du), "scenario_file": plan.scenario.source, "ros_domain_id": None,
+            "discovery": "inprocess", "perception_noise_m": args.perception_noise, "exit_codes": {},
+            "command": ["fcp-walk"] + sys.argv[1:]}
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    timings = {"start_up_s": round(twin.wall0 - walk.wall_start, 3), "walk_s": round(wall, 3),
+               "stop_children_s": 0.0, "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}
+    meta["launcher_timings"] = timings
+    files: List[str] = []
+    m = series = None
+    t_out = time.monotonic()
+    try:
+        m, series = sink.finish(meta, args.out)
+        timings["outputs_s"] = round(time.monotonic() - t_out, 3)
+        files = (["walk.mcap", "metadata.yaml"] if not args.no_record else []) + ["metrics.json", "errors.png",
+                                                                                   "path.png"]
+    except Exception as exc:  # noqa: BLE001 - report, keep going
+        walk.note(f"could not write the metrics: {exc!r}")
+    finally:
+        try:
+            sink.close()
+        except Exception:  # noqa: BLE001
+            pass
+    if not args.no_video and series is not None and len(walk.signals) <= 1:
+        try:
+            t_video = time.monotonic()
+            if render_gif(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.gif"),
+                          title=f"{plan.scenario.name} S={plan.segments}"):
+                files.append("walk.gif")
+                timings["video_s"] = round(time.monotonic() - t_video, 3)
+        except Exception as exc:  # noqa: BLE001
+            walk.note(f"could not render walk.gif: {exc!r}")
+    if m is not None:
+        print(summary(m, args.out, files, timings), file=sys.stderr, flush=True)
+    if stop.signum is not None:
+        return EXIT_SIGNAL.get(stop.signum, 1)
+    return 1 if stop.failed or m is None else 0
+
+
+def main(argv=None) -> int:
+    """python -m fcp_bringup.inprocess: fcp-walk --inprocess with fcp-walk's options (--out default runs/inprocess)."""
+    from .launch import cli
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--out" not in argv:
+        argv += ["--out", os.path.join("runs", "inprocess")]
+    return cli.main(argv + ["--inprocess"])
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -54,6 +54,73 @@ PARAMS = (
 SUMMARY = "One segment of the fcp_walker robot: the FCP automaton of its two legs and its intersegment joint."
 
 
+# --- the node's logic as pure per-tick functions (the node and the in-process twin, fcp_bringup.inprocess,
+#     both call these: one code path from messages to messages) ---------------------------------------------
+def controller_from_plan(robot, s: int, S: int, pv: dict, m: dict):
+    """(SegmentController, log text) of segment s from the parameters `pv` and the latched plan messages `m`
+    ({topic: message}); the parameters given override the plan's. ConfigError for a plan that does not fit S."""
+    frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
+    pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
+    u0 = pv["u0"] or [float(u) for u in plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U])]
+    du, u_end = pv["du"], pv["u_end"]
+    if names.PLAN_SCHEDULE in m:
+        plan_du, plan_u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
+        du, u_end = du or plan_du, u_end or plan_u_end
+    initial_cp = pv["initial_cp"]
+    if initial_cp == [0, 0]:
+        cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])
+        if len(cps) != S:
+            raise ConfigError(f"{names.PLAN_INITIAL_CPS} has {len(cps)} segments but num_segments = {S}")
+        initial_cp = [int(c) for c in cps[s - 1]]
+    if len(u0) != S:
+        raise ConfigError(f"{names.PLAN_INITIAL_U} has {len(u0)} values but num_segments = {S}")
+    traj = Trajectory(u_end, pos, tan)
+    ctrl = SegmentController(robot, s, traj, frames, u0[s - 1], du, initial_cp,
+                             intersegment=pv["intersegment"], u0_all=u0,
+                             latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
+    text = (f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m; u(s,0) = "
+            f"{u0[s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
+    return ctrl, text
+
+
+def lockstep_neighbours(k: int, dt_ns: int, frames: Dict[int, Dict[int, np.ndarray]],
+                        gait: Dict[int, Dict[int, np.ndarray]]) -> Dict[int, NeighbourMsg]:
+    """Lockstep: every neighbour's decoded frames and gait of tick k - 1 (none at tick 0)."""
+    if k <= 0:
+        return {}
+    return {n: NeighbourMsg(t=(k - 1) * dt_ns * 1e-9, frames=frames[n][k - 1], gait=gait[n][k - 1])
+            for n in frames}
+
+
+def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, contacts, imu, perception,
+                neighbours: Dict[int, NeighbourMsg], warn=None):
+    """One control step of segment s from its messages of tick k: (ControllerOutputs, (gait, frames,
+    joint_commands) messages, published in that order). ConfigError for joint states without its joints."""
+    try:
+        q = walk_msgs.positions_by_name(joints, joint_names)
+    except walk_msgs.MessageError as e:
+        raise ConfigError(f"{names.joint_states(s)}: {e}") from None
+    force = walk_msgs.foot_forces_from_msg(contacts)
+    imu_q = walk_msgs.imu_orientation_from_msg(imu) if s == 1 else None
+    try:
+        seen = walk_msgs.perception_from_msg(perception) if s <= 2 else None
+    except walk_msgs.MessageError as e:
+        if warn is not None:
+            warn(f"{names.perception(s)}: {e}; nothing perceived this tick")
+        seen = {}
+    inp = SegmentInputs(t=k * dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu_q, perception=seen,
+                        neighbours=neighbours)
+    out = ctrl.step(inp)
+    t_ns = k * dt_ns
+    return out, (walk_msgs.gait_msg(out.gait, k), walk_msgs.frames_msg(out.frames, s, t_ns),
+                 walk_msgs.joint_state_msg(joint_names, out.q_target, s=s, t_ns=t_ns))
+
+
+def param_defaults() -> dict:
+    """{name: default} of the node's parameters (what a node started without -p overrides has)."""
+    return {p.name: (list(p.default) if isinstance(p.default, (list, tuple)) else p.default) for p in PARAMS}
+
+
 class NeighbourTimeout(RuntimeError):
     pass
 
@@ -199,29 +266,8 @@ class SegmentNode(Node):
         num_segments)."""
         if self.ctrl is not None or any(t not in self._plan for t in self._plan_needed):
             return
-        pv, m = self.pv, self._plan
-        frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
-        pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
-        u0 = pv["u0"] or [float(u) for u in plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U])]
-        du, u_end = pv["du"], pv["u_end"]
-        if names.PLAN_SCHEDULE in m:
-            plan_du, plan_u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
-            du, u_end = du or plan_du, u_end or plan_u_end
-        initial_cp = pv["initial_cp"]
-        if initial_cp == [0, 0]:
-            cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])
-            if len(cps) != self.S:
-                raise ConfigError(f"{names.PLAN_INITIAL_CPS} has {len(cps)} segments but num_segments = {self.S}")
-            initial_cp = [int(c) for c in cps[self.s - 1]]
-        if len(u0) != self.S:
-            raise ConfigError(f"{names.PLAN_INITIAL_U} has {len(u0)} values but num_segments = {self.S}")
-        traj = Trajectory(u_end, pos, tan)
-        self.ctrl = SegmentController(self.robot, self.s, traj, frames, u0[self.s - 1], du, initial_cp,
-                                      intersegment=pv["intersegment"], u0_all=u0,
-                                      latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
-        self.get_logger().info(
-            f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m; u(s,0) = "
-            f"{u0[self.s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
+        self.ctrl, text = controller_from_plan(self.robot, self.s, self.S, self.pv, self._plan)
+        self.get_logger().info(text)
 
     # -- the control step ------------------------------------------------------------------------------------
     def _ready(self, k: int) -> bool:
@@ -259,43 +305,30 @@ class SegmentNode(Node):
                                        f"{self.pv['neighbour_timeout']} s")
 
     def _neighbour_inputs(self, k: int) -> Dict[int, NeighbourMsg]:
+        if self.lockstep:
+            return lockstep_neighbours(k, self.dt_ns, self._frames, self._gait)
         out = {}
         for n in self.neighbours:
-            if self.lockstep:
-                if k > 0:
-                    out[n] = NeighbourMsg(t=(k - 1) * self.dt_ns * 1e-9, frames=self._frames[n][k - 1],
-                                          gait=self._gait[n][k - 1])
-            else:
-                tf = [t for t in self._frames[n] if t < k]
-                tg = [t for t in self._gait[n] if t < k]
-                if tf and tg:
-                    t = min(max(tf), max(tg))
-                    if t in self._frames[n] and t in self._gait[n]:
-                        out[n] = NeighbourMsg(t=t * self.dt_ns * 1e-9, frames=self._frames[n][t],
-                                              gait=self._gait[n][t])
+            tf = [t for t in self._frames[n] if t < k]
+            tg = [t for t in self._gait[n] if t < k]
+            if tf and tg:
+                t = min(max(tf), max(tg))
+                if t in self._frames[n] and t in self._gait[n]:
+                    out[n] = NeighbourMsg(t=t * self.dt_ns * 1e-9, frames=self._frames[n][t],
+                                          gait=self._gait[n][t])
         return out
 
     def _answer(self, k: int) -> None:
-        try:
-            q = walk_msgs.positions_by_name(self._joints[k], self.joint_names)
-        except walk_msgs.MessageError as e:
-            raise ConfigError(f"{names.joint_states(self.s)}: {e}") from None
-        force = walk_msgs.foot_forces_from_msg(self._contacts[k])
-        imu = walk_msgs.imu_orientation_from_msg(self._imu[k]) if self.s == 1 else None
-        try:
-            perception = walk_msgs.perception_from_msg(self._perception[k]) if self.s <= 2 else None
-        except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{names.perception(self.s)}: {e}; nothing perceived this tick")
-            perception = {}
-        inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
-                            perception=perception, neighbours=self._neighbour_inputs(k))
-        out = self.ctrl.step(inp)
+        def warn(text):
+            self.get_logger().warning(text)
+        out, (gait, frames, cmd) = answer_tick(
+            self.ctrl, self.s, self.joint_names, self.dt_ns, k, self._joints[k], self._contacts[k],
+            self._imu.get(k), self._perception.get(k), self._neighbour_inputs(k), warn)
         for side, old, new, cp in out.diagnostics.transitions:
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
-        t_ns = k * self.dt_ns
-        self.pub_gait.publish(walk_msgs.gait_msg(out.gait, k))
-        self.pub_frames.publish(walk_msgs.frames_msg(out.frames, self.s, t_ns))
-        self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, out.q_target, s=self.s, t_ns=t_ns))
+        self.pub_gait.publish(gait)
+        self.pub_frames.publish(frames)
+        self.pub_cmd.publish(cmd)
         self.ticks_done += 1
         # forget what is no longer needed
         for buf in (self._joints, self._contacts, self._imu, self._perception):

@@ -109,6 +109,109 @@ PLAN_INPUTS = (names.PLAN_TERRAIN, names.PLAN_CONTACT_POINTS, names.PLAN_INITIAL
                names.PLAN_INITIAL_CPS)
 
 
+# --- the bridge's logic as pure functions (the node and the in-process twin, fcp_bringup.inprocess, both call
+#     these: one code path from the world to the messages) ------------------------------------------------------
+def param_defaults() -> dict:
+    """{name: default} of the bridge's parameters."""
+    return {p.name: p.default for p in PARAMS}
+
+
+def tick_timing(pv: dict) -> Tuple[int, float, int]:
+    """(substeps, control_dt [s], control_dt [ns]) of the parameters; ConfigError unless control_dt is an integer
+    multiple of physics_dt and substeps agrees."""
+    physics_dt = pv["physics_dt"]
+    ratio = pv["control_dt"] / physics_dt
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise ConfigError(f"control_dt = {pv['control_dt']} must be an integer multiple of physics_dt = "
+                          f"{physics_dt} (ratio {ratio:.6f})")
+    substeps = int(round(ratio))
+    if pv["substeps"] not in (0, substeps):
+        raise ConfigError(f"substeps = {pv['substeps']} disagrees with control_dt / physics_dt = {substeps}"
+                          f"; allowed 0 (derived) or {substeps}")
+    control_dt = substeps * physics_dt
+    return substeps, control_dt, int(round(control_dt * 1e9))
+
+
+def status_msg(state: str, tick: int, control_dt: float, wall: float, S: int, model: str, lockstep: bool,
+               falls: int, touching, error: Optional[str], **extra) -> String:
+    """/bridge/status: JSON of state, tick, sim_time, wall_time, real_time_factor, falls, error ..."""
+    d = {"state": state, "tick": tick, "sim_time": tick * control_dt, "wall_time": wall,
+         "real_time_factor": (tick * control_dt / wall) if wall > 0 else 0.0, "segments": S,
+         "model": model, "mode": "lockstep" if lockstep else "realtime", "control_dt": control_dt,
+         "falls": falls, "bodies_touching": sorted(touching), "error": error}
+    d.update(extra)
+    return String(data=json.dumps(d))
+
+
+def world_from_plan(robot, S: int, pv: dict, m: Optional[dict], physics_dt: float, substeps: int):
+    """(World, CP frames (N, 4, 4), GaitAnchors, PerceptionSensor or None) from the parameters `pv` and the
+    latched plan messages `m` ({topic: message}; None: standing on flat ground). ConfigError for a bad plan."""
+    terrain = None
+    cp_frames = np.zeros((0, 4, 4))
+    if m is not None:
+        terrain = plan_msgs.terrain_from_msg(m[names.PLAN_TERRAIN])
+        cp_frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
+        pos, quat = plan_msgs.initial_bodies_from_msg(m[names.PLAN_INITIAL_BODIES])
+        joints = plan_msgs.initial_joints_from_msg(m[names.PLAN_INITIAL_JOINTS])
+        if len(pos) != S:
+            raise ConfigError(f"{names.PLAN_INITIAL_BODIES} has {len(pos)} bodies but num_segments = {S}")
+    try:
+        world = World(robot, S, model=pv["model"], terrain=terrain, physics_dt=physics_dt,
+                      substeps=substeps, solver_iterations=pv["solver_iterations"],
+                      intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
+                      constraint_solver=pv["constraint_solver"])
+        if m is not None:
+            world.set_initial_configuration((pos, quat), joints)
+        else:
+            world.set_initial_configuration(*standing_configuration(robot, S, terrain))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    anchors = GaitAnchors(world, len(cp_frames))
+    perception = None
+    if m is not None:
+        head_cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])[0]
+        perception = PerceptionSensor(cp_frames[:, :3, 3], held_at_start(head_cps),
+                                      robot.perception.cps_per_leg, robot.perception.range,
+                                      pv["perception_noise"], pv["perception_seed"])
+        anchors.listeners.append(lambda s, gait: perception.head_gait(gait) if s == 1 else None)
+    return world, cp_frames, anchors, perception
+
+
+def sensor_messages(w: World, perception, S: int, control_dt_ns: int):
+    """[(topic, message)] of the world's current tick, in publishing order: /clock, ground truth, foot contacts,
+    IMU, perception, joint states last."""
+    t_ns = w.tick * control_dt_ns
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = messages.stamp(t_ns)
+    out = [(names.CLOCK, clock),
+           (names.GROUND_TRUTH_BODIES, walk_msgs.poses_msg(*w.body_positions_quaternions(), t_ns)),
+           (names.GROUND_TRUTH_FEET, walk_msgs.poses_msg(*w.foot_positions_quaternions(), t_ns))]
+    for s in range(1, S + 1):
+        out.append((names.foot_contacts(s), walk_msgs.foot_contacts_msg(s, w.foot_contact_forces(s), t_ns)))
+    q, omega = w.imu()
+    out.append((names.imu(1), walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns)))
+    for s in (1, 2):
+        idx, pos = perception.observe(w.body_pose(s)) if perception is not None else ((), ())
+        out.append((names.perception(s), walk_msgs.perception_msg(s, idx, pos, t_ns)))
+    for s in range(1, S + 1):
+        jn, pos, vel, eff = w.read_joint_states(s)
+        out.append((names.joint_states(s), walk_msgs.joint_state_msg(jn, pos, vel, eff, s=s, t_ns=t_ns)))
+    return out
+
+
+def taken_msg(anchors: GaitAnchors, t_ns: int) -> PoseArray:
+    """/ground_truth/contacts: where the head's feet took each CP (nan until taken)."""
+    msg = PoseArray()
+    msg.header.frame_id = names.WORLD_FRAME
+    msg.header.stamp.sec, msg.header.stamp.nanosec = messages.stamp(t_ns)
+    for p in anchors.taken:
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
+        pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
 class SegmentTimeout(RuntimeError):
     pass
 
@@ -125,16 +228,7 @@ class SimBridge(Node):
             raise ConfigError("use_sim_time = true is not allowed for the bridge: it publishes /clock itself")
         self.S = pv["num_segments"]
         self.physics_dt = pv["physics_dt"]
-        ratio = pv["control_dt"] / self.physics_dt
-        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            raise ConfigError(f"control_dt = {pv['control_dt']} must be an integer multiple of physics_dt = "
-                              f"{self.physics_dt} (ratio {ratio:.6f})")
-        self.substeps = int(round(ratio))
-        if pv["substeps"] not in (0, self.substeps):
-            raise ConfigError(f"substeps = {pv['substeps']} disagrees with control_dt / physics_dt = {self.substeps}"
-                              f"; allowed 0 (derived) or {self.substeps}")
-        self.control_dt = self.substeps * self.physics_dt
-        self.control_dt_ns = int(round(self.control_dt * 1e9))
+        self.substeps, self.control_dt, self.control_dt_ns = tick_timing(pv)
         robot = load_robot(pv["robot_file"] or None, segments=self.S)
         try:
             urdf.check_loadable(self.S, pv["model"])
@@ -184,35 +278,8 @@ class SimBridge(Node):
     def _build_world(self) -> None:
         """The World on the plan's terrain, in the plan's initial configuration (or standing on flat ground)."""
         pv = self.params
-        robot = self.robot
-        terrain = None
-        if pv["plan"]:
-            m = self._plan_msgs
-            terrain = plan_msgs.terrain_from_msg(m[names.PLAN_TERRAIN])
-            self.cp_frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
-            pos, quat = plan_msgs.initial_bodies_from_msg(m[names.PLAN_INITIAL_BODIES])
-            joints = plan_msgs.initial_joints_from_msg(m[names.PLAN_INITIAL_JOINTS])
-            if len(pos) != self.S:
-                raise ConfigError(f"{names.PLAN_INITIAL_BODIES} has {len(pos)} bodies but num_segments = {self.S}")
-        try:
-            self.world = World(robot, self.S, model=pv["model"], terrain=terrain, physics_dt=self.physics_dt,
-                               substeps=self.substeps, solver_iterations=pv["solver_iterations"],
-                               intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
-                               constraint_solver=pv["constraint_solver"])
-            if pv["plan"]:
-                self.world.set_initial_configuration((pos, quat), joints)
-            else:
-                self.world.set_initial_configuration(*standing_configuration(robot, self.S, terrain))
-        except ValueError as e:
-            raise ConfigError(str(e)) from None
-        self.anchors = GaitAnchors(self.world, len(self.cp_frames))
-        self.perception = None
-        if pv["plan"]:
-            head_cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])[0]
-            self.perception = PerceptionSensor(self.cp_frames[:, :3, 3], held_at_start(head_cps),
-                                               robot.perception.cps_per_leg, robot.perception.range,
-                                               pv["perception_noise"], pv["perception_seed"])
-            self.anchors.listeners.append(lambda s, gait: self.perception.head_gait(gait) if s == 1 else None)
+        self.world, self.cp_frames, self.anchors, self.perception = world_from_plan(
+            self.robot, self.S, pv, self._plan_msgs if pv["plan"] else None, self.physics_dt, self.substeps)
         self._publish_taken()
         self.get_logger().info(
             f"S = {self.S}, model {pv['model']}, terrain {self.world.terrain.kind}, "
@@ -241,6 +308,11 @@ class SimBridge(Node):
                            for s in range(1, S + 1)}
         self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), SENSOR_QOS)
                              for s in range(1, S + 1)}
+        self._sensor_pubs = {names.CLOCK: self.pub_clock, names.GROUND_TRUTH_BODIES: self.pub_bodies,
+                             names.GROUND_TRUTH_FEET: self.pub_feet, names.imu(1): self.pub_imu,
+                             **{names.perception(s): p for s, p in self.pub_perception.items()},
+                             **{names.joint_states(s): p for s, p in self.pub_joints.items()},
+                             **{names.foot_contacts(s): p for s, p in self.pub_contacts.items()}}
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
                                                          lambda m, s=s: self._on_command(s, m), SENSOR_QOS)
                              for s in range(1, S + 1)}
@@ -293,47 +365,20 @@ class SimBridge(Node):
             self._publish_taken()
 
     def _publish_taken(self) -> None:
-        msg = PoseArray()
-        msg.header.frame_id = names.WORLD_FRAME
-        msg.header.stamp.sec, msg.header.stamp.nanosec = messages.stamp(self.world.tick * self.control_dt_ns)
-        for p in self.anchors.taken:
-            pose = Pose()
-            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
-            pose.orientation.w = 1.0
-            msg.poses.append(pose)
-        self.pub_taken.publish(msg)
+        self.pub_taken.publish(taken_msg(self.anchors, self.world.tick * self.control_dt_ns))
 
     # -- publishing ------------------------------------------------------------------------------------------
     def publish_sensors(self) -> None:
         """Everything of the current tick, joint states last."""
-        w = self.world
-        t_ns = w.tick * self.control_dt_ns
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = messages.stamp(t_ns)
-        self.pub_clock.publish(clock)
-        self.pub_bodies.publish(walk_msgs.poses_msg(*w.body_positions_quaternions(), t_ns))
-        self.pub_feet.publish(walk_msgs.poses_msg(*w.foot_positions_quaternions(), t_ns))
-        for s in range(1, self.S + 1):
-            self.pub_contacts[s].publish(walk_msgs.foot_contacts_msg(s, w.foot_contact_forces(s), t_ns))
-        q, omega = w.imu()
-        self.pub_imu.publish(walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns))
-        for s in (1, 2):
-            idx, pos = self.perception.observe(w.body_pose(s)) if self.perception is not None else ((), ())
-            self.pub_perception[s].publish(walk_msgs.perception_msg(s, idx, pos, t_ns))
-        for s in range(1, self.S + 1):
-            jn, pos, vel, eff = w.read_joint_states(s)
-            self.pub_joints[s].publish(walk_msgs.joint_state_msg(jn, pos, vel, eff, s=s, t_ns=t_ns))
+        pubs = self._sensor_pubs
+        for topic, msg in sensor_messages(self.world, self.perception, self.S, self.control_dt_ns):
+            pubs[topic].publish(msg)
 
     def publish_status(self, **extra) -> None:
         tick = self.world.tick if self.world is not None else 0
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
-        d = {"state": self.state, "tick": tick, "sim_time": tick * self.control_dt, "wall_time": wall,
-             "real_time_factor": (tick * self.control_dt / wall) if wall > 0 else 0.0, "segments": self.S,
-             "model": self.params["model"], "mode": "lockstep" if self.lockstep else "realtime",
-             "control_dt": self.control_dt,
-             "falls": self.falls, "bodies_touching": sorted(self._touching), "error": self.error}
-        d.update(extra)
-        self.pub_status.publish(String(data=json.dumps(d)))
+        self.pub_status.publish(status_msg(self.state, tick, self.control_dt, wall, self.S, self.params["model"],
+                                           self.lockstep, self.falls, self._touching, self.error, **extra))
 
     # -- the loop --------------------------------------------------------------------------------------------
     def request_stop(self, signum: int) -> None:

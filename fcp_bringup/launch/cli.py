@@ -88,6 +88,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     except ConfigError as e:             # a PlanError is a ConfigError
         print(f"fcp-walk: --scenario {args.scenario}: {e}", file=sys.stderr)
         return EXIT_USAGE
+    if args.inprocess:
+        from ..inprocess import run_walk
+        return run_walk(args, plan)
     try:
         env, domain, lock = ros_environment(os.environ)
     except UsageError as e:

@@ -50,6 +50,13 @@ def _parser():
     p.add_argument("--discovery-address", default="127.0.0.1", metavar="IPV4",
                    help="with --discovery server: the address the server listens on (default 127.0.0.1; an "
                         "address the other hosts reach for segments started there)")
+    p.add_argument("--inprocess", action="store_true",
+                   help="run the bridge and every segment in this one process, without DDS: the same code, "
+                        "messages and outputs, ground truth equal to the distributed run's tick for tick "
+                        "(lockstep only)")
+    p.add_argument("--segments-per-process", type=int, default=1, metavar="K",
+                   help="K segment nodes per OS process, each its own node with its own topics, on one executor "
+                        "(default 1: one process per segment; results are the same for every K)")
     return p
 
 
@@ -73,6 +80,11 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
     if not (0.0 <= args.perception_noise <= 0.1):
         raise UsageError(f"--perception-noise {args.perception_noise:g} is out of range: allowed 0 .. 0.1 m")
+    if args.inprocess and args.realtime:
+        raise UsageError("--inprocess runs lockstep only: drop --realtime")
+    if not (1 <= args.segments_per_process <= names.MAX_SEGMENTS):
+        raise UsageError(f"--segments-per-process {args.segments_per_process} is out of range: allowed 1 .. "
+                         f"{names.MAX_SEGMENTS}")
     import socket
     try:
         socket.inet_aton(args.discovery_address)

@@ -181,6 +181,16 @@ class Recorder:
         elif topic == names.GROUND_TRUTH_BODIES and self.derived_errors:
             self._bodies.append((recv, bytes(data)))
 
+    def write_message(self, topic: str, type_name: str, qos, data: bytes, recv_ns: int, sent_ns: int,
+                      seq: int) -> None:
+        """Record a message that did not come through a subscription (the in-process walk,
+        fcp_bringup.inprocess): the topic is announced with its type and QoS on first use, then the message goes
+        the way a received one goes (counts, sequence numbers, plan markers, derived errors)."""
+        if topic not in self.writer.topics:
+            self._on_topic(topic, type_name, [offered_qos_dict(qos)], None)
+        self._on_message(topic, data, {"received_timestamp": recv_ns, "source_timestamp": sent_ns,
+                                       "publication_sequence_number": seq})
+
     def _add_derived_topic(self, topic: str, S: int = names.MAX_SEGMENTS):
         """Announce a topic the recorder writes itself, with its catalogue type and QoS; returns the entry."""
         entry = catalogue.topic(topic, S)
