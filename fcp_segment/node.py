@@ -33,6 +33,9 @@ EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 PARAMS = (
     Param("segment_index", int, 1, "this segment s (1 = head, num_segments = tail)", (1, names.MAX_SEGMENTS)),
     Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
+    Param("segment_indices", tuple, [], "co-location: run the segments of these indices in this process, one "
+          "node each on one executor (segment_index is then ignored); [] = segment_index alone",
+          (1, names.MAX_SEGMENTS)),
     Param("u0", list, [], "u(n, 0) of every segment n = 1..S (eq. 16); [] = from the planner's /plan/initial_u",
           (-1e4, 1e4)),
     Param("u_end", float, 0.0, "u at the end of f; 0 = from the planner's /plan/schedule", (0.0, 1e4)),
@@ -136,11 +139,47 @@ def _index_from_args(argv) -> int:
     return 1
 
 
+def _indices_from_args(argv) -> list:
+    """segment_indices from `-p segment_indices:=[3, 4]`; [] if absent or malformed (the node's parameter check
+    then names it)."""
+    for a in argv:
+        if a.startswith("segment_indices:="):
+            text = a.split(":=", 1)[1].strip()
+            try:
+                vals = [int(v) for v in text.strip("[]").split(",") if v.strip()]
+            except ValueError:
+                return []
+            return vals if all(1 <= v <= names.MAX_SEGMENTS for v in vals) else []
+    return []
+
+
+def make_segment_nodes(argv) -> "SegmentNode":
+    """The node of segment_index, or with segment_indices the node of its first index with the others as its
+    co-located peers (each node gets its own segment_index through a parameter override)."""
+    from rclpy.parameter import Parameter
+    indices = _indices_from_args(argv)
+    if not indices:
+        return SegmentNode(_index_from_args(argv))
+    if len(set(indices)) != len(indices):
+        raise ConfigError(f"parameter segment_indices = {indices} repeats an index")
+    nodes = []
+    try:
+        for s in indices:
+            nodes.append(SegmentNode(s, parameter_overrides=[Parameter("segment_index", value=s)]))
+    except Exception:
+        for n in nodes:
+            n.destroy_node()
+        raise
+    nodes[0].peers = nodes[1:]
+    return nodes[0]
+
+
 class SegmentNode(Node):
     """Node `segS`: one SegmentController between its topics. Raises ConfigError naming a bad parameter."""
 
     def __init__(self, s_hint: int = 1, **kwargs):
         super().__init__(names.node_name(max(1, s_hint)), **params.NODE_OPTIONS, **kwargs)
+        self.peers: list = []                    # co-located segment nodes this one drives (segment_indices)
         pv = params.declare_all(self, PARAMS)
         if not self.get_parameter("use_sim_time").value:
             raise ConfigError("use_sim_time must be true: segments run on the bridge's /clock")
@@ -343,24 +382,44 @@ class SegmentNode(Node):
         self._stop_signal = signum
 
     def run(self, executor) -> int:
+        """Spin until stopped; with co-located peers (segment_indices) this node drives them too, on the same
+        executor (one thread), each still its own node with its own topics."""
+        nodes = [self] + self.peers
+        for p in self.peers:
+            executor.add_node(p)
         try:
             while self._stop_signal is None:
                 executor.spin_once(timeout_sec=0.05)
-                if self._connect():
-                    self.poll()
-                if self.pub_cmd is None and self._plan_wait_expired():
-                    missing = [t for t in self._plan_needed if t not in self._plan]
-                    what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
-                            else f"neighbours {self.neighbours} not connected")
-                    raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "
-                                           f"{self.pv['plan_timeout']} s")
+                for n in nodes:
+                    n._step_loop()
         except NeighbourTimeout as e:
-            self.error = str(e)
-            self.get_logger().error(self.error)
+            for n in nodes:
+                if n.error is None and str(e).startswith(f"segment {n.s}:"):
+                    n.error = str(e)
+                    n.get_logger().error(n.error)
             return EXIT_TIMEOUT
-        self.get_logger().info(f"stopped after {self.ticks_done} ticks"
-                               + (f" ({self.ctrl.missing_cp_lookups} CP look-ups missed)" if self.ctrl else ""))
+        for n in nodes:
+            n.get_logger().info(f"stopped after {n.ticks_done} ticks"
+                                + (f" ({n.ctrl.missing_cp_lookups} CP look-ups missed)" if n.ctrl else ""))
         return EXIT_OK
+
+    def _step_loop(self) -> None:
+        """One pass of the loop: connect, answer what is complete; NeighbourTimeout when the plan or the
+        neighbours do not come."""
+        if self._connect():
+            self.poll()
+        if self.pub_cmd is None and self._plan_wait_expired():
+            missing = [t for t in self._plan_needed if t not in self._plan]
+            what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
+                    else f"neighbours {self.neighbours} not connected")
+            raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "
+                                   f"{self.pv['plan_timeout']} s")
+
+    def close(self) -> None:
+        """Destroy the co-located peers (this node is destroyed by node_main)."""
+        for p in self.peers:
+            p.destroy_node()
+        self.peers = []
 
     def _plan_wait_expired(self) -> bool:
         if not hasattr(self, "_t_start"):
@@ -374,7 +433,7 @@ USAGE = params.usage("fcp-segment", SUMMARY, PARAMS, [
 
 
 def main(argv=None) -> int:
-    return node_main.node_main(argv, "fcp-segment", USAGE, lambda args: SegmentNode(_index_from_args(args)),
+    return node_main.node_main(argv, "fcp-segment", USAGE, make_segment_nodes,
                                 exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 

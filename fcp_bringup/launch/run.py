@@ -143,18 +143,31 @@ class Walk:
         self.bridge.start(self.env)
 
     def start_segments(self, u0: List[float]) -> None:
-        """Start the S segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD) with u(s, 0) = u0."""
+        """Start the segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD) with u(s, 0) = u0: one per segment,
+        or with --segments-per-process K one per K consecutive segments (segment_indices)."""
         a = self.args
         custom = os.environ.get(SEGMENT_CMD_ENV, "").strip()
-        for s in range(1, self.S + 1):
-            right, left = (int(v) for v in self.plan.initial_cp[s - 1])
+        K = max(1, int(getattr(a, "segments_per_process", 1) or 1))
+        for first in range(1, self.S + 1, K):
+            group = list(range(first, min(self.S, first + K - 1) + 1))
+            s = group[0]
+            # co-located nodes share their parameters: each reads its initial CPs from the plan ([0, 0])
+            initial_cp = [int(v) for v in self.plan.initial_cp[s - 1]] if len(group) == 1 else [0, 0]
             ros = (ros_param("segment_index", s) + ros_param("num_segments", self.S)
                    + ros_param("u0", [float(v) for v in u0]) + ros_param("u_end", float(self.plan.scenario.u_end))
-                   + ros_param("du", float(self.plan.scenario.du)) + ros_param("initial_cp", [right, left])
+                   + ros_param("du", float(self.plan.scenario.du)) + ros_param("initial_cp", initial_cp)
                    + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
                    + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True))
+            if len(group) > 1:
+                ros += ros_param("segment_indices", group)
             argv = command_argv(shlex.split(custom), ros) if custom else node_argv("fcp-segment", ros)
-            c = self._child(f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})", argv)
+            if len(group) > 1:
+                name = f"seg{group[0]}-{group[-1]}"
+                label = (f"segments {group[0]}-{group[-1]} (fcp-segment, nodes "
+                         f"{', '.join(names.node_name(n) for n in group)})")
+            else:
+                name, label = f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})"
+            c = self._child(name, label, argv)
             c.start(self.env)
             self.segments.append(c)
 

@@ -1,0 +1,106 @@
+"""fcp-walk --inprocess is the distributed run's exact twin: the same ground truth tick for tick, bit for bit, the
+same segment messages, the same metrics; and --segments-per-process K changes nothing either.
+
+Each case runs the real fcp-walk twice (distributed, with its own ROS domain, and in process) and compares the
+two recordings message by message (decoded: DDS leaves its alignment padding bytes unset, so raw bytes differ
+there)."""
+import json
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fcp_bringup.recording.bag import BagReader
+from fcp_bringup.rosutil import deserialize
+
+WALK_TIMEOUT = 900          # [s] generous: the machine may be loaded
+
+# what depends on the machine (wall time) or on the graph (ROS logs, parameter events), not on the walk
+RUN_KEYS = {"wall_time_s", "real_time_factor", "launcher_timings", "exit_codes", "command", "ros_domain_id",
+            "discovery", "recorder"}
+
+
+def walk(tmp_path, name, env, *extra):
+    out = tmp_path / name
+    r = subprocess.run([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", extra[0], "--scenario",
+                        "straight", "--duration", extra[1], "--out", str(out), "--no-video", *extra[2:]],
+                       env=env, capture_output=True, text=True, timeout=WALK_TIMEOUT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def messages(out):
+    """{topic: [decoded message, ...]} of a recording, in log order."""
+    r = BagReader(str(out))
+    got = {}
+    for m in r.messages():
+        got.setdefault(m.topic, []).append(deserialize(m.data, r.topics[m.topic].type))
+    return got
+
+
+def pose_bits(msg) -> bytes:
+    """The exact bits of a PoseArray's numbers (so that -0.0 != 0.0 and nan == nan)."""
+    vals = [v for p in msg.poses for v in (p.position.x, p.position.y, p.position.z, p.orientation.x,
+                                            p.orientation.y, p.orientation.z, p.orientation.w)]
+    return struct.pack(f"<{len(vals)}d", *vals) + repr(msg.header).encode()
+
+
+def compare(a, b, S):
+    """Every tick's ground truth bit for bit, every segment message and sensor equal; returns the ticks compared."""
+    for topic in ("/ground_truth/bodies", "/ground_truth/feet", "/ground_truth/contacts"):
+        x, y = a[topic], b[topic]
+        assert len(x) == len(y) and len(x) > 0, (topic, len(x), len(y))
+        for i, (p, q) in enumerate(zip(x, y)):
+            assert pose_bits(p) == pose_bits(q), f"{topic}: message {i} differs"
+    per_seg = ["joint_states", "foot_contacts", "joint_commands", "frames", "gait"]
+    topics = [f"/seg{s}/{t}" for s in range(1, S + 1) for t in per_seg] + ["/seg1/imu", "/seg1/perception",
+                                                                           "/seg2/perception", "/clock"]
+    for topic in topics:
+        x, y = a[topic], b[topic]
+        assert len(x) == len(y), (topic, len(x), len(y))
+        bad = [i for i, (p, q) in enumerate(zip(x, y)) if p != q]
+        assert not bad, f"{topic}: {len(bad)} of {len(x)} messages differ, first {bad[0]}"
+    for topic in [t for t in a if t.startswith("/plan/") and t != "/plan/markers"]:
+        assert a[topic] == b[topic], topic
+    return len(a["/ground_truth/bodies"])
+
+
+def metrics_of(out):
+    m = json.loads((out / "metrics.json").read_text())
+    return {k: v for k, v in m.items() if k not in RUN_KEYS}
+
+
+@pytest.mark.parametrize("S, duration", [(3, "3"), (5, "2.5")])
+def test_inprocess_equals_distributed_tick_for_tick(ros_env, tmp_path, S, duration):
+    dist = walk(tmp_path, "dist", ros_env, str(S), duration)
+    twin = walk(tmp_path, "twin", ros_env, str(S), duration, "--inprocess")
+    ticks = compare(messages(dist), messages(twin), S)
+    assert ticks == int(float(duration) * 48)
+    md, mt = metrics_of(dist), metrics_of(twin)
+    assert md == mt
+    assert md["per_segment"]["1"]["position_error_mean_m"] is not None and md["falls"] == 0
+    assert json.loads((twin / "metrics.json").read_text())["recorder"]["dropped"] == 0
+    print(f"S = {S}: {ticks} ticks identical; head position error mean "
+          f"{md['per_segment']['1']['position_error_mean_m'] * 1e3:.3f} mm in both")
+
+
+def test_segments_per_process_changes_nothing(ros_env, tmp_path):
+    """S = 5 with 2 segment nodes per process (processes of 2, 2, 1 segments): the same walk as the twin."""
+    grouped = walk(tmp_path, "k2", ros_env, "5", "2", "--segments-per-process", "2")
+    twin = walk(tmp_path, "twin", ros_env, "5", "2", "--inprocess")
+    compare(messages(grouped), messages(twin), 5)
+    assert metrics_of(grouped) == metrics_of(twin)
+    logs = sorted(p.name for p in (grouped / "logs").glob("seg*.log"))
+    assert logs == ["seg1-2.log", "seg3-4.log", "seg5.log"], logs
+
+
+def test_pose_bits_tell_signed_zero_and_nan():
+    from geometry_msgs.msg import Pose, PoseArray
+    a, b = PoseArray(), PoseArray()
+    a.poses, b.poses = [Pose()], [Pose()]
+    b.poses[0].position.x = -0.0
+    assert pose_bits(a) != pose_bits(b)
+    a.poses[0].position.x = b.poses[0].position.x = float("nan")
+    assert pose_bits(a) == pose_bits(b) and not np.isnan(0.0)
