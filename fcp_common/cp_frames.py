@@ -1,7 +1,12 @@
-"""Contact-point coordinate systems Sigma_{C_i} (eq. 8-13) and the chain of transforms of Sec. 3.1."""
+"""Contact-point coordinate systems Sigma_{C_i} (eq. 8-13) and the chain of transforms of Sec. 3.1.
+
+cp_axes computes in plain floats (numpy at the interfaces; the controller builds several frames a tick): equal to
+the numpy formulas within rounding (test/test_fast_math.py)."""
+import math
+
 import numpy as np
 
-from .transforms import homogeneous, invert
+from .transforms import invert
 
 
 class CollinearCPError(ValueError):
@@ -18,21 +23,34 @@ def cp_axes(p_i, p_i1, p_i2, index: int = None):
 
     Raises CollinearCPError naming C_i, C_{i+1}, C_{i+2} when e_y vanishes (assumption 4).
     """
-    p_i, p_i1, p_i2 = (np.asarray(p, dtype=float) for p in (p_i, p_i1, p_i2))
-    a = p_i2 - p_i
-    b = p_i1 - p_i
-    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    ex, ey, ez = _axes(p_i, p_i1, p_i2, index)
+    return np.array(ex), np.array(ey), np.array(ez)
+
+
+def _floats(p):
+    return p.tolist() if isinstance(p, np.ndarray) else [float(v) for v in p]
+
+
+def _axes(p_i, p_i1, p_i2, index):
+    """cp_axes in plain floats: three (x, y, z) tuples."""
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = _floats(p_i), _floats(p_i1), _floats(p_i2)
+    ax, ay, az = x2 - x0, y2 - y0, z2 - z0
+    bx, by, bz = x1 - x0, y1 - y0, z1 - z0
+    na = math.sqrt(ax * ax + ay * ay + az * az)
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
     if na < 1e-9 or nb < 1e-9:
         raise CollinearCPError(_name(index, "coincident CPs"))
-    a, b = a / na, b / nb
-    ex = a + b                         # eq. 8
-    ey = a - b                         # eq. 9
-    ny = np.linalg.norm(ey)
-    if ny < MIN_EY_NORM or np.linalg.norm(ex) < 1e-9:
+    ax, ay, az = ax / na, ay / na, az / na
+    bx, by, bz = bx / nb, by / nb, bz / nb
+    ex = (ax + bx, ay + by, az + bz)                 # eq. 8
+    ey = (ax - bx, ay - by, az - bz)                 # eq. 9
+    ny = math.sqrt(ey[0] * ey[0] + ey[1] * ey[1] + ey[2] * ey[2])
+    nx = math.sqrt(ex[0] * ex[0] + ex[1] * ex[1] + ex[2] * ex[2])
+    if ny < MIN_EY_NORM or nx < 1e-9:
         raise CollinearCPError(_name(index, "collinear CPs (assumption 4)"))
-    ex = ex / np.linalg.norm(ex)
-    ey = ey / ny
-    ez = np.cross(ex, ey)              # eq. 10
+    ex = (ex[0] / nx, ex[1] / nx, ex[2] / nx)
+    ey = (ey[0] / ny, ey[1] / ny, ey[2] / ny)
+    ez = (ex[1] * ey[2] - ex[2] * ey[1], ex[2] * ey[0] - ex[0] * ey[2], ex[0] * ey[1] - ex[1] * ey[0])   # eq. 10
     return ex, ey, ez
 
 
@@ -44,16 +62,20 @@ def _name(index, what):
 
 def cp_frame(p_i, p_i1, p_i2, index: int = None) -> np.ndarray:
     """(4, 4) ^{A}T_{C_i}: Sigma_{C_i} expressed in the frame A in which the three CP positions are given."""
-    ex, ey, ez = cp_axes(p_i, p_i1, p_i2, index)
-    return homogeneous(np.column_stack([ex, ey, ez]), p_i)
+    ex, ey, ez = _axes(p_i, p_i1, p_i2, index)
+    x, y, z = _floats(p_i)
+    return np.array([[ex[0], ey[0], ez[0], x], [ex[1], ey[1], ez[1], y], [ex[2], ey[2], ez[2], z],
+                     [0.0, 0.0, 0.0, 1.0]])
 
 
 def cp_to_body(p_i, p_i1, p_i2, index: int = None) -> np.ndarray:
     """eq. 11-13: (4, 4) ^{C_i}T_{B_s} from ^{B_s}P_{C_i}, ^{B_s}P_{C_{i+1}}, ^{B_s}P_{C_{i+2}}:
     ^{C_i}_{B_s}R = ^{B_s}_{C_i}R^T (eq. 12), ^{C_i}P_{B_s} = -^{B_s}_{C_i}R^T ^{B_s}P_{C_i} (eq. 13)."""
-    ex, ey, ez = cp_axes(p_i, p_i1, p_i2, index)
-    R_b_c = np.column_stack([ex, ey, ez])          # ^{B_s}_{C_i}R
-    return homogeneous(R_b_c.T, -R_b_c.T @ np.asarray(p_i, dtype=float))
+    ex, ey, ez = _axes(p_i, p_i1, p_i2, index)       # the columns of ^{B_s}_{C_i}R
+    x, y, z = _floats(p_i)
+    return np.array([[ex[0], ex[1], ex[2], -(ex[0] * x + ex[1] * y + ex[2] * z)],
+                     [ey[0], ey[1], ey[2], -(ey[0] * x + ey[1] * y + ey[2] * z)],
+                     [ez[0], ez[1], ez[2], -(ez[0] * x + ez[1] * y + ez[2] * z)], [0.0, 0.0, 0.0, 1.0]])
 
 
 def chain(*transforms) -> np.ndarray:

@@ -13,12 +13,12 @@ Intersegment joint of segment s >= 2 (pitch beta_s, yaw gamma_s), half-way betwe
 so that ^{B_s}_{B_{s-1}}R = (R_y(beta) R_z(gamma))^T, which is eq. 26 as printed. Seen from the rear body, the
 chain is yaw (axis -z) then pitch (axis -y), both at (L/2, 0, 0) of Sigma_{B_s}.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .robot import Robot, side_sign
-from .transforms import homogeneous, invert, rot_y, rot_z, translation
 
 
 @dataclass
@@ -32,13 +32,25 @@ class IKResult:
 
 def leg_fk(robot: Robot, side: str, q) -> np.ndarray:
     """Forward kinematics: foot centre (3,) in Sigma_{B_s} from the leg's joint angles q (3,)."""
+    return np.array(_leg_fk(robot, side, *(float(v) for v in q)))
+
+
+def _leg_fk(robot: Robot, side: str, q1: float, q2: float, q3: float) -> list:
+    """leg_fk in plain floats, component by component the operations of the vector formula (hip + coxa d +
+    femur (cos q2 d + sin q2 z) + tibia (cos(q2 + q3) d + sin(q2 + q3) z)), so the same bits."""
     g = robot.leg
     sg = side_sign(side)
-    q1, q2, q3 = q
-    d = np.array([-sg * np.sin(q1), sg * np.cos(q1), 0.0])
-    z = np.array([0.0, 0.0, 1.0])
-    knee = robot.hip(side) + g.coxa * d + g.femur * (np.cos(q2) * d + np.sin(q2) * z)
-    return knee + g.tibia * (np.cos(q2 + q3) * d + np.sin(q2 + q3) * z)
+    d = (-sg * math.sin(q1), sg * math.cos(q1), 0.0)
+    z = (0.0, 0.0, 1.0)
+    c2, s2, c23, s23 = math.cos(q2), math.sin(q2), math.cos(q2 + q3), math.sin(q2 + q3)
+    h = _hip(robot, side)
+    return [h[i] + g.coxa * d[i] + g.femur * (c2 * d[i] + s2 * z[i]) + g.tibia * (c23 * d[i] + s23 * z[i])
+            for i in range(3)]
+
+
+def _hip(robot: Robot, side: str) -> tuple:
+    """robot.hip(side) as plain floats."""
+    return (0.0, robot.leg.hip_y * side_sign(side), 0.0)
 
 
 def leg_ik(robot: Robot, side: str, foot, margin: float = 0.0) -> IKResult:
@@ -46,32 +58,35 @@ def leg_ik(robot: Robot, side: str, foot, margin: float = 0.0) -> IKResult:
 
     Never returns NaN: an out-of-workspace target (|cos q3| > 1 - margin) or one beyond a joint limit gives the
     clamped solution with reachable = False and `foot` = where those angles put the foot.
+    (Plain floats around numpy's arctan2, hypot and arccos, whose scalar results the tests pin.)
     """
     g = robot.leg
     sg = side_sign(side)
-    v = np.asarray(foot, dtype=float) - robot.hip(side)
+    fx, fy, fz = (float(t) for t in foot)
+    h = _hip(robot, side)
+    v = (fx - h[0], fy - h[1], fz - h[2])
     ok = True
-    q1 = np.arctan2(-sg * v[0], sg * v[1])
-    r = np.hypot(v[0], v[1]) - g.coxa
+    q1 = float(np.arctan2(-sg * v[0], sg * v[1]))
+    r = float(np.hypot(v[0], v[1])) - g.coxa
     zz = v[2]
     c3 = (r * r + zz * zz - g.femur ** 2 - g.tibia ** 2) / (2.0 * g.femur * g.tibia)
     lim = 1.0 - margin
     if c3 > lim or c3 < -lim:
         ok = False
-        c3 = float(np.clip(c3, -lim, lim))
-    q3 = -np.arccos(c3) if g.knee_up else np.arccos(c3)
-    q2 = np.arctan2(zz, r) - np.arctan2(g.tibia * np.sin(q3), g.femur + g.tibia * np.cos(q3))
-    q = np.array([q1, q2, q3])
-    lo = np.array([a for a, _ in g.limits])
-    hi = np.array([b for _, b in g.limits])
-    clamped = np.clip(q, lo, hi)
-    if np.any(np.abs(clamped - q) > 1e-12):
+        c3 = min(max(c3, -lim), lim)
+    q3 = -float(np.arccos(c3)) if g.knee_up else float(np.arccos(c3))
+    q2 = float(np.arctan2(zz, r)) - float(np.arctan2(g.tibia * math.sin(q3), g.femur + g.tibia * math.cos(q3)))
+    q = [q1, q2, q3]
+    clamped = [min(max(a, lo), hi) for a, (lo, hi) in zip(q, g.limits)]
+    if any(abs(c - a) > 1e-12 for c, a in zip(clamped, q)):
         ok = False
         q = clamped
-    fk = leg_fk(robot, side, q)
-    if ok and np.linalg.norm(fk - np.asarray(foot, dtype=float)) > 1e-6:
-        ok = False
-    return IKResult(q=q, reachable=ok, foot=fk)
+    fk = _leg_fk(robot, side, *q)
+    if ok:
+        ex, ey, ez = fk[0] - fx, fk[1] - fy, fk[2] - fz
+        if math.sqrt(ex * ex + ey * ey + ez * ez) > 1e-6:
+            ok = False
+    return IKResult(q=np.array(q), reachable=ok, foot=np.array(fk))
 
 
 def in_reachable_area(robot: Robot, side: str, p) -> bool:
@@ -79,7 +94,8 @@ def in_reachable_area(robot: Robot, side: str, p) -> bool:
     hip in Sigma_{B_s} (config reach.*) intersected with the leg's workspace (knee margin)."""
     rc = robot.reach
     sg = side_sign(side)
-    v = np.asarray(p, dtype=float) - robot.hip(side)
+    h = _hip(robot, side)
+    v = [float(p[0]) - h[0], float(p[1]) - h[1], float(p[2]) - h[2]]
     if abs(v[0]) > rc.reach_x:
         return False
     lateral = sg * v[1]
@@ -101,12 +117,24 @@ def intersegment_rotation(beta: float, gamma: float) -> np.ndarray:
 
 
 def forward_to_rear(robot: Robot, beta: float, gamma: float) -> np.ndarray:
-    """(4, 4) ^{B_{s-1}}T_{B_s}: the rear body s in the forward body's frame, from the joint angles of s."""
+    """(4, 4) ^{B_{s-1}}T_{B_s}: the rear body s in the forward body's frame, from the joint angles of s:
+    Trans(-L/2) R_y(beta) R_z(gamma) Trans(-L/2) (plain floats: R = R_y R_z, p = -L/2 (e_x + R e_x))."""
     h = robot.segment_pitch / 2.0
-    T = translation(-h) @ homogeneous(rot_y(beta) @ rot_z(gamma), np.zeros(3)) @ translation(-h)
-    return T
+    R = _ry_rz(beta, gamma)
+    return np.array([[R[0][0], R[0][1], R[0][2], -h - h * R[0][0]], [R[1][0], R[1][1], R[1][2], -h * R[1][0]],
+                     [R[2][0], R[2][1], R[2][2], -h * R[2][0]], [0.0, 0.0, 0.0, 1.0]])
 
 
 def rear_to_forward(robot: Robot, beta: float, gamma: float) -> np.ndarray:
-    """(4, 4) ^{B_s}T_{B_{s-1}}: the forward body s-1 in Sigma_{B_s}, from segment s's joint angles."""
-    return invert(forward_to_rear(robot, beta, gamma))
+    """(4, 4) ^{B_s}T_{B_{s-1}}: the forward body s-1 in Sigma_{B_s}, from segment s's joint angles (the inverse
+    of forward_to_rear: [[R^T, -R^T p]], with R^T p = -L/2 (R^T e_x + e_x))."""
+    h = robot.segment_pitch / 2.0
+    R = _ry_rz(beta, gamma)
+    return np.array([[R[0][0], R[1][0], R[2][0], h * R[0][0] + h], [R[0][1], R[1][1], R[2][1], h * R[0][1]],
+                     [R[0][2], R[1][2], R[2][2], h * R[0][2]], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _ry_rz(beta: float, gamma: float):
+    """Rows of R_y(beta) R_z(gamma), plain floats."""
+    cb, sb, cg, sg = math.cos(beta), math.sin(beta), math.cos(gamma), math.sin(gamma)
+    return ((cb * cg, -cb * sg, sb), (sg, cg, 0.0), (-sb * cg, sb * sg, cb))

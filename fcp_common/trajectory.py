@@ -32,18 +32,32 @@ class Trajectory:
         # Hermite derivative scale: |d f/du| = sqrt(1 + (dz/du)^2) because u is horizontal arc length.
         horiz = np.linalg.norm(self.tangents[:, :2], axis=1)
         self._deriv = self.tangents / np.maximum(horiz, 1e-9)[:, None]
+        # plain-float copies for the scalar path of position() (the controller's, several calls a tick)
+        self._pos_l = self.positions.tolist()
+        self._der_l = self._deriv.tolist()
+        self._grid_l = self.u_grid.tolist()
 
     # -- eq. 14 ----------------------------------------------------------------------------------------
     def position(self, u) -> np.ndarray:
         """eq. 14: ^G f(u), (3,) for a scalar u or (n, 3) for an array."""
-        if np.ndim(u) == 0 and 0.0 <= u <= self.u_end:
-            # scalar fast path (the controller's): one Hermite segment
+        if isinstance(u, (float, int, np.floating, np.integer)) and u == u:
+            # scalar fast path (the controller's) in plain floats: one Hermite segment, or the straight lead-in /
+            # lead-out; element by element the same operations in the same order as the numpy expressions it
+            # replaces, so the same bits (test_fast_math)
+            u = float(u)
+            if u < 0.0:
+                p, d = self._pos_l[0], self._der_l[0]
+                return np.array([p[0] + u * d[0], p[1] + u * d[1], p[2] + u * d[2]])
+            if u > self.u_end:
+                p, d, v = self._pos_l[-1], self._der_l[-1], u - self.u_end
+                return np.array([p[0] + v * d[0], p[1] + v * d[1], p[2] + v * d[2]])
             h = self.du_grid
-            k = min(int(u / h), len(self.u_grid) - 2)
-            s = (u - self.u_grid[k]) / h
+            k = min(int(u / h), len(self._grid_l) - 2)
+            s = (u - self._grid_l[k]) / h
             s2, s3 = s * s, s * s * s
-            return ((2 * s3 - 3 * s2 + 1) * self.positions[k] + (s3 - 2 * s2 + s) * h * self._deriv[k]
-                    + (-2 * s3 + 3 * s2) * self.positions[k + 1] + (s3 - s2) * h * self._deriv[k + 1])
+            a, b, c, e = 2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h
+            p0, m0, p1, m1 = self._pos_l[k], self._der_l[k], self._pos_l[k + 1], self._der_l[k + 1]
+            return np.array([a * p0[i] + b * m0[i] + c * p1[i] + e * m1[i] for i in range(3)])
         u = np.asarray(u, dtype=float)
         scalar = u.ndim == 0
         u = np.atleast_1d(u)

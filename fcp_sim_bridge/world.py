@@ -23,6 +23,7 @@ Virtual spring (Sec. 4.1, the anti-slip countermeasure): see spring_force().
 import contextlib
 import ctypes
 import functools
+import math
 import os
 import sys
 import tempfile
@@ -38,6 +39,7 @@ from fcp_common.terrain import Terrain, stairs_profile
 from fcp_common.transforms import (
     homogeneous,
     matrix_to_quat,
+    point_in_frame,
     pose_to_matrix,
     quat_to_matrix,
     quats_to_matrices,
@@ -101,9 +103,12 @@ class _Client:
         self.id = pybullet.connect(pybullet.DIRECT)
 
     def __getattr__(self, name):
+        # called once per name: the bound function is cached as an attribute (a partial per call cost ~1 us,
+        # thousands of calls a tick)
         attr = getattr(pybullet, name)
         if callable(attr):
             attr = functools.partial(attr, physicsClientId=self.id)
+            setattr(self, name, attr)
         return attr
 
     def disconnect(self):
@@ -151,6 +156,20 @@ def standing_configuration(robot: Robot, S: int = None, terrain: Terrain = None,
             for name, q in zip(names.leg_joint_names(s, side), ik.q):
                 joints[name] = float(q)
     return poses, joints
+
+
+def spring_force_xyz(k: float, d_max: float, f_max: float, r_foot: float, foot, anchor) -> Tuple[float, float]:
+    """spring_force in plain floats (the physics loop calls it for every anchored leg at every physics step):
+    (F_x, F_y) [N] (F_z = 0) for stiffness k, distance d_max, force cap f_max and foot radius r_foot; foot and
+    anchor are (x, y, z) sequences. Equal to spring_force within rounding (test_fast_math)."""
+    dx, dy, dz = foot[0] - anchor[0], foot[1] - anchor[1], foot[2] - anchor[2]
+    if math.sqrt(dx * dx + dy * dy + dz * dz) > d_max or dz < -r_foot:
+        return 0.0, 0.0
+    fx, fy = -k * dx, -k * dy
+    n = math.sqrt(fx * fx + fy * fy)
+    if n > f_max:
+        fx, fy = fx * (f_max / n), fy * (f_max / n)
+    return fx, fy
 
 
 def spring_force(robot: Robot, foot, anchor) -> np.ndarray:
@@ -218,6 +237,7 @@ class World:
         self.ground_ids = self._build_terrain()
         self._load_robot()
         self._anchors: Dict[Tuple[int, str], np.ndarray] = {}
+        self._anchor_xyz: Dict[Tuple[int, str], Tuple[float, float, float]] = {}     # the same, plain floats
         self._spring_forces: Dict[Tuple[int, str], np.ndarray] = {}
         self._targets: Dict[str, float] = {name: 0.0 for name in self._joint}
         self._imu_velocity = np.zeros(3)
@@ -287,6 +307,7 @@ class World:
         self._tibia = {(s, side): self._link[urdf.leg_link(s, side, "tibia")]
                        for s in range(1, self.S + 1) for side in names.LEGS}
         self._foot_offset = {side: urdf.foot_offset(r, side) for side in names.LEGS}
+        self._foot_offset_xyz = {side: tuple(float(v) for v in o) for side, o in self._foot_offset.items()}
         self._foot_of = {key: (s - 1, names.LEGS.index(side)) for (s, side), key in self._tibia.items()}
         # what _frames() reads from each multibody: (kind, index, link) with index s-1 or (s-1, col)
         queries: Dict[int, list] = {uid: [] for uid in self.uids}
@@ -433,9 +454,11 @@ class World:
         key = (int(s), side)
         if point is None:
             self._anchors.pop(key, None)
+            self._anchor_xyz.pop(key, None)
             self._spring_forces.pop(key, None)
         else:
             self._anchors[key] = np.asarray(point, dtype=float).copy()
+            self._anchor_xyz[key] = tuple(float(v) for v in self._anchors[key])
 
     def spring_anchors(self) -> Dict[Tuple[int, str], np.ndarray]:
         return {k: v.copy() for k, v in self._anchors.items()}
@@ -446,13 +469,22 @@ class World:
 
     # -- stepping --------------------------------------------------------------------------------------------
     def _apply_springs(self) -> None:
-        for (s, side), anchor in self._anchors.items():
-            foot = self.foot_position(s, side)
-            f = spring_force(self.robot, foot, anchor)
-            self._spring_forces[(s, side)] = f
-            if f.any():
-                uid, j = self._tibia[(s, side)]
-                self._p.applyExternalForce(uid, j, f.tolist(), foot.tolist(), pybullet.WORLD_FRAME)
+        """spring_force on every anchored foot, in plain floats (every physics step: the hot loop of the bridge)."""
+        r = self.robot
+        k, d_max, f_max, r_foot = r.spring_stiffness, r.spring_distance, r.spring_max_force, r.leg.foot_radius
+        get_state, apply_force = self._p.getLinkState, self._p.applyExternalForce
+        fresh = self._frames_cache is not None and self._frames_cache[0] == self._version
+        for (s, side), anchor in self._anchor_xyz.items():
+            uid, j = self._tibia[(s, side)]
+            if fresh:
+                foot = self._frames_cache[1]["foot_p"][s - 1, names.LEGS.index(side)].tolist()
+            else:
+                st = get_state(uid, j, computeForwardKinematics=1)
+                foot = point_in_frame(st[4], st[5], self._foot_offset_xyz[side])
+            fx, fy = spring_force_xyz(k, d_max, f_max, r_foot, foot, anchor)
+            self._spring_forces[(s, side)] = np.array([fx, fy, 0.0])
+            if fx or fy:
+                apply_force(uid, j, [fx, fy, 0.0], foot, pybullet.WORLD_FRAME)
 
     def step_physics(self) -> None:
         """One physics step of physics_dt (virtual springs applied first: pybullet clears external forces); the
@@ -648,8 +680,9 @@ class World:
         """(3,) world position of the foot point (sphere centre) of leg (s, side)."""
         if self._frames_cache is not None and self._frames_cache[0] == self._version:
             return self._frames_cache[1]["foot_p"][s - 1, names.LEGS.index(side)].copy()
-        T = self._link_frame(self._tibia[(s, side)])          # one leg only (the springs, every physics step)
-        return T[:3, :3] @ self._foot_offset[side] + T[:3, 3]
+        uid, j = self._tibia[(s, side)]                       # one leg only
+        st = self._p.getLinkState(uid, j, computeForwardKinematics=1)
+        return np.array(point_in_frame(st[4], st[5], self._foot_offset_xyz[side]))
 
     def foot_poses(self) -> np.ndarray:
         """(S, 2, 4, 4) world poses of the feet, [s-1, 0] = right, [s-1, 1] = left."""

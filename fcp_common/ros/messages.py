@@ -2,7 +2,7 @@
 import numpy as np
 from geometry_msgs.msg import Pose
 
-from ..transforms import homogeneous, matrix_to_quat, quat_to_matrix
+from ..transforms import matrix_to_quat_xyzw, pose_to_matrix
 
 
 def stamp(t_ns: int):
@@ -16,7 +16,7 @@ def stamp_ns(header) -> int:
 
 def pose_msg(T: np.ndarray) -> Pose:
     """geometry_msgs/Pose of a (4, 4) transform."""
-    return pq_msg(T[:3, 3], matrix_to_quat(T[:3, :3]))
+    return pq_msg(T[:3, 3].tolist(), matrix_to_quat_xyzw(T))
 
 
 def pq_msg(pos, quat) -> Pose:
@@ -33,4 +33,4 @@ def pose_msg_to_matrix(p: Pose) -> np.ndarray:
     q = (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
     if not any(q):
         q = (0.0, 0.0, 0.0, 1.0)
-    return homogeneous(quat_to_matrix(q), (p.position.x, p.position.y, p.position.z))
+    return pose_to_matrix((p.position.x, p.position.y, p.position.z), q)
