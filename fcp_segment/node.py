@@ -44,6 +44,9 @@ RESUME_MATCH_WAIT = 10.0       # [s wall] a restarted segment waits this long fo
 PARAMS = (
     Param("segment_index", int, 1, "this segment s (1 = head, num_segments = tail)", (1, names.MAX_SEGMENTS)),
     Param("num_segments", int, 10, "number of segments S", (names.MIN_SEGMENTS, names.MAX_SEGMENTS)),
+    Param("segment_indices", tuple, [], "co-location: run the segments of these indices in this process, one "
+          "node each on one executor (segment_index is then ignored); [] = segment_index alone",
+          (1, names.MAX_SEGMENTS)),
     Param("u0", list, [], "u(n, 0) of every segment n = 1..S (eq. 16); [] = from the planner's /plan/initial_u",
           (-1e4, 1e4)),
     Param("u_end", float, 0.0, "u at the end of f; 0 = from the planner's /plan/schedule", (0.0, 1e4)),
@@ -67,6 +70,73 @@ PARAMS = (
 SUMMARY = "One segment of the fcp_walker robot: the FCP automaton of its two legs and its intersegment joint."
 
 
+# --- the node's logic as pure per-tick functions (the node and the in-process twin, fcp_bringup.inprocess,
+#     both call these: one code path from messages to messages) ---------------------------------------------
+def controller_from_plan(robot, s: int, S: int, pv: dict, m: dict):
+    """(SegmentController, log text) of segment s from the parameters `pv` and the latched plan messages `m`
+    ({topic: message}); the parameters given override the plan's. ConfigError for a plan that does not fit S."""
+    frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
+    pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
+    u0 = pv["u0"] or [float(u) for u in plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U])]
+    du, u_end = pv["du"], pv["u_end"]
+    if names.PLAN_SCHEDULE in m:
+        plan_du, plan_u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
+        du, u_end = du or plan_du, u_end or plan_u_end
+    initial_cp = pv["initial_cp"]
+    if initial_cp == [0, 0]:
+        cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])
+        if len(cps) != S:
+            raise ConfigError(f"{names.PLAN_INITIAL_CPS} has {len(cps)} segments but num_segments = {S}")
+        initial_cp = [int(c) for c in cps[s - 1]]
+    if len(u0) != S:
+        raise ConfigError(f"{names.PLAN_INITIAL_U} has {len(u0)} values but num_segments = {S}")
+    traj = Trajectory(u_end, pos, tan)
+    ctrl = SegmentController(robot, s, traj, frames, u0[s - 1], du, initial_cp,
+                             intersegment=pv["intersegment"], u0_all=u0,
+                             latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
+    text = (f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m; u(s,0) = "
+            f"{u0[s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
+    return ctrl, text
+
+
+def lockstep_neighbours(k: int, dt_ns: int, frames: Dict[int, Dict[int, np.ndarray]],
+                        gait: Dict[int, Dict[int, np.ndarray]]) -> Dict[int, NeighbourMsg]:
+    """Lockstep: every neighbour's decoded frames and gait of tick k - 1 (none at tick 0)."""
+    if k <= 0:
+        return {}
+    return {n: NeighbourMsg(t=(k - 1) * dt_ns * 1e-9, frames=frames[n][k - 1], gait=gait[n][k - 1])
+            for n in frames}
+
+
+def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, contacts, imu, perception,
+                neighbours: Dict[int, NeighbourMsg], warn=None):
+    """One control step of segment s from its messages of tick k: (ControllerOutputs, (gait, frames,
+    joint_commands) messages, published in that order). ConfigError for joint states without its joints."""
+    try:
+        q = walk_msgs.positions_by_name(joints, joint_names)
+    except walk_msgs.MessageError as e:
+        raise ConfigError(f"{names.joint_states(s)}: {e}") from None
+    force = walk_msgs.foot_forces_from_msg(contacts)
+    imu_q = walk_msgs.imu_orientation_from_msg(imu) if s == 1 else None
+    try:
+        seen = walk_msgs.perception_from_msg(perception) if s <= 2 else None
+    except walk_msgs.MessageError as e:
+        if warn is not None:
+            warn(f"{names.perception(s)}: {e}; nothing perceived this tick")
+        seen = {}
+    inp = SegmentInputs(t=k * dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu_q, perception=seen,
+                        neighbours=neighbours)
+    out = ctrl.step(inp)
+    t_ns = k * dt_ns
+    return out, (walk_msgs.gait_msg(out.gait, k), walk_msgs.frames_msg(out.frames, s, t_ns),
+                 walk_msgs.joint_state_msg(joint_names, out.q_target, s=s, t_ns=t_ns))
+
+
+def param_defaults() -> dict:
+    """{name: default} of the node's parameters (what a node started without -p overrides has)."""
+    return {p.name: (list(p.default) if isinstance(p.default, (list, tuple)) else p.default) for p in PARAMS}
+
+
 class NeighbourTimeout(RuntimeError):
     pass
 
@@ -82,11 +152,47 @@ def _index_from_args(argv) -> int:
     return 1
 
 
+def _indices_from_args(argv) -> list:
+    """segment_indices from `-p segment_indices:=[3, 4]`; [] if absent or malformed (the node's parameter check
+    then names it)."""
+    for a in argv:
+        if a.startswith("segment_indices:="):
+            text = a.split(":=", 1)[1].strip()
+            try:
+                vals = [int(v) for v in text.strip("[]").split(",") if v.strip()]
+            except ValueError:
+                return []
+            return vals if all(1 <= v <= names.MAX_SEGMENTS for v in vals) else []
+    return []
+
+
+def make_segment_nodes(argv) -> "SegmentNode":
+    """The node of segment_index, or with segment_indices the node of its first index with the others as its
+    co-located peers (each node gets its own segment_index through a parameter override)."""
+    from rclpy.parameter import Parameter
+    indices = _indices_from_args(argv)
+    if not indices:
+        return SegmentNode(_index_from_args(argv))
+    if len(set(indices)) != len(indices):
+        raise ConfigError(f"parameter segment_indices = {indices} repeats an index")
+    nodes = []
+    try:
+        for s in indices:
+            nodes.append(SegmentNode(s, parameter_overrides=[Parameter("segment_index", value=s)]))
+    except Exception:
+        for n in nodes:
+            n.destroy_node()
+        raise
+    nodes[0].peers = nodes[1:]
+    return nodes[0]
+
+
 class SegmentNode(Node):
     """Node `segS`: one SegmentController between its topics. Raises ConfigError naming a bad parameter."""
 
     def __init__(self, s_hint: int = 1, **kwargs):
         super().__init__(names.node_name(max(1, s_hint)), **params.NODE_OPTIONS, **kwargs)
+        self.peers: list = []                    # co-located segment nodes this one drives (segment_indices)
         pv = params.declare_all(self, PARAMS)
         if not self.get_parameter("use_sim_time").value:
             raise ConfigError("use_sim_time must be true: segments run on the bridge's /clock")
@@ -289,39 +395,17 @@ class SegmentNode(Node):
         num_segments)."""
         if self.ctrl is not None or any(t not in self._plan for t in self._plan_needed):
             return
-        pv, m = self.pv, self._plan
-        frames = plan_msgs.contact_points_from_msg(m[names.PLAN_CONTACT_POINTS])
-        pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
-        u0 = pv["u0"] or [float(u) for u in plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U])]
-        du, u_end = pv["du"], pv["u_end"]
-        if names.PLAN_SCHEDULE in m:
-            plan_du, plan_u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
-            du, u_end = du or plan_du, u_end or plan_u_end
-        initial_cp = pv["initial_cp"]
-        if initial_cp == [0, 0]:
-            cps = plan_msgs.initial_cps_from_msg(m[names.PLAN_INITIAL_CPS])
-            if len(cps) != self.S:
-                raise ConfigError(f"{self._fq(names.PLAN_INITIAL_CPS)} has {len(cps)} segments but num_segments = "
-                                  f"{self.S}")
-            initial_cp = [int(c) for c in cps[self.s - 1]]
-        if len(u0) != self.S:
-            raise ConfigError(f"{self._fq(names.PLAN_INITIAL_U)} has {len(u0)} values but num_segments = {self.S}")
-        traj = Trajectory(u_end, pos, tan)
-        ctrl = SegmentController(self.robot, self.s, traj, frames, u0[self.s - 1], du, initial_cp,
-                                 intersegment=pv["intersegment"], u0_all=u0,
-                                 latency_compensation=pv["latency_compensation"], control_dt=pv["control_dt"])
+        ctrl, text = controller_from_plan(self.robot, self.s, self.S, self.pv, self._plan)
         if self._restore is not None:
             try:
                 ctrl.restore(self._restore[1])
             except ValueError as e:
-                raise ConfigError(f"parameter restore = {pv['restore']!r}: {e}") from None
+                raise ConfigError(f"parameter restore = {self.pv['restore']!r}: {e}") from None
             self._next_tick = self._restore[0] + 1
             self.get_logger().info(f"restored from the checkpoint of tick {self._restore[0]}: next tick "
                                    f"{self._next_tick}")
         self.ctrl = ctrl
-        self.get_logger().info(
-            f"plan received: {len(frames)} CPs, f sampled {len(pos)} times, u_end {u_end:.3f} m; u(s,0) = "
-            f"{u0[self.s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
+        self.get_logger().info(text)
 
     def _resume(self) -> bool:
         """After a restart: once every reader the graph lists for the commands, gait and frames (the bridge, the
@@ -385,43 +469,30 @@ class SegmentNode(Node):
                                        f"{self.pv['neighbour_timeout']} s")
 
     def _neighbour_inputs(self, k: int) -> Dict[int, NeighbourMsg]:
+        if self.lockstep:
+            return lockstep_neighbours(k, self.dt_ns, self._frames, self._gait)
         out = {}
         for n in self.neighbours:
-            if self.lockstep:
-                if k > 0:
-                    out[n] = NeighbourMsg(t=(k - 1) * self.dt_ns * 1e-9, frames=self._frames[n][k - 1],
-                                          gait=self._gait[n][k - 1])
-            else:
-                tf = [t for t in self._frames[n] if t < k]
-                tg = [t for t in self._gait[n] if t < k]
-                if tf and tg:
-                    t = min(max(tf), max(tg))
-                    if t in self._frames[n] and t in self._gait[n]:
-                        out[n] = NeighbourMsg(t=t * self.dt_ns * 1e-9, frames=self._frames[n][t],
-                                              gait=self._gait[n][t])
+            tf = [t for t in self._frames[n] if t < k]
+            tg = [t for t in self._gait[n] if t < k]
+            if tf and tg:
+                t = min(max(tf), max(tg))
+                if t in self._frames[n] and t in self._gait[n]:
+                    out[n] = NeighbourMsg(t=t * self.dt_ns * 1e-9, frames=self._frames[n][t],
+                                          gait=self._gait[n][t])
         return out
 
     def _answer(self, k: int) -> None:
-        try:
-            q = walk_msgs.positions_by_name(self._joints[k], self.joint_names)
-        except walk_msgs.MessageError as e:
-            raise ConfigError(f"{self._fq(names.joint_states(self.s))}: {e}") from None
-        force = walk_msgs.foot_forces_from_msg(self._contacts[k])
-        imu = walk_msgs.imu_orientation_from_msg(self._imu[k]) if self.s == 1 else None
-        try:
-            perception = walk_msgs.perception_from_msg(self._perception[k]) if self.s <= 2 else None
-        except walk_msgs.MessageError as e:
-            self.get_logger().warning(f"{self._fq(names.perception(self.s))}: {e}; nothing perceived this tick")
-            perception = {}
-        inp = SegmentInputs(t=k * self.dt_ns * 1e-9, q=q, foot_force=force, imu_orientation=imu,
-                            perception=perception, neighbours=self._neighbour_inputs(k))
-        out = self.ctrl.step(inp)
+        def warn(text):
+            self.get_logger().warning(text)
+        out, (gait, frames, cmd) = answer_tick(
+            self.ctrl, self.s, self.joint_names, self.dt_ns, k, self._joints[k], self._contacts[k],
+            self._imu.get(k), self._perception.get(k), self._neighbour_inputs(k), warn)
         for side, old, new, cp in out.diagnostics.transitions:
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
-        t_ns = k * self.dt_ns
-        self.pub_gait.publish(walk_msgs.gait_msg(out.gait, k))
-        self.pub_frames.publish(walk_msgs.frames_msg(out.frames, self.s, t_ns))
-        self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, out.q_target, s=self.s, t_ns=t_ns))
+        self.pub_gait.publish(gait)
+        self.pub_frames.publish(frames)
+        self.pub_cmd.publish(cmd)
         self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait,
                                                              self._pid))
         self.ticks_done += 1
@@ -438,28 +509,48 @@ class SegmentNode(Node):
         self._stop_signal = signum
 
     def run(self, executor) -> int:
+        """Spin until stopped; with co-located peers (segment_indices) this node drives them too, on the same
+        executor (one thread), each still its own node with its own topics."""
+        nodes = [self] + self.peers
+        for p in self.peers:
+            executor.add_node(p)
         try:
             while self._stop_signal is None:
                 executor.spin_once(timeout_sec=0.05)
-                if self._connect() and self._resume():
-                    self.poll()
-                self.rejections.maybe_publish()
-                if self.pub_cmd is None and self._plan_wait_expired():
-                    missing = [t for t in self._plan_needed if t not in self._plan]
-                    missing = [self._fq(t) for t in missing]
-                    what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
-                            else f"neighbours {self.neighbours} not connected")
-                    raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "
-                                           f"{self.pv['plan_timeout']} s")
+                for n in nodes:
+                    n._step_loop()
         except NeighbourTimeout as e:
-            self.error = str(e)
-            self.get_logger().error(self.error)
+            for n in nodes:
+                if n.error is None and str(e).startswith(f"segment {n.s}:"):
+                    n.error = str(e)
+                    n.get_logger().error(n.error)
             return EXIT_TIMEOUT
         finally:
-            self.rejections.close()
-        self.get_logger().info(f"stopped after {self.ticks_done} ticks"
-                               + (f" ({self.ctrl.missing_cp_lookups} CP look-ups missed)" if self.ctrl else ""))
+            for n in nodes:
+                n.rejections.close()
+        for n in nodes:
+            n.get_logger().info(f"stopped after {n.ticks_done} ticks"
+                                + (f" ({n.ctrl.missing_cp_lookups} CP look-ups missed)" if n.ctrl else ""))
         return EXIT_OK
+
+    def _step_loop(self) -> None:
+        """One pass of the loop: connect, answer what is complete; NeighbourTimeout when the plan or the
+        neighbours do not come."""
+        if self._connect() and self._resume():
+            self.poll()
+        self.rejections.maybe_publish()
+        if self.pub_cmd is None and self._plan_wait_expired():
+            missing = [self._fq(t) for t in self._plan_needed if t not in self._plan]
+            what = (f"no plan: {', '.join(missing)} not received" if self.ctrl is None
+                    else f"neighbours {self.neighbours} not connected")
+            raise NeighbourTimeout(f"segment {self.s}: {what} within plan_timeout = "
+                                   f"{self.pv['plan_timeout']} s")
+
+    def close(self) -> None:
+        """Destroy the co-located peers (this node is destroyed by node_main)."""
+        for p in self.peers:
+            p.destroy_node()
+        self.peers = []
 
     def _plan_wait_expired(self) -> bool:
         if not hasattr(self, "_t_start"):
@@ -473,7 +564,7 @@ USAGE = params.usage("fcp-segment", SUMMARY, PARAMS, [
 
 
 def main(argv=None) -> int:
-    return node_main.node_main(argv, "fcp-segment", USAGE, lambda args: SegmentNode(_index_from_args(args)),
+    return node_main.node_main(argv, "fcp-segment", USAGE, make_segment_nodes,
                                 exit_config=EXIT_CONFIG, exit_error=EXIT_ERROR)
 
 

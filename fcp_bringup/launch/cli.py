@@ -107,6 +107,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     except ConfigError as e:             # a PlanError is a ConfigError
         print(f"fcp-walk: --scenario {args.scenario}: {e}", file=sys.stderr)
         return EXIT_USAGE
+    if args.inprocess:
+        from ..inprocess import run_walk
+        return run_walk(args, plan)
     base_env = dict(os.environ)
     if args.domain is not None:
         base_env["ROS_DOMAIN_ID"] = str(args.domain)

@@ -93,7 +93,10 @@ class Walk:
         self.graph: Optional[GraphWatch] = None
         self.t_detected: Optional[float] = None      # [s monotonic] when a failure that stops the run was seen
         self.failure_to_detection_s: Optional[float] = None    # the recorder's failure -> seen by the run loop
-        self.restart = not getattr(args, "no_restart", False)
+        # restarts restore one segment per process: co-located segments (--segments-per-process K > 1) are not
+        # restarted, a dead process ends the walk as with --no-restart
+        self.restart = (not getattr(args, "no_restart", False)
+                        and int(getattr(args, "segments_per_process", 1) or 1) == 1)
         self.restarts: List[dict] = []            # every restart: segment, tick, cause, times (metrics.json)
         self._seg_ros: Dict[int, List[str]] = {}   # the ROS arguments each segment was started with
         self._replaced: set = set()               # ids of the Child objects of dead segment processes
@@ -210,6 +213,7 @@ class Walk:
                 + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
                 + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True)
                 + (ros_param("neighbour_timeout", RESTART_TIMEOUT) if self.restart else []))
+
     def external_commands(self) -> List[str]:
         """The shell command line of every segment for --external-segments: the environment it needs (domain,
         discovery, PYTHONPATH when set) and `fcp-segment --ros-args ...`."""
@@ -232,11 +236,22 @@ class Walk:
         print("# fcp-walk: end of segment commands", flush=True)
 
     def start_segments(self) -> None:
-        """Start the S segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD)."""
-        for s in range(1, self.S + 1):
+        """Start the segment processes (fcp-segment, or $FCP_WALK_SEGMENT_CMD): one per segment, or with
+        --segments-per-process K one per K consecutive segments (segment_indices)."""
+        K = max(1, int(getattr(self.args, "segments_per_process", 1) or 1))
+        for first in range(1, self.S + 1, K):
+            group = list(range(first, min(self.S, first + K - 1) + 1))
+            s = group[0]
             ros = self.segment_ros_args(s)
+            if len(group) > 1:
+                ros += ros_param("segment_indices", group)
+                name = f"seg{group[0]}-{group[-1]}"
+                label = (f"segments {group[0]}-{group[-1]} (fcp-segment, nodes "
+                         f"{', '.join(names.node_name(n) for n in group)})")
+            else:
+                name, label = f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})"
             self._seg_ros[s] = ros
-            c = self._child(f"seg{s}", f"segment {s} (fcp-segment, node {names.node_name(s)})", self._seg_argv(ros))
+            c = self._child(name, label, self._seg_argv(ros))
             c.start(self.env)
             self.segments.append(c)
 
