@@ -3,7 +3,9 @@ with the metrics of each run and the issue's floors and goals, so the README's r
 
     .venv/bin/python benchmarks/bench_walk.py --out runs/bench_walk [--segments 10] [--runs flat_curve:active ...]
 
-Each run also leaves its own DIR (walk.mcap, metrics.json, errors.png, path.png) under --out.
+A run is SCENARIO:MODE or SCENARIO:passive:K:C (the passive joints' spring K [N m/rad] and damper C [N m s/rad],
+fcp-walk --passive-stiffness/--passive-damping). Each run leaves its own DIR (walk.mcap, metrics.json, errors.png,
+path.png) under --out; --from-existing recomputes nothing and only collects the metrics.json files there.
 """
 import argparse
 import json
@@ -18,7 +20,8 @@ FLOORS = {"position_error_mean_frac": 0.05, "position_error_max_frac": 0.15, "or
 GOALS = {"position_error_mean_frac": 0.03, "position_error_max_frac": 0.10, "orientation_error_mean_deg": 3.0,
          "head_tilt_max_deg": 2.0, "cp_landing_error_mean_m": 0.01, "cp_landing_error_max_m": 0.025,
          "stance_slip_max_m": 0.005}
-DEFAULT_RUNS = ("flat_curve:active", "stairs:active", "stairs:passive")
+DEFAULT_RUNS = ("flat_curve:active", "stairs:active", "stairs_faces:active", "flat_curve:passive", "stairs:passive",
+                "stairs_faces:passive", "flat_curve:passive:500:10", "stairs:passive:500:10")
 
 
 def summarise(m: dict) -> dict:
@@ -37,7 +40,7 @@ def summarise(m: dict) -> dict:
             "cp_landing_error_mean_m": m["feet"]["cp_landing_error_mean_m"],
             "cp_landing_error_max_m": m["feet"]["cp_landing_error_max_m"],
             "stance_slip_max_m": m["feet"]["stance_slip_max_m"]})
-    factor = 2.0 if m["scenario"] == "stairs" else 1.0
+    factor = 2.0 if m["scenario"].startswith("stairs") else 1.0
     out["within_floors"] = bool(m["completed"] and m["falls"] == 0 and seg and all(
         out[k] <= v * factor for k, v in FLOORS.items()))
     out["within_goals"] = bool(out["within_floors"] and all(out[k] <= v * factor for k, v in GOALS.items()))
@@ -56,12 +59,13 @@ def main(argv=None) -> int:
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
     report = {"segments": a.segments, "floors": FLOORS, "goals": GOALS, "runs": {}}
     for spec in a.runs:
-        scenario, mode = spec.split(":")
-        d = os.path.join(a.out, f"{scenario}_{mode}")
+        scenario, mode, *kc = spec.split(":")
+        d = os.path.join(a.out, "_".join([scenario, mode] + kc))
+        extra = ["--passive-stiffness", kc[0], "--passive-damping", kc[1]] if kc else []
         if not a.from_existing:
             t0 = time.monotonic()
             p = subprocess.run([walk, "--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode,
-                                "--out", d] + ([] if a.video else ["--no-video"]))
+                                "--out", d] + extra + ([] if a.video else ["--no-video"]))
             print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
         path = os.path.join(d, "metrics.json")
         if not os.path.isfile(path):

@@ -10,7 +10,8 @@ from .errors import ConfigError
 from .terrain import Terrain, terrain_from_dict
 
 KEYS = {"name", "description", "terrain", "path", "du", "u_end", "head_u0", "cp_lateral", "contact_points",
-        "trajectory_spacing", "max_sim_time", "segments"}
+        "trajectory_spacing", "max_sim_time", "segments", "cp_faces"}
+CP_FACES = ("avoid", "centre")       # planner: CPs moved off every inclined face | one CP onto the centre of each face
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,7 @@ class Scenario:
     trajectory_spacing: float = 0.01
     max_sim_time: Optional[float] = None    # default: time for the tail to reach u_end, plus 30 %
     description: str = ""
+    cp_faces: str = "avoid"                 # CP_FACES (fcp_planner.plan)
     source: str = field(default="", compare=False)
 
 
@@ -61,6 +63,9 @@ def load_scenario(name_or_path: str) -> Scenario:
     spacing = float(y.get("trajectory_spacing", 0.01))
     if not (0.001 <= spacing <= 0.05):
         raise ConfigError(f"scenario {path}: trajectory_spacing = {spacing} out of range [0.001, 0.05] m")
+    cp_faces = str(y.get("cp_faces", "avoid"))
+    if cp_faces not in CP_FACES:
+        raise ConfigError(f"scenario {path}: cp_faces = {cp_faces!r}: allowed {' | '.join(CP_FACES)}")
     try:
         terrain = terrain_from_dict(y.get("terrain"))
     except ConfigError as e:
@@ -71,4 +76,4 @@ def load_scenario(name_or_path: str) -> Scenario:
         cp_lateral=(float(y["cp_lateral"]) if y.get("cp_lateral") is not None else None),
         contact_points=cps, trajectory_spacing=spacing,
         max_sim_time=(float(y["max_sim_time"]) if y.get("max_sim_time") is not None else None),
-        description=str(y.get("description", "")), source=path)
+        description=str(y.get("description", "")), cp_faces=cp_faces, source=path)

@@ -4,6 +4,10 @@ flat:   h = 0.
 stairs: a stairs-like obstacle across the world x axis (Fig. 9b): `steps_up` steps of height `rise` up, a
         plateau, `steps_down` steps down. Each step face is an inclined plane at `face_angle_deg` (<= 60 deg,
         the paper's maximum pi/3) from the horizontal; treads are flat and `tread` long.
+
+A foot is a sphere: `rest_height` is the height of its centre resting on the surface above (x, y) (on a face at
+angle theta: h + r / cos theta, not h + r), and `inclined_contact` tells whether a foot centre touches an inclined
+face (the face the ground-truth metrics count as a step on a face).
 """
 from dataclasses import dataclass
 
@@ -61,6 +65,57 @@ class Terrain:
     def on_face(self, x, margin: float = 0.0) -> bool:
         """True when x lies on an inclined face (or within `margin` of one)."""
         return bool(np.any(self.slope_deg(np.array([x - margin, x, x + margin])) > 1.0))
+
+    def faces(self):
+        """[(x_start, x_end, slope_deg)] of every inclined face along x, in order (empty for flat)."""
+        if self.kind == "flat" or self.rise <= 0:
+            return []
+        prof = stairs_profile(self)
+        out = []
+        for (x1, z1), (x2, z2) in zip(prof[:-1], prof[1:]):
+            ang = float(np.degrees(np.arctan2(abs(z2 - z1), x2 - x1)))
+            if ang > 1.0:
+                out.append((float(x1), float(x2), ang))
+        return out
+
+    def rest_height(self, x, y=0.0, r: float = 0.0) -> float:
+        """Height [m] of the centre of a sphere of radius r resting on the surface above world (x, y): h + r on a
+        tread, h + r / cos(theta) on a face at theta, and the corner's circle near an edge (exact on the
+        piecewise-linear x-z profile)."""
+        x = float(x)
+        h = float(self.height(x, y))
+        if self.kind == "flat" or r <= 0:
+            return h + r
+        best = h + r if self.slope_deg(x) < 1e-6 else -np.inf
+        prof = stairs_profile(self)
+        for (x1, z1), (x2, z2) in zip(prof[:-1], prof[1:]):
+            phi = np.arctan2(z2 - z1, x2 - x1)              # signed inclination of the piece
+            px = x + r * np.sin(phi)                       # where the sphere would touch the piece's line
+            if x1 <= px <= x2:
+                best = max(best, z1 + (px - x1) * np.tan(phi) + r * np.cos(phi))
+        for xc, zc in prof:                                # the edges (corners of the profile)
+            if abs(x - xc) <= r:
+                best = max(best, zc + np.sqrt(r * r - (x - xc) ** 2))
+        return float(best)
+
+    def inclined_contact(self, x, z, r: float, tol: float = 0.002):
+        """The inclination [deg] of the face a sphere of radius r centred at (x, ., z) touches (its nearest
+        surface point inside an inclined piece of the profile, not on an edge, within r + tol of the centre), or
+        None (flat terrain, a tread, an edge, or not touching)."""
+        if self.kind == "flat" or self.rise <= 0:
+            return None
+        prof = stairs_profile(self)
+        c = np.array([float(x), float(z)])
+        best_d, best = np.inf, None
+        for a, b in zip(prof[:-1], prof[1:]):
+            ab = b - a
+            t = float(np.dot(c - a, ab) / np.dot(ab, ab))
+            tc = min(max(t, 0.0), 1.0)
+            d = float(np.linalg.norm(c - (a + tc * ab)))
+            if d < best_d - 1e-12:
+                ang = float(np.degrees(np.arctan2(abs(ab[1]), ab[0])))
+                best_d, best = d, (ang if (0.0 < t < 1.0 and ang > 1.0) else None)
+        return best if best_d <= r + tol else None
 
 
 def terrain_from_dict(d: dict) -> Terrain:

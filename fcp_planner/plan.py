@@ -188,8 +188,13 @@ def make_plan(robot: Robot, scn: Scenario) -> Plan:
         n = int(np.ceil((u_last - (u0[-1] - L / 4)) / (L / 2))) + 1
         cp_u = u0[-1] - L / 4 + (L / 2) * np.arange(n)
         cps = np.array([_station(traj, scn, robot, u, Plan.side_of(i + 1), lateral) for i, u in enumerate(cp_u)])
+        on_face = _onto_faces(traj, scn, robot, cp_u, lateral) if scn.cp_faces == "centre" else {}
         for i in range(len(cps)):
-            cp_u[i], cps[i] = _off_faces(traj, scn, robot, cp_u[i], Plan.side_of(i + 1), lateral)
+            if i in on_face:
+                cp_u[i] = on_face[i]
+                cps[i] = _station(traj, scn, robot, cp_u[i], Plan.side_of(i + 1), lateral)
+            else:
+                cp_u[i], cps[i] = _off_faces(traj, scn, robot, cp_u[i], Plan.side_of(i + 1), lateral)
     else:
         pts = np.array([list(p) + [None] * (3 - len(p)) for p in scn.contact_points], dtype=object)
         cps = np.empty((len(pts), 3))
@@ -214,8 +219,32 @@ def _station(traj, scn, robot, u, side, lateral):
     n = np.cross([0.0, 0.0, 1.0], t)
     n /= np.linalg.norm(n)
     xy = p[:2] + side_sign(side) * lateral * n[:2]
-    z = float(scn.terrain.height(xy[0], xy[1])) + robot.leg.foot_radius
+    z = scn.terrain.rest_height(xy[0], xy[1], robot.leg.foot_radius)
     return np.array([xy[0], xy[1], z])
+
+
+def _onto_faces(traj, scn, robot, cp_u, lateral) -> dict:
+    """{CP row: new u} for `cp_faces: centre`: for every inclined face, the station whose CP lies nearest the face's
+    middle (at most L/4 away along f) moves so that its CP is at the middle. Faces run across world y (the
+    terrain is a function of x), so the CP's x is matched."""
+    out = {}
+    quarter = robot.segment_pitch / 4
+    for x0, x1, _ in scn.terrain.faces():
+        xm = 0.5 * (x0 + x1)
+        xs = np.array([_station(traj, scn, robot, u, Plan.side_of(i + 1), lateral)[0] for i, u in enumerate(cp_u)])
+        k = int(np.argmin(np.abs(xs - xm)))
+        if abs(xs[k] - xm) > quarter + 1e-9 or k in out:
+            continue
+        # solve x(u) = xm near the station (x changes with u at the rate of the tangent's x component)
+        u = float(cp_u[k])
+        for _ in range(20):
+            x = _station(traj, scn, robot, u, Plan.side_of(k + 1), lateral)[0]
+            tx = traj.tangent(u)[0]
+            if abs(x - xm) < 1e-9 or abs(tx) < 1e-6:
+                break
+            u += (xm - x) / tx
+        out[k] = u
+    return out
 
 
 def _off_faces(traj, scn, robot, u, side, lateral, max_shift: float = 0.12):

@@ -40,6 +40,7 @@ from .posture import (
     tilt_angle,
     vertical_in_body,
 )
+from .pure_fcp import pure_fcp_posture
 
 SIDES = names.LEGS                 # ("R", "L")
 GAIT_COL = {"R": (0, 1), "L": (2, 3)}    # (mode, cp) columns of /segN/gait
@@ -372,7 +373,10 @@ class SegmentController:
         T_c_g = self.cp_frames_inv[i - 1]                                 # ^{C_i}T_G (plan)
         p_c_bstar = T_c_g[:3, :3] @ self.traj.position(x.u) + T_c_g[:3, 3]  # eq. 17
         d_c = T_c_g[:3, :3] @ self.traj.tangent(x.u)                      # eq. 19
-        if self.s == 1:
+        if self.intersegment == "passive":
+            # the baseline of ref. [6]: the body posed along f, no consistency with the joint (fcp_segment.pure_fcp)
+            R_bstar_c, angles = pure_fcp_posture(T_c_g[:3, :3], self.traj.tangent(x.u)), (0.0, x.beta, x.gamma)
+        elif self.s == 1:
             R_bstar_c, angles = head_desired_posture(R_b_c, d_c, x.e_G)   # eq. 20-25
         else:
             bt, gt = intersegment_targets(R_b_c.T, d_c, x.beta, x.gamma)  # eq. 27-28

@@ -52,7 +52,14 @@ from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
 
 from . import urdf
 from .anchors import GaitAnchors
-from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_configuration
+from .world import (
+    CONSTRAINT_SOLVERS,
+    INTERSEGMENT_MODES,
+    PASSIVE_DAMPING_MAX,
+    PASSIVE_STIFFNESS_MAX,
+    World,
+    standing_configuration,
+)
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final /bridge/status to be acknowledged by its readers
@@ -93,6 +100,10 @@ PARAMS = (
           (0, 2 ** 31 - 1)),
     Param("intersegment", str, "active", "intersegment joints servoed ('active') or free ('passive', motors off)",
           choices=INTERSEGMENT_MODES),
+    Param("passive_stiffness", float, 0.0, "spring of each passive intersegment joint, torque -k q [N m/rad] "
+          "(intersegment passive only; 0 = limp)", (0.0, PASSIVE_STIFFNESS_MAX)),
+    Param("passive_damping", float, 0.0, "damper of each passive intersegment joint, torque -c dq/dt [N m s/rad] "
+          "(intersegment passive only)", (0.0, PASSIVE_DAMPING_MAX)),
 )
 
 
@@ -198,7 +209,8 @@ class SimBridge(Node):
             self.world = World(robot, self.S, model=pv["model"], terrain=terrain, physics_dt=self.physics_dt,
                                substeps=self.substeps, solver_iterations=pv["solver_iterations"],
                                intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
-                               constraint_solver=pv["constraint_solver"])
+                               constraint_solver=pv["constraint_solver"],
+                               passive_stiffness=pv["passive_stiffness"], passive_damping=pv["passive_damping"])
             if pv["plan"]:
                 self.world.set_initial_configuration((pos, quat), joints)
             else:
@@ -219,7 +231,9 @@ class SimBridge(Node):
             f"{'plan from the planner' if pv['plan'] else 'no plan (standing)'}, physics_dt {self.physics_dt:.6g} s x "
             f"{self.substeps} = control_dt "
             f"{self.control_dt:.6g} s, {pv['constraint_solver']} x {pv['solver_iterations']} iterations, "
-            f"{'lockstep' if self.lockstep else 'real time'}, intersegment {pv['intersegment']}, virtual spring "
+            f"{'lockstep' if self.lockstep else 'real time'}, intersegment {pv['intersegment']}"
+            + (f" (k {pv['passive_stiffness']:g} N m/rad, c {pv['passive_damping']:g} N m s/rad)"
+               if pv["intersegment"] == "passive" else "") + ", virtual spring "
             f"{'on' if pv['virtual_spring'] else 'off'}, {len(self.cp_frames)} planned CPs")
 
     # -- parameters ------------------------------------------------------------------------------------------

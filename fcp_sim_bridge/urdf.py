@@ -46,6 +46,10 @@ LEG_ROD_RADIUS = 0.02          # visual/inertia radius of the leg rods [m]
 LINK_CUBE = 0.05               # edge of the intersegment link cube (inertia and visual) [m]
 IMU_MASS = 1e-3                # [kg]
 IMU_INERTIA = 1e-8             # [kg m^2]
+# passive intersegment joints (World, intersegment='passive'): ranges of their spring and damper
+PASSIVE_STIFFNESS_MAX = 5000.0  # [N m/rad]
+PASSIVE_DAMPING_MAX = 50.0      # [N m s/rad]; applied explicitly at 1/240 s: stable for c dt / I < 2 with a
+                                # body's yaw inertia I ~ 0.3 kg m^2, i.e. c < ~140
 
 
 # --- link names (frames in /robot_description) ---------------------------------------------------------------

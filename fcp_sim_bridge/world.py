@@ -10,7 +10,9 @@ between ticks; commands given with apply_commands() act from the next step on.
 Servos (Table 1): every revolute joint is a pybullet POSITION_CONTROL motor with force = servo.max_torque (500 N m),
 maxVelocity = servo.max_velocity, positionGain = servo.position_gain (P = 1.0) and velocityGain = 1 + D, D =
 servo.velocity_gain (Table 1's derivative gain, 0): see servo_gains(). intersegment='passive' turns the yaw/pitch
-motors off (force 0): the pure-FCP robot of Sec. 4.2.
+motors off (force 0): the pure-FCP robot of Sec. 4.2; passive_stiffness k [N m/rad] and passive_damping c
+[N m s/rad] (default 0: limp) then give each passive joint the torque -k q - c dq/dt, applied at every physics
+step (explicit: c is bounded by PASSIVE_DAMPING_MAX for stability at 1/240 s).
 
 Contact solver: pybullet's default sequential-impulse solver lets a standing robot chatter and creep (measured
 here: feet slip 35 mm in 2 s at S = 3, joints vibrate at ~0.7 rad/s); the MLCP solver with projected Gauss-Seidel
@@ -76,6 +78,8 @@ DEFAULT_PHYSICS_DT = names.PHYSICS_DT
 DEFAULT_SUBSTEPS = 5
 DEFAULT_SOLVER_ITERATIONS = 100
 INTERSEGMENT_MODES = ("active", "passive")
+PASSIVE_STIFFNESS_MAX = urdf.PASSIVE_STIFFNESS_MAX
+PASSIVE_DAMPING_MAX = urdf.PASSIVE_DAMPING_MAX
 CONSTRAINT_SOLVERS = {"mlcp_pgs": pybullet.CONSTRAINT_SOLVER_LCP_PGS, "si": pybullet.CONSTRAINT_SOLVER_LCP_SI,
                       "dantzig": pybullet.CONSTRAINT_SOLVER_LCP_DANTZIG}
 
@@ -178,14 +182,16 @@ class World:
     physics_dt [s]; substeps: physics steps per control tick; solver_iterations; intersegment: 'active' |
     'passive'; virtual_spring: enable the Sec. 4.1 spring (anchors from set_spring_anchor); constraint_solver:
     'mlcp_pgs' (default) | 'si' | 'dantzig' (module docstring); command_interpolation: first-order hold of the
-    servo targets over a tick (step_control_tick), else zero-order.
+    servo targets over a tick (step_control_tick), else zero-order; passive_stiffness, passive_damping: the
+    passive intersegment joints' spring and damper (module docstring; only with intersegment='passive').
     """
 
     def __init__(self, robot: Robot, segments: int = None, model: str = "per_segment", terrain: Terrain = None,
                  ground_tilt: Tuple[float, float] = (0.0, 0.0), physics_dt: float = DEFAULT_PHYSICS_DT,
                  substeps: int = DEFAULT_SUBSTEPS, solver_iterations: int = DEFAULT_SOLVER_ITERATIONS,
                  intersegment: str = "active", virtual_spring: bool = False, constraint_solver: str = "mlcp_pgs",
-                 command_interpolation: bool = True):
+                 command_interpolation: bool = True, passive_stiffness: float = 0.0,
+                 passive_damping: float = 0.0):
         urdf.check_model(model)
         if constraint_solver not in CONSTRAINT_SOLVERS:
             raise ValueError(f"constraint_solver = {constraint_solver!r}: allowed {' | '.join(CONSTRAINT_SOLVERS)}")
@@ -206,6 +212,13 @@ class World:
         self.control_dt = self.physics_dt * self.substeps
         self.solver_iterations = int(solver_iterations)
         self.intersegment = intersegment
+        self.passive_stiffness, self.passive_damping = float(passive_stiffness), float(passive_damping)
+        if not (0.0 <= self.passive_stiffness <= PASSIVE_STIFFNESS_MAX):
+            raise ValueError(f"passive_stiffness = {passive_stiffness}: allowed 0 .. {PASSIVE_STIFFNESS_MAX:g} N m/rad")
+        if not (0.0 <= self.passive_damping <= PASSIVE_DAMPING_MAX):
+            raise ValueError(f"passive_damping = {passive_damping}: allowed 0 .. {PASSIVE_DAMPING_MAX:g} N m s/rad")
+        if (self.passive_stiffness or self.passive_damping) and intersegment != "passive":
+            raise ValueError("passive_stiffness / passive_damping apply to intersegment='passive' only")
         self.virtual_spring = bool(virtual_spring)
         self.tick = 0
         self._p = _Client()
@@ -328,6 +341,13 @@ class World:
             self._limits[name] = (float(info[8]), float(info[9]))
         # joints with a servo, grouped by multibody (for setJointMotorControlArray)
         self._servoed = [n for n in self._joint if not (self.intersegment == "passive" and n in self._intersegment)]
+        # passive joints with a spring/damper, grouped by multibody: [(uid, joint indices)]
+        groups: Dict[int, list] = {}
+        if self.intersegment == "passive" and (self.passive_stiffness or self.passive_damping):
+            for n in sorted(self._intersegment):
+                uid, j = self._joint[n]
+                groups.setdefault(uid, []).append(j)
+        self._passive_groups = sorted(groups.items())
 
     def close(self) -> None:
         """Disconnect the physics server."""
@@ -454,11 +474,21 @@ class World:
                 uid, j = self._tibia[(s, side)]
                 self._p.applyExternalForce(uid, j, f.tolist(), foot.tolist(), pybullet.WORLD_FRAME)
 
+    def _apply_passive_torques(self) -> None:
+        """tau = -k q - c dq/dt on every passive intersegment joint (TORQUE_CONTROL acts for one step)."""
+        k, c = self.passive_stiffness, self.passive_damping
+        for uid, idx in self._passive_groups:
+            st = self._p.getJointStates(uid, idx)
+            tau = [-k * q[0] - c * q[1] for q in st]
+            self._p.setJointMotorControlArray(uid, idx, pybullet.TORQUE_CONTROL, forces=tau)
+
     def step_physics(self) -> None:
         """One physics step of physics_dt (virtual springs applied first: pybullet clears external forces); the
         feet's normal forces of the step are added to the tick's sums."""
         if self.virtual_spring and self._anchors:
             self._apply_springs()
+        if self._passive_groups:
+            self._apply_passive_torques()
         self._p.stepSimulation()
         self._version += 1
         acc = self._force_sum

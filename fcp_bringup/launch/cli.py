@@ -174,6 +174,7 @@ def _run(args, plan, env, domain) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
+            "passive_stiffness_nm_per_rad": args.passive_stiffness, "passive_damping_nms_per_rad": args.passive_damping,
             "exit_codes": codes,
             "command": ["fcp-walk"] + sys.argv[1:]}
     run0 = walk.run_wall_start if walk.run_wall_start is not None else walk.t_stop

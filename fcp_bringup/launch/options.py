@@ -5,6 +5,7 @@ import os
 from typing import List, Optional
 
 from fcp_common import names
+from fcp_sim_bridge.urdf import PASSIVE_DAMPING_MAX, PASSIVE_STIFFNESS_MAX
 
 INTERSEGMENT = ("active", "passive")
 MODELS = ("per_segment", "single")
@@ -42,6 +43,12 @@ def _parser():
     p.add_argument("--perception-noise", type=float, default=0.0, metavar="SIGMA_M",
                    help="Gaussian noise [m] on each coordinate of the CPs that segments 1 and 2 perceive "
                         "(assumption 5; seeded, the run stays deterministic; 0 .. 0.1, default 0)")
+    p.add_argument("--passive-stiffness", type=float, default=0.0, metavar="NM_PER_RAD",
+                   help="with --intersegment passive: a spring on each passive joint, torque -k q "
+                        f"(0 .. {PASSIVE_STIFFNESS_MAX:g} N m/rad, default 0: limp)")
+    p.add_argument("--passive-damping", type=float, default=0.0, metavar="NMS_PER_RAD",
+                   help="with --intersegment passive: a damper on each passive joint, torque -c dq/dt "
+                        f"(0 .. {PASSIVE_DAMPING_MAX:g} N m s/rad, default 0)")
     p.add_argument("--discovery", choices=DISCOVERY, default="server",
                    help="how the processes find each other: a Fast DDS discovery server of this run on 127.0.0.1 "
                         "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
@@ -73,6 +80,12 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
     if not (0.0 <= args.perception_noise <= 0.1):
         raise UsageError(f"--perception-noise {args.perception_noise:g} is out of range: allowed 0 .. 0.1 m")
+    for opt, v, hi in (("--passive-stiffness", args.passive_stiffness, PASSIVE_STIFFNESS_MAX),
+                       ("--passive-damping", args.passive_damping, PASSIVE_DAMPING_MAX)):
+        if not (0.0 <= v <= hi and math.isfinite(v)):
+            raise UsageError(f"{opt} {v:g} is out of range: allowed 0 .. {hi:g}")
+        if v and args.intersegment != "passive":
+            raise UsageError(f"{opt} goes with --intersegment passive (active joints are servoed)")
     import socket
     try:
         socket.inet_aton(args.discovery_address)

@@ -138,7 +138,9 @@ class Walk:
                + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
                + ros_param("duration", float(self.bridge_duration)) + ros_param("wait_for_segments", True)
                + ros_param("startup_timeout", STARTUP_TIMEOUT)
-               + ros_param("perception_noise", float(a.perception_noise)))
+               + ros_param("perception_noise", float(a.perception_noise))
+               + ros_param("passive_stiffness", float(a.passive_stiffness))
+               + ros_param("passive_damping", float(a.passive_damping)))
         self.bridge = self._child("bridge", "bridge (fcp-sim-bridge)", node_argv("fcp-sim-bridge", ros))
         self.bridge.start(self.env)
 
