@@ -21,9 +21,11 @@ from fcp_common.trajectory import Trajectory
 
 CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
                  "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet"]
-SEGMENT_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
-                "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg"}
-FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}
+BODY_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
+             "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m"}
+SEGMENT_FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}
+SEGMENT_KEYS = BODY_KEYS | SEGMENT_FEET_KEYS
+FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m", "steps_on_faces"}
 
 
 def q_yaw_roll(yaw_deg, roll_deg):
@@ -203,7 +205,8 @@ def test_only_samples_on_f_count():
     is never on f has nulls."""
     msgs = synthetic_messages(40)         # tail x = -0.1975 + 0.005 k < 0 for every k < 40
     m = compute_metrics(build(msgs), META)
-    assert m["per_segment"]["3"] == {k: None for k in SEGMENT_KEYS}
+    assert {k: m["per_segment"]["3"][k] for k in BODY_KEYS} == {k: None for k in BODY_KEYS}
+    assert m["per_segment"]["3"]["steps"] > 0            # its feet stepped all the same
     assert m["per_segment"]["1"]["position_error_mean_m"] == pytest.approx(0.015, abs=1e-6)
     assert m["u_reached"]["tail"] < 0
 
@@ -252,7 +255,7 @@ def test_foot_events_by_hand():
     assert slips[("L", 0)] == pytest.approx(0.0)
     m = compute_metrics(s, {"control_dt": 0.01, "segments": 1})
     assert m["feet"] == {"steps": 1, "cp_landing_error_mean_m": 0.03, "cp_landing_error_max_m": 0.03,
-                         "stance_slip_max_m": 0.01}
+                         "stance_slip_max_m": 0.01, "steps_on_faces": None}     # no /plan/terrain
 
 
 def test_falls_and_recorder_from_status_and_meta():
@@ -268,7 +271,7 @@ def test_falls_and_recorder_from_status_and_meta():
 def test_empty_series_gives_nulls_not_errors(tmp_path):
     m = write_outputs(SeriesBuilder().build(), {"segments": 3}, str(tmp_path))
     assert list(m) == CONTRACT_KEYS
-    assert m["per_segment"]["2"] == {k: None for k in SEGMENT_KEYS}
+    assert m["per_segment"]["2"] == dict({k: None for k in SEGMENT_KEYS}, steps=0)
     assert m["feet"]["steps"] == 0 and m["falls"] == 0
     assert json.loads((tmp_path / "metrics.json").read_text()) == m
     assert (tmp_path / "errors.png").stat().st_size > 0 and (tmp_path / "path.png").stat().st_size > 0

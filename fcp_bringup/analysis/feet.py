@@ -4,7 +4,10 @@ slip of every stance phase.
 - a *step* is a mode 3 -> 4 transition of a leg in /segN/gait; its *landing error* is the distance between the
   ground-truth foot at the touch-down tick (stamp = tick * control_dt) and its planned CP;
 - *stance slip* is the largest displacement of a foot from where its stance phase began (touch-down, or the first
-  sample for a leg that starts in stance), over every stance phase.
+  sample for a leg that starts in stance), over every stance phase;
+- a *step on a face*: a touch-down whose ground-truth foot sphere touches an inclined face of the terrain (its
+  nearest surface point inside a face of the x-z profile, not on an edge, within the foot radius + FACE_TOL:
+  fcp_common.terrain.Terrain.inclined_contact).
 """
 from dataclasses import dataclass
 from typing import List, Optional
@@ -12,6 +15,8 @@ from typing import List, Optional
 import numpy as np
 
 from .series import WalkSeries
+
+FACE_TOL = 0.002        # [m] a foot centre up to foot radius + 2 mm from a face touches it (the pad is compliant)
 
 
 def resolve_control_dt(series: WalkSeries, meta: Optional[dict]) -> Optional[float]:
@@ -94,4 +99,46 @@ def _stance(series, s, side, foot, start, end_tick, control_dt) -> dict:
     j1 = int(np.searchsorted(series.feet_t, t_end, side="left"))
     seg = series.feet_pos[fi0:max(j1, fi0 + 1), foot]
     out["slip_m"] = float(np.max(np.linalg.norm(seg - series.feet_pos[fi0, foot], axis=1)))
+    return out
+
+
+def steps_on_faces(series: WalkSeries, events: FootEvents, foot_radius: Optional[float],
+                   control_dt: Optional[float]) -> Optional[int]:
+    """How many touch-downs put the foot on an inclined face (module docstring); None without a terrain, a foot
+    radius or a control period; 0 on flat terrain."""
+    t = series.terrain
+    if t is None or foot_radius is None or control_dt is None:
+        return None
+    if t.kind == "flat":
+        return 0
+    n = 0
+    for e in events.touchdowns:
+        i = _nearest_feet_sample(series, e["tick"] * control_dt, control_dt)
+        foot = 2 * (e["segment"] - 1) + (0 if e["side"] == "R" else 1)
+        if i is None or foot >= series.feet_pos.shape[1]:
+            continue
+        x, _, z = series.feet_pos[i, foot]
+        if t.inclined_contact(x, z, foot_radius, FACE_TOL) is not None:
+            n += 1
+    return n
+
+
+def _nearest_feet_sample(series: WalkSeries, t: float, control_dt: float) -> Optional[int]:
+    if len(series.feet_t) == 0:
+        return None
+    i = int(np.argmin(np.abs(series.feet_t - t)))
+    return i if abs(series.feet_t[i] - t) <= 0.5 * control_dt + 1e-9 else None
+
+
+def per_segment_feet(events: FootEvents, S: int) -> dict:
+    """{s: {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}} per segment
+    (unrounded floats; None where a segment has no value)."""
+    out = {}
+    for s in range(1, S + 1):
+        land = [e["error_m"] for e in events.touchdowns if e["segment"] == s and e["error_m"] is not None]
+        slip = [e["slip_m"] for e in events.stances if e["segment"] == s and e["slip_m"] is not None]
+        out[s] = {"steps": sum(1 for e in events.touchdowns if e["segment"] == s),
+                  "cp_landing_error_mean_m": float(np.mean(land)) if land else None,
+                  "cp_landing_error_max_m": float(np.max(land)) if land else None,
+                  "stance_slip_max_m": float(np.max(slip)) if slip else None}
     return out

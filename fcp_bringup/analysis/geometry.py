@@ -7,6 +7,8 @@
 - *orientation error*: the angle between the body's x axis and that tangent; *tilt*: the inclination of the
   body's y axis to the horizontal plane (asin |e_y . z|).
 - A segment is *on f* while its nearest-point u is in [0, u_end].
+- *lag* (Fig. 10 invites it): u(s, t) of eq. 16 (u(s, 0) + delta_u t, where the controller wants the body) minus
+  the body's nearest-point u; positive when the body is behind its schedule.
 """
 from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
@@ -75,6 +77,23 @@ def pose_errors(f: Trajectory, pos, quat) -> Tuple[np.ndarray, ...]:
     tilt = np.degrees(np.arctan2(np.abs(ey[:, 2]), np.hypot(ey[:, 0], ey[:, 1])))
     on = (u >= 0.0) & (u <= f.u_end)
     return tuple(a.reshape(shape) for a in (u, dist, ori, tilt, on))
+
+
+def resolve_schedule(series: WalkSeries, meta: Optional[dict]) -> Tuple[Optional[np.ndarray], Optional[float]]:
+    """(u(s, 0) (S,), delta_u [m/s]) of the walk: from /plan/initial_u and /plan/schedule, else the run
+    description's ``u0`` and ``du``; None for what is unknown."""
+    u0, du = series.u0, series.du
+    meta = meta or {}
+    if u0 is None and isinstance(meta.get("u0"), (list, tuple)):
+        u0 = np.asarray(meta["u0"], dtype=float)
+    if du is None and isinstance(meta.get("du"), (int, float)):
+        du = float(meta["du"])
+    return u0, du
+
+
+def lag(errors: SegmentErrors, u0: float, du: float) -> np.ndarray:
+    """Per-sample lag [m] of one segment: u(s, t) - u (eq. 16 against the body's nearest-point u)."""
+    return u0 + du * errors.t - errors.u
 
 
 def body_errors(series: WalkSeries, u_end: float) -> Dict[int, SegmentErrors]:

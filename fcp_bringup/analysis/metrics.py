@@ -1,10 +1,12 @@
 """The walk's metrics (docs/DESIGN.md section 6, the paper's Sec. 4.2) from a WalkSeries, as pure functions: the
 metrics.json dict and its text.
 
-Per segment, the mean and max of the position error, orientation error and tilt (fcp_bringup.analysis.geometry)
-count only the samples where the segment is on f (null when it never was); u_reached head/tail is the
-nearest-point u of body 1 / body S at the last sample; the feet are fcp_bringup.analysis.feet's. SI units,
-angles in degrees, floats rounded to FLOAT_DIGITS decimals.
+Per segment, the mean and max of the position error, orientation error and tilt, the mean and the largest
+magnitude of the lag (fcp_bringup.analysis.geometry) count only the samples where the segment is on f (null when
+it never was); per segment also its steps, CP landing error mean/max and stance slip max (fcp_bringup.analysis.
+feet, over the whole walk). u_reached head/tail is the nearest-point u of body 1 / body S at the last sample; the
+feet are fcp_bringup.analysis.feet's. SI units, angles in degrees, floats rounded to FLOAT_DIGITS decimals.
+worst_segments() picks the worst segment of each measure (the summary and the benchmarks).
 """
 import json
 import math
@@ -12,8 +14,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from .feet import foot_events, resolve_control_dt
-from .geometry import body_errors, resolve_u_end
+from .feet import foot_events, per_segment_feet, resolve_control_dt, steps_on_faces
+from .geometry import body_errors, lag, resolve_schedule, resolve_u_end
 from .series import WalkSeries
 
 FLOAT_DIGITS = 6            # metrics.json floats are rounded to 1e-6 (m, deg, s)
@@ -35,12 +37,21 @@ def _stats(values: np.ndarray) -> Tuple[Optional[float], Optional[float]]:
 
 
 def _segment_pitch(meta: dict) -> Optional[float]:
-    for k in ("segment_pitch_m", "segment_pitch"):
+    return _robot_value(meta, ("segment_pitch_m", "segment_pitch"), lambda r: r.segment_pitch)
+
+
+def _foot_radius(meta: dict) -> Optional[float]:
+    return _robot_value(meta, ("foot_radius_m",), lambda r: r.leg.foot_radius)
+
+
+def _robot_value(meta: dict, keys, of_robot) -> Optional[float]:
+    """A robot dimension from the run description, else from config/robot.yaml (None if neither)."""
+    for k in keys:
         if isinstance(meta.get(k), (int, float)):
             return float(meta[k])
     try:
         from fcp_common.robot import load_robot
-        return float(load_robot().segment_pitch)
+        return float(of_robot(load_robot()))
     except Exception:  # noqa: BLE001 - no robot description available: leave it out
         return None
 
@@ -58,6 +69,7 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
     u_end = resolve_u_end(series, meta)
     per_segment = {}
     u_reached = {"head": None, "tail": None}
+    u0, du = resolve_schedule(series, meta)
     if u_end is not None and len(series.traj) >= 2 and len(series.body_t):
         errs = body_errors(series, u_end)
         for s in range(1, S + 1):
@@ -69,9 +81,13 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
             pm, px = _stats(e.position[on])
             om, ox = _stats(e.orientation_deg[on])
             tm, tx = _stats(e.tilt_deg[on])
+            lm_, lx_ = None, None
+            if u0 is not None and du is not None and s <= len(u0) and on.any():
+                g = lag(e, float(u0[s - 1]), du)[on]
+                lm_, lx_ = _r(np.mean(g)), _r(g[np.argmax(np.abs(g))])
             per_segment[str(s)] = {"position_error_mean_m": pm, "position_error_max_m": px,
                                    "orientation_error_mean_deg": om, "orientation_error_max_deg": ox,
-                                   "tilt_mean_deg": tm, "tilt_max_deg": tx}
+                                   "tilt_mean_deg": tm, "tilt_max_deg": tx, "lag_mean_m": lm_, "lag_max_m": lx_}
         if errs:
             u_reached = {"head": _r(errs[1].u[-1]), "tail": _r(errs[max(errs)].u[-1])}
     else:
@@ -79,6 +95,8 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
 
     dt = resolve_control_dt(series, meta)
     ev = foot_events(series, dt)
+    for s, f in per_segment_feet(ev, S).items():
+        per_segment[str(s)].update({k: (_r(v) if isinstance(v, float) else v) for k, v in f.items()})
     land = np.array([e["error_m"] for e in ev.touchdowns if e["error_m"] is not None])
     slip = np.array([e["slip_m"] for e in ev.stances if e["slip_m"] is not None])
     lm, lx = _stats(land)
@@ -110,7 +128,8 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
         "segment_pitch_m": _r(_segment_pitch(meta)),
         "per_segment": per_segment,
         "feet": {"steps": len(ev.touchdowns), "cp_landing_error_mean_m": lm, "cp_landing_error_max_m": lx,
-                 "stance_slip_max_m": _r(np.max(slip)) if len(slip) else None},
+                 "stance_slip_max_m": _r(np.max(slip)) if len(slip) else None,
+                 "steps_on_faces": steps_on_faces(series, ev, _foot_radius(meta), dt)},
     }
     rec = meta.get("recorder")
     if isinstance(rec, dict):
@@ -120,7 +139,24 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
 
 def _empty_segment() -> dict:
     return {"position_error_mean_m": None, "position_error_max_m": None, "orientation_error_mean_deg": None,
-            "orientation_error_max_deg": None, "tilt_mean_deg": None, "tilt_max_deg": None}
+            "orientation_error_max_deg": None, "tilt_mean_deg": None, "tilt_max_deg": None, "lag_mean_m": None,
+            "lag_max_m": None}
+
+
+#: the per-segment measures worst_segments() ranks (by magnitude: lag_mean_m and lag_max_m are signed)
+WORST_KEYS = ("position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
+              "orientation_error_max_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m", "cp_landing_error_mean_m",
+              "cp_landing_error_max_m", "stance_slip_max_m")
+
+
+def worst_segments(m: dict) -> dict:
+    """{measure: (segment, value)} of the segment with the largest magnitude of each WORST_KEYS measure in
+    metrics `m` (None when no segment has a value)."""
+    out = {}
+    for k in WORST_KEYS:
+        vals = [(int(s), e.get(k)) for s, e in m["per_segment"].items() if e.get(k) is not None]
+        out[k] = max(vals, key=lambda sv: (abs(sv[1]), -sv[0])) if vals else None
+    return out
 
 
 def metrics_json(metrics: dict) -> str:

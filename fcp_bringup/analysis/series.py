@@ -9,7 +9,9 @@ message content (header stamps, gait ticks), never on arrival times.
   layout.dim[0].size = the tick it answers;
 - ``/plan/contact_points`` PoseArray: poses[i-1] = C_i; ``/plan/trajectory`` Path: f(u) sampled uniformly in u
   from 0 to u_end, the x axis of each pose along the tangent;
-- ``/bridge/status`` String (JSON): key ``falls`` = bodies that touched the ground so far (default 0).
+- ``/bridge/status`` String (JSON): key ``falls`` = bodies that touched the ground so far (default 0);
+- ``/plan/terrain`` String (JSON, the terrain block), ``/plan/initial_u`` (u(s, 0)), ``/plan/schedule`` ([delta_u,
+  u_end]): the terrain under the feet (steps on faces) and u(s, t) of eq. 16 (the lag).
 """
 import json
 from dataclasses import dataclass, field
@@ -18,6 +20,9 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from fcp_common import names
+from fcp_common.errors import ConfigError
+from fcp_common.ros import plan_msgs
+from fcp_common.terrain import Terrain
 
 from ..recording.bag import BagReader
 from ..rosutil import deserialize
@@ -53,6 +58,9 @@ class WalkSeries:
     status_ticks: List[Tuple[int, float]] = field(default_factory=list)   # (tick, sim time s) from status
     status_control_dt: Optional[float] = None  # s, "control_dt" of /bridge/status
     clock_range: Optional[Tuple[float, float]] = None
+    terrain: Optional[Terrain] = None      # /plan/terrain
+    u0: Optional[np.ndarray] = None        # (S,) u(s, 0) of /plan/initial_u
+    du: Optional[float] = None             # delta_u of /plan/schedule [m/s]
     meta: Optional[dict] = None            # the run description stored in a recording, if any
     note: str = ""                         # e.g. what recovery of a truncated bag found
 
@@ -90,6 +98,9 @@ class SeriesBuilder:
         self._status_ticks: List[Tuple[int, float]] = []
         self._clock: Optional[List[float]] = None
         self._status_dt: Optional[float] = None
+        self._terrain: Optional[Terrain] = None
+        self._u0: Optional[np.ndarray] = None
+        self._du: Optional[float] = None
         self.count = 0
 
     def add_raw(self, topic: str, data: bytes) -> None:
@@ -116,6 +127,18 @@ class SeriesBuilder:
                                          p.pose.orientation.w] for p in msg.poses], float).reshape(-1, 4)
         elif topic == names.BRIDGE_STATUS:
             self._add_status(msg.data)
+        elif topic == names.PLAN_TERRAIN:
+            try:
+                self._terrain = plan_msgs.terrain_from_msg(msg)
+            except ConfigError:
+                self._terrain = None
+        elif topic == names.PLAN_INITIAL_U:
+            self._u0 = plan_msgs.initial_u_from_msg(msg)
+        elif topic == names.PLAN_SCHEDULE:
+            try:
+                self._du = plan_msgs.schedule_from_msg(msg)[0]
+            except ConfigError:
+                self._du = None
         elif topic == names.CLOCK:
             t = msg.clock.sec + msg.clock.nanosec * 1e-9
             if self._clock is None:
@@ -185,4 +208,5 @@ class SeriesBuilder:
             traj=self._traj if self._traj is not None else np.zeros((0, 3)),
             traj_quat=self._traj_quat if self._traj_quat is not None else np.zeros((0, 4)),
             falls=int(self._falls), status_ticks=list(self._status_ticks), status_control_dt=self._status_dt,
-            clock_range=tuple(self._clock) if self._clock is not None else None)
+            clock_range=tuple(self._clock) if self._clock is not None else None, terrain=self._terrain,
+            u0=None if self._u0 is None else self._u0.copy(), du=self._du)

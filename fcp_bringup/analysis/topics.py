@@ -10,7 +10,8 @@ from fcp_common.ros import catalogue
 
 #: topics the metrics read besides the gait topics
 METRIC_TOPICS = (names.GROUND_TRUTH_BODIES, names.GROUND_TRUTH_FEET, names.PLAN_CONTACT_POINTS,
-                 names.PLAN_TRAJECTORY, names.BRIDGE_STATUS, names.CLOCK)
+                 names.PLAN_TRAJECTORY, names.BRIDGE_STATUS, names.CLOCK, names.PLAN_TERRAIN, names.PLAN_INITIAL_U,
+                 names.PLAN_SCHEDULE)
 
 _GAIT_PREFIX, _GAIT_SUFFIX = names.gait(123456789).split("123456789")
 _GAIT_RE = re.compile("^" + re.escape(_GAIT_PREFIX) + r"(\d+)" + re.escape(_GAIT_SUFFIX) + "$")

@@ -2,6 +2,7 @@
 the feet, the recorder, the timings and the files written."""
 from typing import List, Optional
 
+from ..analysis.metrics import worst_segments
 from ..analysis.plots import plotted_segments
 
 
@@ -24,13 +25,25 @@ def summary(m: dict, out_dir: str, files: List[str], timings: Optional[dict] = N
                      f"max {px * 1000:6.1f} mm ({100 * px / L:4.1f} %); orientation mean "
                      f"{e['orientation_error_mean_deg']:5.2f} deg, max {e['orientation_error_max_deg']:5.2f}; "
                      f"tilt max {e['tilt_max_deg']:5.2f} deg")
+    w = worst_segments(m)
+    parts = []
+    for key, label, scale, unit in (("lag_mean_m", "lag mean", 1000, "mm"), ("lag_max_m", "lag max", 1000, "mm"),
+                                    ("tilt_max_deg", "tilt max", 1, "deg"),
+                                    ("cp_landing_error_max_m", "landing max", 1000, "mm"),
+                                    ("stance_slip_max_m", "slip max", 1000, "mm")):
+        if w.get(key) is not None:
+            s, v = w[key]
+            parts.append(f"{label} {v * scale:.1f} {unit} (segment {s})")
+    if parts:
+        lines.append("  worst segment: " + ", ".join(parts))
     f = m["feet"]
+    faces = f"; {f['steps_on_faces']} on inclined faces" if f.get("steps_on_faces") else ""
     if f["cp_landing_error_mean_m"] is not None:
-        lines.append(f"  feet: {f['steps']} steps, CP landing error mean {f['cp_landing_error_mean_m'] * 1000:.1f} "
-                     f"mm, max {f['cp_landing_error_max_m'] * 1000:.1f} mm; stance slip max "
-                     f"{_fmt(f['stance_slip_max_m'], 1000, 'mm')}")
+        lines.append(f"  feet: {f['steps']} steps{faces}, CP landing error mean "
+                     f"{f['cp_landing_error_mean_m'] * 1000:.1f} mm, max {f['cp_landing_error_max_m'] * 1000:.1f} mm; "
+                     f"stance slip max {_fmt(f['stance_slip_max_m'], 1000, 'mm')}")
     else:
-        lines.append(f"  feet: {f['steps']} steps")
+        lines.append(f"  feet: {f['steps']} steps{faces}")
     rec = m.get("recorder")
     if isinstance(rec, dict):
         lines.append(f"  recorder: {rec.get('received')} messages, dropped {rec.get('dropped')}")
