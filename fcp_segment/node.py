@@ -40,8 +40,9 @@ PARAMS = (
           (0.0, 0.2)),
     Param("initial_cp", tuple, [0, 0], "1-based CP indices under the [right, left] foot at t = 0; [0, 0] = from "
           "the planner's /plan/initial_cps", (0, 100000)),
-    Param("intersegment", str, "active", "intersegment joints 'active' (the paper) or 'passive' (motors off at "
-          "the bridge; the targets are still published)", choices=("active", "passive")),
+    Param("intersegment", str, "active", "intersegment joints 'active' (the paper) or 'passive' (the baseline "
+          "of the paper's ref. [6]: pure FCP, bodies posed along f; motors off at the bridge, the targets are "
+          "still published)", choices=("active", "passive")),
     Param("control_dt", float, names.CONTROL_DT, "control tick [s] (the bridge's)", (1e-3, 0.2)),
     Param("lockstep", bool, True, "answer tick k only with the neighbours' messages of tick k-1"),
     Param("neighbour_timeout", float, 10.0, "wall time [s] to wait for a neighbour's message of the previous "

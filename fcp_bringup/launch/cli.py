@@ -2,6 +2,7 @@
 
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
              [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single]
+             [--passive-stiffness NM_PER_RAD] [--passive-damping NMS_PER_RAD]
 
 What it does, in order:
 
@@ -16,7 +17,8 @@ What it does, in order:
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
    subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
-5. Starts `fcp-sim-bridge` (plan from the planner's topics, num_segments, model, lockstep, intersegment,
+5. Starts `fcp-sim-bridge` (plan from the planner's topics, num_segments, model, lockstep, intersegment and the
+   passive joints' passive_stiffness / passive_damping,
    control_dt, duration = --duration or the plan's max_sim_time, wait_for_segments, start_gate) and waits for the
    planner's latched /plan/initial_u and the bridge's publishers; then starts the N `fcp-segment` processes
    (segment_index, num_segments, u0 = /plan/initial_u, u_end and du of the scenario, initial_cp =
