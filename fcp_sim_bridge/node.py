@@ -144,6 +144,9 @@ class SimBridge(Node):
         if pv["substeps"] not in (0, self.substeps):
             raise ConfigError(f"substeps = {pv['substeps']} disagrees with control_dt / physics_dt = {self.substeps}"
                               f"; allowed 0 (derived) or {self.substeps}")
+        if pv["intersegment"] != "passive" and (pv["passive_stiffness"] or pv["passive_damping"]):
+            raise ConfigError("passive_stiffness / passive_damping go with intersegment = passive (active joints are "
+                              "servoed)")
         self.control_dt = self.substeps * self.physics_dt
         self.control_dt_ns = int(round(self.control_dt * 1e9))
         robot = load_robot(pv["robot_file"] or None, segments=self.S)

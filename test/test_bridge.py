@@ -287,6 +287,11 @@ BAD = [
     (["-p", "plan_timeout:=0.5"], "no plan: /plan/terrain, /plan/contact_points, /plan/initial_bodies, "
                                   "/plan/initial_joints, /plan/initial_cps not received within plan_timeout = 0.5 s"),
     (["-p", "model:=single", "-p", "num_segments:=20"], "model 'single' at S = 20"),
+    (["-p", "intersegment:=passive", "-p", "passive_stiffness:=-5.0"],
+     "parameter passive_stiffness = -5.0 is out of range: allowed 0.0 .. 5000.0"),
+    (["-p", "intersegment:=passive", "-p", "passive_damping:=100.0"],
+     "parameter passive_damping = 100.0 is out of range"),
+    (["-p", "passive_stiffness:=10.0"], "passive_stiffness / passive_damping go with intersegment = passive"),
 ]
 
 
