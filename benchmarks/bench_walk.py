@@ -14,6 +14,10 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from fcp_bringup.analysis.metrics import worst_segments  # noqa: E402
+
 # the floors and the goals of the accuracy issue (stairs: twice these)
 FLOORS = {"position_error_mean_frac": 0.05, "position_error_max_frac": 0.15, "orientation_error_mean_deg": 5.0,
           "head_tilt_max_deg": 3.0, "cp_landing_error_mean_m": 0.02}
@@ -40,10 +44,14 @@ def summarise(m: dict) -> dict:
             "cp_landing_error_mean_m": m["feet"]["cp_landing_error_mean_m"],
             "cp_landing_error_max_m": m["feet"]["cp_landing_error_max_m"],
             "stance_slip_max_m": m["feet"]["stance_slip_max_m"]})
+        worst = worst_segments(m)
+        out["worst_segment"] = {k: (list(v) if v else None) for k, v in worst.items()}
+    out["steps_on_faces"] = m["feet"].get("steps_on_faces")
     factor = 2.0 if m["scenario"].startswith("stairs") else 1.0
     out["within_floors"] = bool(m["completed"] and m["falls"] == 0 and seg and all(
-        out[k] <= v * factor for k, v in FLOORS.items()))
-    out["within_goals"] = bool(out["within_floors"] and all(out[k] <= v * factor for k, v in GOALS.items()))
+        out[k] is not None and out[k] <= v * factor for k, v in FLOORS.items()))
+    out["within_goals"] = bool(out["within_floors"] and all(out[k] is not None and out[k] <= v * factor
+                                                            for k, v in GOALS.items()))
     return out
 
 
@@ -53,6 +61,8 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", type=int, default=10)
     ap.add_argument("--runs", nargs="*", default=list(DEFAULT_RUNS), help="SCENARIO:active|passive ...")
     ap.add_argument("--from-existing", action="store_true", help="only collect the metrics.json already in --out")
+    ap.add_argument("--remetric", action="store_true", help="with --from-existing: first recompute each run's "
+                    "metrics.json from its walk.mcap with this code (fcp-metrics)")
     ap.add_argument("--video", action="store_true", help="also render each run's walk.gif")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
@@ -68,6 +78,9 @@ def main(argv=None) -> int:
                                 "--out", d] + extra + ([] if a.video else ["--no-video"]))
             print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
         path = os.path.join(d, "metrics.json")
+        if a.from_existing and a.remetric and os.path.isfile(os.path.join(d, "walk.mcap")):
+            subprocess.run([os.path.join(os.path.dirname(sys.executable), "fcp-metrics"), d, "--out", d],
+                           stdout=subprocess.DEVNULL)
         if not os.path.isfile(path):
             report["runs"][spec] = {"error": "no metrics.json"}
             continue
