@@ -98,7 +98,8 @@ class TwinWalk:
     published message goes (publish(topic, msg)); None: nowhere."""
 
     def __init__(self, plan, intersegment: str = "active", model: str = "per_segment",
-                 perception_noise: float = 0.0, duration: Optional[float] = None, sink=None):
+                 perception_noise: float = 0.0, duration: Optional[float] = None, sink=None,
+                 passive_stiffness: float = 0.0, passive_damping: float = 0.0):
         self.plan = plan
         S = self.S = plan.segments
         self.sink = sink or _NullSink()
@@ -108,7 +109,8 @@ class TwinWalk:
         self.bridge_duration = duration if duration is not None else plan.max_sim_time()
         bpv.update(plan=True, start_gate=True, num_segments=S, model=model, lockstep=True, intersegment=intersegment,
                    control_dt=float(CONTROL_DT), duration=float(self.bridge_duration), wait_for_segments=True,
-                   perception_noise=float(perception_noise))
+                   perception_noise=float(perception_noise), passive_stiffness=float(passive_stiffness),
+                   passive_damping=float(passive_damping))
         self.substeps, self.control_dt, self.control_dt_ns = bridge_node.tick_timing(bpv)
         d = bpv["duration"]
         self.duration_ticks = int(math.floor(d / self.control_dt + 1e-9)) if d > 0 else None
@@ -119,14 +121,12 @@ class TwinWalk:
         self.bpv = bpv
         self.allowed = {s: set(names.segment_joint_names(s)) for s in range(1, S + 1)}
         # -- the segments, with the parameters fcp-walk gives them (launch.run.Walk.start_segments)
-        u0 = [float(v) for v in self.plan_m[names.PLAN_INITIAL_U].data]    # the launcher's /plan/initial_u
+        # u(s, 0), the schedule and the initial CPs come from the planner's latched topics, as in the graph
         self.ctrl, self.dt_ns, self.joint_names, self.neighbours = {}, {}, {}, {}
         for s in range(1, S + 1):
-            right, left = (int(v) for v in plan.initial_cp[s - 1])
             pv = segment_node.param_defaults()
-            pv.update(segment_index=s, num_segments=S, u0=list(u0), u_end=float(plan.scenario.u_end),
-                      du=float(plan.scenario.du), initial_cp=[right, left], intersegment=intersegment,
-                      control_dt=float(CONTROL_DT), lockstep=True)
+            pv.update(segment_index=s, num_segments=S, intersegment=intersegment, control_dt=float(CONTROL_DT),
+                      lockstep=True)
             seg_robot = load_robot(pv["robot_file"] or None, segments=S)
             m = {t: self.plan_m[t] for t in segment_node.SegmentNode._plan_topics(pv)}
             self.ctrl[s], _ = segment_node.controller_from_plan(seg_robot, s, S, pv, m)
@@ -242,7 +242,8 @@ def run_walk(args, plan) -> int:
           f"output {args.out}", file=sys.stderr, flush=True)
     sink = _SeriesSink() if args.no_record else _RecordSink(args.out, plan.segments)
     twin = TwinWalk(plan, intersegment=args.intersegment, model=args.model,
-                    perception_noise=args.perception_noise, duration=args.duration, sink=sink)
+                    perception_noise=args.perception_noise, duration=args.duration, sink=sink,
+                    passive_stiffness=args.passive_stiffness, passive_damping=args.passive_damping)
     monitor = _Bodies(twin)
     u_end = plan.scenario.u_end
     lost = LOST_PITCHES * plan.robot.segment_pitch

@@ -80,7 +80,8 @@ def path_length(pieces) -> float:
 
 
 KEYS = {"name", "description", "terrain", "path", "du", "u_end", "head_u0", "cp_lateral", "contact_points",
-        "trajectory_spacing", "max_sim_time", "segments"}
+        "trajectory_spacing", "max_sim_time", "segments", "cp_faces"}
+CP_FACES = ("avoid", "centre")       # planner: CPs moved off every inclined face | one CP onto the centre of each face
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,7 @@ class Scenario:
     trajectory_spacing: float = 0.01
     max_sim_time: Optional[float] = None    # default: time for the tail to reach u_end, plus 30 %
     description: str = ""
+    cp_faces: str = "avoid"                 # CP_FACES (fcp_planner.plan)
     source: str = field(default="", compare=False)
 
 
@@ -143,6 +145,9 @@ def load_scenario(name_or_path: str) -> Scenario:
         n = number(y["segments"], "segments", names.MIN_SEGMENTS, names.MAX_SEGMENTS, where, "")
         if n != int(n):
             raise ConfigError(f"{where}: segments = {y['segments']!r} must be an integer")
+    cp_faces = y.get("cp_faces", "avoid")
+    if cp_faces not in CP_FACES:
+        raise ConfigError(f"{where}: cp_faces = {cp_faces!r}: allowed {' | '.join(CP_FACES)}")
     try:
         terrain = terrain_from_dict(y.get("terrain"))
     except ConfigError as e:
@@ -151,4 +156,4 @@ def load_scenario(name_or_path: str) -> Scenario:
         name=str(y.get("name", os.path.splitext(os.path.basename(path))[0])), terrain=terrain,
         path=tuple(pieces), du=du, u_end=u_end, head_u0=head_u0, cp_lateral=cp_lateral,
         contact_points=cps, trajectory_spacing=spacing, max_sim_time=max_sim_time,
-        description=str(y.get("description", "")), source=path)
+        description=str(y.get("description", "")), cp_faces=cp_faces, source=path)

@@ -55,7 +55,14 @@ from fcp_common.ros.rejections import RejectionReporter
 
 from . import urdf
 from .anchors import GaitAnchors
-from .world import CONSTRAINT_SOLVERS, INTERSEGMENT_MODES, World, standing_configuration
+from .world import (
+    CONSTRAINT_SOLVERS,
+    INTERSEGMENT_MODES,
+    PASSIVE_DAMPING_MAX,
+    PASSIVE_STIFFNESS_MAX,
+    World,
+    standing_configuration,
+)
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final status on /diagnostics to be acknowledged by its readers
@@ -96,6 +103,10 @@ PARAMS = (
           (0, 2 ** 31 - 1)),
     Param("intersegment", str, "active", "intersegment joints servoed ('active') or free ('passive', motors off)",
           choices=INTERSEGMENT_MODES),
+    Param("passive_stiffness", float, 0.0, "spring of each passive intersegment joint, torque -k q [N m/rad] "
+          "(intersegment passive only; 0 = limp)", (0.0, PASSIVE_STIFFNESS_MAX)),
+    Param("passive_damping", float, 0.0, "damper of each passive intersegment joint, torque -c dq/dt [N m s/rad] "
+          "(intersegment passive only)", (0.0, PASSIVE_DAMPING_MAX)),
 )
 
 
@@ -163,7 +174,8 @@ def world_from_plan(robot, S: int, pv: dict, m: Optional[dict], physics_dt: floa
         world = World(robot, S, model=pv["model"], terrain=terrain, physics_dt=physics_dt,
                       substeps=substeps, solver_iterations=pv["solver_iterations"],
                       intersegment=pv["intersegment"], virtual_spring=pv["virtual_spring"],
-                      constraint_solver=pv["constraint_solver"])
+                      constraint_solver=pv["constraint_solver"],
+                      passive_stiffness=pv["passive_stiffness"], passive_damping=pv["passive_damping"])
         if m is not None:
             world.set_initial_configuration((pos, quat), joints)
         else:
@@ -234,6 +246,9 @@ class SimBridge(Node):
         self.S = pv["num_segments"]
         self.physics_dt = pv["physics_dt"]
         self.substeps, self.control_dt, self.control_dt_ns = tick_timing(pv)
+        if pv["intersegment"] != "passive" and (pv["passive_stiffness"] or pv["passive_damping"]):
+            raise ConfigError("passive_stiffness / passive_damping go with intersegment = passive (active joints are "
+                              "servoed)")
         robot = load_robot(pv["robot_file"] or None, segments=self.S)
         try:
             urdf.check_loadable(self.S, pv["model"])
@@ -307,7 +322,9 @@ class SimBridge(Node):
             f"{'plan from the planner' if pv['plan'] else 'no plan (standing)'}, physics_dt {self.physics_dt:.6g} s x "
             f"{self.substeps} = control_dt "
             f"{self.control_dt:.6g} s, {pv['constraint_solver']} x {pv['solver_iterations']} iterations, "
-            f"{'lockstep' if self.lockstep else 'real time'}, intersegment {pv['intersegment']}, virtual spring "
+            f"{'lockstep' if self.lockstep else 'real time'}, intersegment {pv['intersegment']}"
+            + (f" (k {pv['passive_stiffness']:g} N m/rad, c {pv['passive_damping']:g} N m s/rad)"
+               if pv["intersegment"] == "passive" else "") + ", virtual spring "
             f"{'on' if pv['virtual_spring'] else 'off'}, {len(self.cp_frames)} planned CPs")
 
     # -- parameters ------------------------------------------------------------------------------------------

@@ -12,6 +12,8 @@ message content (header stamps, gait ticks), never on arrival times.
 - ``/diagnostics`` DiagnosticArray (the bridge's status, walk_msgs.bridge_status):
   key ``falls`` = bodies that touched the ground so far (default 0);
 - ``/rejected_messages`` DiagnosticStatus: the latest counts of each node (fcp_common.ros.walk_msgs).
+- ``/plan/terrain`` String (JSON, the terrain block), ``/plan/initial_u`` (u(s, 0)), ``/plan/schedule`` ([delta_u,
+  u_end]): the terrain under the feet (steps on faces) and u(s, t) of eq. 16 (the lag).
 """
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
@@ -19,7 +21,9 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from fcp_common import names
-from fcp_common.ros import walk_msgs
+from fcp_common.errors import ConfigError
+from fcp_common.ros import plan_msgs, walk_msgs
+from fcp_common.terrain import Terrain
 
 from ..recording.bag import BagReader
 from ..rosutil import deserialize
@@ -55,6 +59,9 @@ class WalkSeries:
     status_ticks: List[Tuple[int, float]] = field(default_factory=list)   # (tick, sim time s) from status
     status_control_dt: Optional[float] = None  # s, "control_dt" of the bridge's status
     clock_range: Optional[Tuple[float, float]] = None
+    terrain: Optional[Terrain] = None      # /plan/terrain
+    u0: Optional[np.ndarray] = None        # (S,) u(s, 0) of /plan/initial_u
+    du: Optional[float] = None             # delta_u of /plan/schedule [m/s]
     meta: Optional[dict] = None            # the run description stored in a recording, if any
     note: str = ""                         # e.g. what recovery of a truncated bag found
     rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)   # node -> {topic: messages rejected}
@@ -94,6 +101,9 @@ class SeriesBuilder:
         self._clock: Optional[List[float]] = None
         self._status_dt: Optional[float] = None
         self._rejected: Dict[str, Dict[str, int]] = {}
+        self._terrain: Optional[Terrain] = None
+        self._u0: Optional[np.ndarray] = None
+        self._du: Optional[float] = None
         self.count = 0
 
     def add_raw(self, topic: str, data: bytes) -> None:
@@ -127,6 +137,18 @@ class SeriesBuilder:
                 return
             old = self._rejected.get(node, {})           # counts only grow: keep the larger (any arrival order)
             self._rejected[node] = {t: max(n, old.get(t, 0)) for t, n in {**old, **counts}.items()}
+        elif topic == names.PLAN_TERRAIN:
+            try:
+                self._terrain = plan_msgs.terrain_from_msg(msg)
+            except ConfigError:
+                self._terrain = None
+        elif topic == names.PLAN_INITIAL_U:
+            self._u0 = plan_msgs.initial_u_from_msg(msg)
+        elif topic == names.PLAN_SCHEDULE:
+            try:
+                self._du = plan_msgs.schedule_from_msg(msg)[0]
+            except ConfigError:
+                self._du = None
         elif topic == names.CLOCK:
             t = msg.clock.sec + msg.clock.nanosec * 1e-9
             if self._clock is None:
@@ -195,5 +217,6 @@ class SeriesBuilder:
             traj=self._traj if self._traj is not None else np.zeros((0, 3)),
             traj_quat=self._traj_quat if self._traj_quat is not None else np.zeros((0, 4)),
             falls=int(self._falls), status_ticks=list(self._status_ticks), status_control_dt=self._status_dt,
-            clock_range=tuple(self._clock) if self._clock is not None else None,
+            clock_range=tuple(self._clock) if self._clock is not None else None, terrain=self._terrain,
+            u0=None if self._u0 is None else self._u0.copy(), du=self._du,
             rejected={k: dict(v) for k, v in self._rejected.items()})
