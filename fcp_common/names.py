@@ -110,7 +110,7 @@ def gait(s: int) -> str:
 def checkpoint(s: int) -> str:
     """std_msgs/Float64MultiArray, latched: segment s's state after each tick it answered (fcp_common.ros.walk_msgs
     checkpoint_msg); a restarted segment process resumes from it."""
-    return f"/seg{s}/checkpoint"
+    return f"seg{s}/checkpoint"
 
 
 def body_frame(s: int) -> str:

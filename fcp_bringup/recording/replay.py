@@ -351,7 +351,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         except BagError as exc:
             print(f"fcp-replay: {exc}", file=sys.stderr)
             return 2
-        S = len([t for t in topics if re.fullmatch(r"/seg\d+/joint_states", t)]) or None
+        S = len([t for t in topics if re.fullmatch(r"/?seg\d+/joint_states", t)]) or None
         try:
             view = LiveView(port=port, segments=S)
         except Exception as exc:  # noqa: BLE001 - e.g. the port is taken
