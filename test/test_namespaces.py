@@ -218,6 +218,39 @@ def test_fcp_walk_refuses_a_malformed_params_file(tmp_path, text, expect):
     assert str(pf) in out.stderr and expect in out.stderr and "Traceback" not in out.stderr
 
 
+@pytest.mark.parametrize("ns", ["", "robot_a"])
+def test_fcp_walk_forwards_the_params_file_to_every_child(ros_env, tmp_path, ns):
+    """With the stand-in segments (they write their parameters down): a /** entry reaches every segment, seg2's own
+    section only seg2 (moved into --namespace), fcp-walk's own option wins with a note, the planner gets
+    robot_file."""
+    robot = ROOT / "config" / "robot.yaml"
+    pf = tmp_path / "p.yaml"
+    pf.write_text(f"/**:\n  ros__parameters:\n    robot_file: {robot}\n    latency_compensation: false\n"
+                  "seg2:\n  ros__parameters:\n    neighbour_timeout: 7.5\n    intersegment: passive\n"
+                  "sim_bridge:\n  ros__parameters:\n    timeout: 9.0\n")
+    dump = tmp_path / "dump"
+    dump.mkdir()
+    stub = f"{sys.executable} {ROOT / 'test' / 'fixtures' / 'stub_segment.py'}"
+    env = dict(ros_env, FCP_WALK_SEGMENT_CMD=stub, STUB_PARAMS_DUMP=str(dump))
+    out = tmp_path / "o"
+    r = subprocess.run([FCP_WALK, "--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video",
+                        "--no-record", "--duration", "1", "--params-file", str(pf)]
+                       + (["--namespace", ns] if ns else []), env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "seg2: intersegment = 'passive' ignored: fcp-walk sets intersegment itself" in r.stderr
+    got = {s: json.loads((dump / f"seg{s}.json").read_text()) for s in (1, 2, 3)}
+    for s, g in got.items():
+        assert g["fqn"] == (f"/{ns}/seg{s}" if ns else f"/seg{s}")
+        p = g["params"]
+        assert p["latency_compensation"] is False and p["robot_file"] == str(robot) and p["intersegment"] == "active"
+        assert ("neighbour_timeout" in p) == (s == 2) and "timeout" not in p
+    assert got[2]["params"]["neighbour_timeout"] == 7.5
+    copies = {k: (out / "logs" / "params" / f"{k}.yaml").read_text() for k in ("planner", "bridge", "segment")}
+    assert str(robot) in copies["planner"] and "latency_compensation" not in copies["planner"]
+    assert "timeout: 9.0" in copies["bridge"] and "latency_compensation" not in copies["bridge"]
+    assert ((f"{ns}/seg2:" if ns else "seg2:") in copies["segment"])
+
+
 # -- standalone node errors ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("exe", ["fcp-segment", "fcp-planner", "fcp-sim-bridge"])
 @pytest.mark.parametrize("case", ["robot_file", "stray", "params_file", "remap"])

@@ -2,15 +2,19 @@
 
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
              [--duration SECONDS] [--no-record] [--no-video] [--model per_segment|single]
+             [--discovery server|localhost|subnet] [--namespace NS] [--params-file FILE] [--external-segments]
+             [--domain ID]
 
 What it does, in order:
 
 1. Validates the options (a bad one: a message naming it and its allowed values, exit 2), loads the scenario and
    makes the plan in-process (fcp_planner.plan.make_plan): a bad scenario or an impossible plan fails here, before
-   any process is started, with the planner's message (file, CP indices, assumption), exit 2.
-2. ROS domain: $ROS_DOMAIN_ID when set, else the first free id of 1 .. 100 reserved with the lock-file protocol of
-   test/conftest.py (an exclusive flock on $TMPDIR/fcp_walker_ros_domains/ID.lock, held for the run). Children
-   get that id and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS removed).
+   any process is started, with the planner's message (file, CP indices, assumption), exit 2. A --params-file is
+   checked and split into one copy per kind of node (fcp_bringup.launch.params_file; a bad one: exit 2).
+2. ROS domain: --domain, else $ROS_DOMAIN_ID when set, else the first free id of 1 .. 100 reserved with the
+   lock-file protocol of test/conftest.py (an exclusive flock on $TMPDIR/fcp_walker_ros_domains/ID.lock, held for
+   the run). Children get that id and the discovery set-up of --discovery (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS
+   removed).
 3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
    monitor node (/bridge/status, /ground_truth/bodies, /plan/initial_u).
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
@@ -19,8 +23,10 @@ What it does, in order:
 5. Starts `fcp-sim-bridge` (plan from the planner's topics, num_segments, model, lockstep, intersegment,
    control_dt, duration = --duration or the plan's max_sim_time, wait_for_segments, start_gate) and waits for the
    planner's latched /plan/initial_u and the bridge's publishers; then starts the N `fcp-segment` processes
-   (segment_index, num_segments, u0 = /plan/initial_u, u_end and du of the scenario, initial_cp =
-   plan.initial_cp[s-1], intersegment, control_dt, lockstep, use_sim_time). The bridge waits at its start gate
+   (segment_index, num_segments, intersegment, control_dt, lockstep, use_sim_time: u(s, 0), du, u_end and the
+   initial CPs come from the planner's latched topics), or with --external-segments prints their command lines
+   and waits for them. Every child gets `-r __ns:=NS -r /clock:=NS/clock` with --namespace (the monitor and the
+   recorder run in NS too) and its copy of the params file. The bridge waits at its start gate
    until it has discovered every segment (state "gated"); this process opens the gate (a latched message on
    /bridge/start) once it, and so the recorder, sees every segment publisher too. Discovery between two
    processes can take seconds here: the gate makes sure tick 0 is recorded from every process.
