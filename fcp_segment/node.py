@@ -263,8 +263,9 @@ class SegmentNode(Node):
             f"{u0[self.s - 1]:.3f} m, du = {du} m/s, initial CPs R C_{initial_cp[0]} L C_{initial_cp[1]}")
 
     def _resume(self) -> bool:
-        """After a restart: once every reader the graph lists for the commands, gait and frames (the bridge, the
-        neighbours, a recorder) is matched - at least the bridge, and at most RESUME_MATCH_WAIT s for the others -
+        """After a restart: once every reader of the commands, gait and frames (the bridge, the neighbours, a
+        recorder: as many as the previous process had, and any other the graph lists) is matched - at least the
+        bridge, and at most RESUME_MATCH_WAIT s for the others -
         publish the checkpoint's answer again (its gait, frames and command: a receiver that got them from the
         previous process takes them as the same message again, one that did not gets them now). True once done."""
         if self._resumed:
@@ -273,13 +274,15 @@ class SegmentNode(Node):
             self._resume_wait = time.monotonic() + RESUME_MATCH_WAIT
         pubs = ((self.pub_cmd, names.joint_commands(self.s)), (self.pub_gait, names.gait(self.s)),
                 (self.pub_frames, names.frames(self.s)))
-        unmatched = [t for p, t in pubs if p.get_subscription_count() < len(self.get_subscriptions_info_by_topic(t))]
+        had = self._restore[6]
+        unmatched = [t for (p, t), n in zip(pubs, had)
+                     if p.get_subscription_count() < max(int(n), len(self.get_subscriptions_info_by_topic(t)))]
         if self.pub_cmd.get_subscription_count() < 1 or (unmatched and time.monotonic() < self._resume_wait):
             return False
         if unmatched:
             self.get_logger().warning(f"resuming with readers of {', '.join(unmatched)} not matched after "
                                       f"{RESUME_MATCH_WAIT} s")
-        k, _, q, frames, gait, _ = self._restore
+        k, _, q, frames, gait = self._restore[:5]
         t_ns = k * self.dt_ns
         self.pub_gait.publish(walk_msgs.gait_msg(gait, k))
         self.pub_frames.publish(walk_msgs.frames_msg(frames, self.s, t_ns))
@@ -361,8 +364,9 @@ class SegmentNode(Node):
         self.pub_gait.publish(walk_msgs.gait_msg(out.gait, k))
         self.pub_frames.publish(walk_msgs.frames_msg(out.frames, self.s, t_ns))
         self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, out.q_target, s=self.s, t_ns=t_ns))
+        readers = [p.get_subscription_count() for p in (self.pub_cmd, self.pub_gait, self.pub_frames)]
         self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait,
-                                                             self._pid))
+                                                             self._pid, readers))
         self.ticks_done += 1
         # forget what is no longer needed
         for buf in (self._joints, self._contacts, self._imu, self._perception):

@@ -50,19 +50,20 @@ def gait_from_msg(msg: Int32MultiArray) -> Tuple[int, np.ndarray]:
 
 
 # --- /segN/checkpoint -----------------------------------------------------------------------------------------
-CHECKPOINT_PARTS = ("state", "q_target", "frames", "gait", "pid")
+CHECKPOINT_PARTS = ("state", "q_target", "frames", "gait", "pid", "readers")
 
 
-def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0) -> Float64MultiArray:
+def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0, readers=(0, 0, 0)) -> Float64MultiArray:
     """A segment's checkpoint after answering `tick`: the controller's state() (fcp_segment.controller STATE_FIELDS)
     and that tick's answer (joint targets, the (3, 4, 4) frames as 48 row-major values, gait (4,)), and the
     publishing process's pid (so that a launcher tells a restarted process's checkpoints from late ones of the
-    process it replaced), concatenated in CHECKPOINT_PARTS order. layout.dim[0] = (label "tick", size = tick);
-    dim[1..5] = (label = the part, size = its number of values). float64 carries every value exactly (the ints
+    process it replaced) and `readers`, the matched readers of its commands, gait and frames (a restarted process
+    waits for as many), concatenated in CHECKPOINT_PARTS order. layout.dim[0] = (label "tick", size = tick);
+    dim[1..6] = (label = the part, size = its number of values). float64 carries every value exactly (the ints
     too), so a restore is bit-identical."""
     parts = [np.asarray(state, dtype=np.float64).reshape(-1), np.asarray(q_target, dtype=np.float64).reshape(-1),
              np.asarray(frames, dtype=np.float64).reshape(-1), np.asarray(gait, dtype=np.float64).reshape(-1),
-             np.array([float(pid)])]
+             np.array([float(pid)]), np.asarray(readers, dtype=np.float64).reshape(3)]
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0)] + [
         MultiArrayDimension(label=lab, size=int(p.size), stride=int(p.size)) for lab, p in zip(CHECKPOINT_PARTS, parts)]
@@ -71,21 +72,22 @@ def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0) -> Fl
 
 
 def checkpoint_from_msg(msg: Float64MultiArray):
-    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int, pid) of a /segN/checkpoint message; MessageError
-    for another layout."""
+    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int, pid, readers (3,) int) of a /segN/checkpoint
+    message; MessageError for another layout."""
     dims = msg.layout.dim
     labels = [d.label for d in dims]
     if labels != [names.GAIT_TICK_LABEL, *CHECKPOINT_PARTS]:
         raise MessageError(f"expected layout dims {[names.GAIT_TICK_LABEL, *CHECKPOINT_PARTS]}, got {labels}")
     sizes = [int(d.size) for d in dims[1:]]
     data = np.asarray(msg.data, dtype=np.float64)
-    if sum(sizes) != data.size or sizes[2] != 48 or sizes[3] != 4 or sizes[4] != 1:
-        raise MessageError(f"{data.size} values for parts of sizes {sizes} (frames 48, gait 4, pid 1)")
+    if sum(sizes) != data.size or sizes[2:] != [48, 4, 1, 3]:
+        raise MessageError(f"{data.size} values for parts of sizes {sizes} (frames 48, gait 4, pid 1, readers 3)")
     if not np.all(np.isfinite(data)):
         raise MessageError("non-finite values")
     cut = np.cumsum(sizes)[:-1]
-    state, q, frames, gait, pid = np.split(data, cut)
-    return int(dims[0].size), state.copy(), q.copy(), frames.reshape(3, 4, 4).copy(), gait.astype(int), int(pid[0])
+    state, q, frames, gait, pid, readers = np.split(data, cut)
+    return (int(dims[0].size), state.copy(), q.copy(), frames.reshape(3, 4, 4).copy(), gait.astype(int), int(pid[0]),
+            readers.astype(int))
 
 
 # --- /segN/frames ---------------------------------------------------------------------------------------------
