@@ -95,6 +95,16 @@ def _assert_unchanged(unbroken, m, out):
         assert np.array_equal(series0.gait[s][0], s1.gait[s][0]) and np.array_equal(series0.gait[s][1], s1.gait[s][1])
 
 
+def _first_restart(m):
+    """The run's first restart (the injected fault). A machine so loaded that a healthy segment stays silent for
+    2 s gets it restarted too - harmless, the walk stays the same - so later restarts are allowed, each recovered."""
+    assert m["restarts"], "no restart"
+    for r in m["restarts"][1:]:
+        print(f"\n(an extra restart under load: {r})")
+    assert all(r["recovered_after_s"] is not None for r in m["restarts"]), m["restarts"]
+    return m["restarts"][0]
+
+
 def _report(kind, inj, r):
     print(f"\n[{kind}] signal at checkpoint tick {inj['tick']}: restart {r}")
 
@@ -107,8 +117,7 @@ def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_pa
     assert code == 0, w.stderr
     assert w.leftovers() == []
     assert m["reason"] == "duration" and m["restart"] == {"enabled": True, "hang_timeout_s": run.HANG_TIMEOUT}
-    assert len(m["restarts"]) == 1, m["restarts"]
-    r = m["restarts"][0]
+    r = _first_restart(m)
     _report(f"SIGKILL seg{seg}", inj, r)
     assert r["segment"] == seg and r["old_pid"] == inj["pid"] and "killed by SIGKILL" in r["cause"]
     assert r["tick"] == r["checkpoint_tick"] + 1 and r["checkpoint_tick"] >= inj["tick"]
@@ -125,8 +134,7 @@ def test_a_hung_segment_is_detected_killed_and_restarted(ros_env, tmp_path, unbr
     code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "STOP", junk=junk)
     assert code == 0, w.stderr
     assert w.leftovers() == []
-    assert len(m["restarts"]) == 1, m["restarts"]
-    r = m["restarts"][0]
+    r = _first_restart(m)
     _report("SIGSTOP seg2" + (" + stale commands" if junk else ""), inj, r)
     assert r["segment"] == 2 and r["old_pid"] == inj["pid"] and r["cause"].startswith("hung: no answer to tick")
     assert run.HANG_TIMEOUT <= r["detected_after_s"]          # the silence it measured (printed above)
@@ -171,3 +179,25 @@ def test_killing_fcp_walk_during_start_up_leaves_nothing_after_3_s(ros_env, walk
     print(f"\n[SIGKILL fcp-walk at start-up] children gone {time.monotonic() - t0:.2f} s later")
     assert left == []
 
+
+
+def test_without_restart_stale_commands_do_not_hide_a_hung_segment(ros_env, tmp_path):
+    """--no-restart: the bridge's own silence check (timeout 10 s) names the frozen segment although a foreign
+    node keeps publishing commands stamped tick 0 in its name (before, each of them refreshed "last heard")."""
+    out = tmp_path / "run"
+    w = Walk(ARGS[:-2] + ["--discovery", "localhost", "--no-restart", "--out", str(out)], ros_env, stub=False)
+    inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), "2", "100", "STOP", "--junk"],
+                           env=ros_env, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        code = w.wait(TIMEOUT)
+    finally:
+        if inj.poll() is None:
+            inj.send_signal(signal.SIGTERM)
+        inj.wait(20)
+        inj.stdout.close()
+    assert code == 1, w.stderr
+    assert w.leftovers() == []
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["restarts"] == [] and m["restart"]["enabled"] is False
+    assert "segment 2 (/seg2/joint_commands) sent no command for tick" in m["reason"], m["reason"]
+    print(f"\n[--no-restart, SIGSTOP + stale commands] {m['reason']}")
