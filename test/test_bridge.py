@@ -316,10 +316,19 @@ def test_bad_parameters_exit_2_with_a_clear_message(ros_env, python):
     procs.append((subprocess.Popen([python, "-m", "fcp_sim_bridge", "--segments", "3"], env=ros_env,
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
                   "unknown argument(s) --segments 3; parameters are given as --ros-args -p NAME:=VALUE"))
-    for p, want in procs:
-        out, err = p.communicate(timeout=60)
-        assert p.returncode == 2, (want, err)
-        assert want in err, err
+    # 15 processes start at once: one generous deadline for all (60 s each was too short under a load average
+    # of 30-60, on main too), and none is left behind
+    deadline = time.monotonic() + 600
+    try:
+        for p, want in procs:
+            out, err = p.communicate(timeout=max(1.0, deadline - time.monotonic()))
+            assert p.returncode == 2, (want, err)
+            assert want in err, err
+    finally:
+        for p, _ in procs:
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
     h = subprocess.run([python, "-m", "fcp_sim_bridge", "--help"], env=ros_env, capture_output=True, text=True,
                        timeout=60)
     assert h.returncode == 0 and "num_segments" in h.stdout and "allowed 3 .. 40" in h.stdout

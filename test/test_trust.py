@@ -79,6 +79,40 @@ def test_rogue_nan_frames_and_commands_change_nothing_and_are_counted(ros_env, t
     assert 0 <= lat < 30.0
 
 
+def test_bridge_never_applies_out_of_range_or_misdated_commands(ros_env, spawn, tmp_path):
+    """The bridge alone with scripted segments (lockstep, a leg waving), twice: once clean, once with a rogue
+    commanding +3 rad on every joint of segment 2 (beyond the limits) and well-formed commands for ticks 1 s ahead
+    and 1 s past. Every one is rejected (named in the bridge's log), and the joint trajectories of the two runs
+    are the same to the last bit."""
+    from test_bridge import bridge_cmd, commander_cmd, finish
+    logs, errs = [], []
+    for run in range(2):
+        log = tmp_path / f"run{run}.json"
+        b = spawn(bridge_cmd(sys.executable, num_segments=3, duration=3.0, timeout=10.0), env=ros_env)
+        if run == 1:
+            rogue = spawn([sys.executable, ROGUE, "--mode", "range", "--commands", "2"], env=ros_env)
+        c = spawn(commander_cmd(sys.executable, [1, 2, 3], log, wave_joint="seg2_R_femur", amplitude=0.4,
+                                period=1.0), env=ros_env)
+        rc, _, err = finish(b, timeout=180)
+        assert rc == 0, err[-3000:]
+        assert finish(c)[0] == 0
+        if run == 1:
+            rogue.terminate()
+        logs.append(json.loads(log.read_text())["segments"])
+        errs.append(err)
+    assert "rejected" not in errs[0]
+    assert "/seg2/joint_commands: message rejected: " in errs[1], errs[1][-3000:]   # warned (rate-limited)
+    import re
+    n = re.search(r"rejected messages: \{'/seg2/joint_commands': (\d+)\}", errs[1])
+    assert n and int(n.group(1)) >= 30, errs[1][-3000:]       # 3 a tick while the rogue ran
+    print(f"bridge: {n.group(1)} rogue commands rejected; trajectories bit-identical to the clean run")
+    # had one of them been applied, or taken a tick's slot (a command 1 s ahead would have shut out the
+    # segment's own command of that tick), the trajectories would differ
+    for s in ("1", "2", "3"):
+        for key in ("stamp_ns", "position", "velocity", "effort"):
+            assert logs[0][s][key] == logs[1][s][key], (s, key)
+
+
 def test_strict_graph_stops_a_plausible_rogue(ros_env, tmp_path, spawn):
     """A rogue echoing well-formed commands under --strict-graph: the walk stops (exit 1) naming it; the time from
     detection to everything stopped is reported in metrics.json."""
