@@ -20,6 +20,7 @@ class RecorderSink:
     def __init__(self, out_dir: str):
         self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1)
         self.outputs_dir = out_dir
+        self._spinning = False
 
     @property
     def failure(self):
@@ -29,6 +30,7 @@ class RecorderSink:
     def start(self):
         """Start recording (a spinning thread); returns self."""
         self.rec.start(spin=True)
+        self._spinning = True
         return self
 
     def matched(self, topics) -> bool:
@@ -38,6 +40,8 @@ class RecorderSink:
     def finish(self, meta: dict, out_dir: str, plots: bool = True):
         """Close the recording with the run description `meta`, write the outputs; returns (metrics dict,
         series)."""
+        if self._spinning:
+            self.rec.drain()           # the children are stopped: take what a lagging recorder still has queued
         stored = self.rec.close(meta)
         if self.rec.failure is None:
             series = WalkSeries.from_bag(out_dir)

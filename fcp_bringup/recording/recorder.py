@@ -278,6 +278,22 @@ class Recorder:
         return self.drop_report(published)["dropped"]
 
     # -- closing --------------------------------------------------------------------------------------------
+    def drain(self, quiet: float = 0.5, timeout: float = 10.0) -> int:
+        """Once the publishers are gone: wait until no message has arrived for `quiet` s (at most `timeout` s), so
+        that what a lagging recorder still has queued is written before close(). Returns the messages taken
+        meanwhile."""
+        n0 = last_n = sum(self.counts().values())
+        t_last = time.monotonic()
+        end = t_last + timeout
+        while self.failure is None and time.monotonic() < end:
+            time.sleep(0.05)
+            n = sum(self.counts().values())
+            if n != last_n:
+                last_n, t_last = n, time.monotonic()
+            elif time.monotonic() - t_last >= quiet:
+                break
+        return last_n - n0
+
     def stop(self) -> None:
         """Stop receiving (the subscriptions stay, messages are ignored); the file stays open."""
         if self._spin is not None:
