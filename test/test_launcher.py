@@ -292,6 +292,9 @@ def test_a_killed_launcher_leaves_no_child(ros_env, walks, tmp_path):
     (["--duration", "-5"], "--duration -5 is out of range"),
     (["--segments", "20", "--model", "single"], "--model single cannot load S = 20"),
     (["--scenario", "no_such_scenario"], "no_such_scenario"),
+    (["--view", "70000"], "--view 70000 is out of range: allowed 0 .. 65535"),
+    (["--view", "x"], "--view 'x': a port number"),
+    (["--video-speedup", "0"], "--video-speedup 0 is out of range: allowed 0.5 .. 100"),
 ])
 def test_bad_options_exit_2(argv, expect, tmp_path, capsys):
     base = {"--segments": "3", "--scenario": "straight", "--out": str(tmp_path / "run")}
