@@ -27,8 +27,10 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/python -m pytest -q test
 
+# one line per benchmark script (each writes its JSON into runs/bench)
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_physics.py --out runs/bench
+	$(VENV)/bin/python benchmarks/bench_speed.py --out runs/bench
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs
