@@ -111,7 +111,7 @@ def distributed(S, scenario, seconds, record, out, extra=()):
         procs = [me] + me.children(recursive=True)
         for p in procs:
             try:
-                if p.pid not in roles:
+                if roles.get(p.pid) in (None, "python"):      # a child seen before its exec is named again
                     roles[p.pid] = "launcher" if p.pid == proc.pid else _role(p)
                 c = _cpu(p)
                 if running.is_set() and p.pid not in start:

@@ -104,3 +104,13 @@ def test_pose_bits_tell_signed_zero_and_nan():
     assert pose_bits(a) != pose_bits(b)
     a.poses[0].position.x = b.poses[0].position.x = float("nan")
     assert pose_bits(a) == pose_bits(b) and not np.isnan(0.0)
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["--inprocess", "--realtime"], "--inprocess runs lockstep only"),
+    (["--segments-per-process", "0"], "--segments-per-process 0 is out of range: allowed 1 .. 40"),
+])
+def test_bad_speed_options(tmp_path, argv, expect):
+    from fcp_bringup.launch.options import UsageError, parse_args
+    with pytest.raises(UsageError, match=expect):
+        parse_args(["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)] + argv)
