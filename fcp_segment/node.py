@@ -7,6 +7,11 @@ tick it answers), /segN/frames, /segN/gait.
 
 Lockstep: the answer to tick k is computed once the segment holds its own sensors of tick k and every existing
 neighbour's frames and gait of tick k-1; results are then the same run to run.
+
+Co-location (fcp-walk --segments-per-process K): `-p segment_indices:=[3, 4]` runs one node per index in this
+process (each with its own segment_index through a parameter override, its own name, topics and controller), all
+on one executor, driven by the first node's loop. The per-tick logic is in pure functions (controller_from_plan,
+lockstep_neighbours, answer_tick) that fcp_bringup.inprocess calls too.
 """
 import sys
 import time
