@@ -240,7 +240,7 @@ def table(report: dict) -> str:
 
         def num(k, scale=1.0, fmt="{:.2f}", unit="", s=s):
             return (fmt.format(s[k] * scale) + unit) if s.get(k) is not None else "–"
-        done = "yes" if s["completed"] else f"no: {s['reason'][:70]}"
+        done = "yes" if s["completed"] else f"no: {s['reason'][:120]}"
         du = f"{s['du']:.4g}" + (" (capped)" if s["du_capped"] else "") if s.get("du") else "–"
         rows.append(f"| {name} | {s['runner']} | {s['segments']} | {du} | {done} | {s['falls']} | "
                     f"{pct('position_error_mean_frac')} | {pct('position_error_max_frac')} | "
