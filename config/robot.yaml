@@ -73,7 +73,9 @@ gait:
   press_depth: 0.08            # mode 3 target goes on this far below the CP until touch-down [m] (ground search)
   landing_zone: 0.02           # the last part of mode 3, from this height above the CP down, is slow ...
   landing_speed: 0.1           # ... at this foot target speed [m/s] (a soft touch-down for a stiff servo)
-  level_roll: true             # segments s >= 2 level their desired roll on the CP frames' vertical (see README)
+  forward_reference: level     # eq. 27-31: the neighbour body is "held still" rolled level about its own x axis
+                               # (not at its present roll): legs and joint targets describe one posture, levelled
+                               # like the head's (README "Roll"); `present` is the paper's literal reading
 virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
   distance: 0.03
   stiffness: 30000.0

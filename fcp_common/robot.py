@@ -41,7 +41,7 @@ class GaitParams:
     press_depth: float
     landing_zone: float
     landing_speed: float
-    level_roll: bool = True
+    forward_reference: str = "level"   # eq. 27-31: the neighbour body held still rolled level / at its present posture
 
 
 @dataclass(frozen=True)
@@ -130,6 +130,12 @@ def _perception(d: dict) -> PerceptionParams:
     return PerceptionParams(cps_per_leg=n, range=float(r))
 
 
+def _choice(v, key: str, allowed) -> str:
+    if v not in allowed:
+        raise ConfigError(f"gait.{key} = {v!r}: allowed {' or '.join(repr(a) for a in allowed)}")
+    return v
+
+
 def _positive(d: dict, key: str, where: str) -> float:
     try:
         v = float(d[key])
@@ -180,7 +186,7 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
             reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
             gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
-                            **{k: (bool(v) if k == "level_roll" else float(v))
+                            **{k: (_choice(v, k, ("level", "present")) if k == "forward_reference" else float(v))
                                for k, v in y["gait"].items() if k != "p_up"}),
             spring_distance=_positive(y["virtual_spring"], "distance", "virtual_spring"),
             spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),

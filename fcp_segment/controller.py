@@ -12,7 +12,7 @@ import numpy as np
 
 from fcp_common import names
 from fcp_common.cp_frames import CollinearCPError, cp_frame
-from fcp_common.kinematics import in_reachable_area, leg_fk, leg_ik, rear_to_forward
+from fcp_common.kinematics import in_reachable_area, intersegment_rotation, leg_fk, leg_ik, rear_to_forward
 from fcp_common.robot import Robot
 from fcp_common.trajectory import Trajectory, u_of
 from fcp_common.transforms import apply, homogeneous, invert, quat_to_matrix
@@ -31,10 +31,11 @@ from .gait import (
     swing_up_path,
 )
 from .posture import (
+    desired_body_in_body,
     head_desired_posture,
-    head_rotation,
     intersegment_targets,
     rear_desired_posture,
+    roll_rotation,
     solve_intersegment_head,
     stance_foot_target,
     tilt_angle,
@@ -78,7 +79,9 @@ class StanceFrame:
     """What eq. 8-29 gave for one stance leg on C_i this tick (all in the leg's CP frame Sigma_{C_i} or Sigma_{B_s}):
     p_i = ^{B_s}P_{C_i}; R_b_c = ^{B_s}_{C_i}R (eq. 8-13); R_bstar_c = ^{B_s*}_{C_i}R (eq. 20-25 head, 29 rear);
     p_c_bstar = ^{C_i}P_{B_s*} (eq. 17); angles = (alpha, beta*, gamma*) (eq. 21-23 head, 27-28 rear); x4 = the
-    stance foot target ^{B_s}x_4* (eq. 18)."""
+    stance foot target ^{B_s}x_4* (eq. 18); T_b_bstar = ^{B_s}T_{B_s*}, the desired body seen from the present one;
+    e_G = ^{B_s}e_G, the vertical in Sigma_{B_s} (the head: its gyro, eq. 20; s >= 2: through the CP frame,
+    ^{B_s}_{C_i}R ^{C_i}_G R e_z, the plan's ^{C_i}T_G that eq. 17 uses)."""
     cp: int
     p_i: np.ndarray
     R_b_c: np.ndarray
@@ -86,6 +89,8 @@ class StanceFrame:
     p_c_bstar: np.ndarray
     angles: Tuple[float, float, float]
     x4: np.ndarray
+    T_b_bstar: np.ndarray
+    e_G: np.ndarray
 
 
 @dataclass
@@ -373,20 +378,29 @@ class SegmentController:
         p_c_bstar = T_c_g[:3, :3] @ self.traj.position(x.u) + T_c_g[:3, 3]  # eq. 17
         d_c = T_c_g[:3, :3] @ self.traj.tangent(x.u)                      # eq. 19
         if self.s == 1:
-            R_bstar_c, angles = head_desired_posture(R_b_c, d_c, x.e_G)   # eq. 20-25
+            e_G = x.e_G
+            R_bstar_c, angles = head_desired_posture(R_b_c, d_c, e_G)     # eq. 20-25
         else:
-            bt, gt = intersegment_targets(R_b_c.T, d_c, x.beta, x.gamma)  # eq. 27-28
-            R_bstar_c = rear_desired_posture(R_b_c, x.beta, x.gamma, bt, gt)  # eq. 29
-            alpha = 0.0
-            if self.robot.gait.level_roll:
-                # eq. 29 keeps the body's present roll (neutral: a walking chain drifts over). Level it as the
-                # head does with its gyro (eq. 21, 23), the vertical taken from the plan's CP frame instead:
-                # ^{B*}e_G = ^{B*}_{C_i}R ^{C_i}_G R e_z
-                alpha = tilt_angle(R_bstar_c @ (T_c_g[:3, :3] @ np.array([0.0, 0.0, 1.0])))
-                R_bstar_c = head_rotation(alpha, 0.0, 0.0) @ R_bstar_c
-            angles = (alpha, bt, gt)
+            e_G = R_b_c @ (T_c_g[:3, :3] @ np.array([0.0, 0.0, 1.0]))    # ^{B_s}e_G = ^{B_s}_{C_i}R ^{C_i}_G R e_z
+            R_fs = self._forward_reference(x, e_G)                         # ^{B_{s-1}}_{B_ref}R or None
+            bt, gt = intersegment_targets(R_b_c.T, d_c, x.beta, x.gamma, R_fs)    # eq. 27-28
+            R_bstar_c = rear_desired_posture(R_b_c, x.beta, x.gamma, bt, gt, R_fs)  # eq. 29
+            angles = (0.0, bt, gt)
         x4 = stance_foot_target(R_bstar_c, p_c_bstar)                     # eq. 18
-        return StanceFrame(cp=i, p_i=p0, R_b_c=R_b_c, R_bstar_c=R_bstar_c, p_c_bstar=p_c_bstar, angles=angles, x4=x4)
+        return StanceFrame(cp=i, p_i=p0, R_b_c=R_b_c, R_bstar_c=R_bstar_c, p_c_bstar=p_c_bstar, angles=angles, x4=x4,
+                           T_b_bstar=desired_body_in_body(R_b_c, p0, R_bstar_c, x4), e_G=e_G)
+
+    def _forward_reference(self, x: Sensed, e_G: np.ndarray) -> Optional[np.ndarray]:
+        """^{B_{s-1}}_{B_ref}R: the posture at which eq. 27-29 hold the forward body still. With
+        gait.forward_reference = level, the present B_{s-1} rolled level about its own x axis, R_x(theta_tilt of
+        B_{s-1}) (eq. 21 with the forward body's vertical ^{B_{s-1}}e_G = ^{B_{s-1}}_{B_s}R ^{B_s}e_G through the own
+        joint), so that every segment's legs aim for the same levelled roll (the joints have none) and the joint
+        targets are computed from that same posture; pitch and yaw stay those of the present body, which is what
+        the joint turns. None (the present B_{s-1}, the paper's literal reading) with `present`."""
+        if self.robot.gait.forward_reference != "level":
+            return None
+        e_fwd = intersegment_rotation(x.beta, x.gamma).T @ e_G
+        return roll_rotation(tilt_angle(e_fwd))
 
     def _intersegment_command(self, stance: Dict[str, StanceFrame], inp: SegmentInputs):
         """(beta_s*, gamma_s*) of the own intersegment joint, or None to hold the previous target.
@@ -404,6 +418,11 @@ class SegmentController:
             j, R_b_c = st.cp, st.R_b_c
         R_c_g = self.cp_frames_inv[j - 1][:3, :3]                         # ^{C_j}_G R
         w = R_b_c @ (R_c_g @ self.traj.tangent(u1))                       # ^{B_2} e_{B_1* x}
+        if self.robot.gait.forward_reference == "level":
+            # B_2 "held still" (eq. 30) rolled level like every body (see _forward_reference): the direction seen
+            # from that body, R_x(theta_tilt)^T ^{B_2}e, so that the joint target and the legs' B_2* (eq. 29 from
+            # the levelled head) describe one posture
+            w = roll_rotation(tilt_angle(st.e_G)).T @ w
         return solve_intersegment_head(w)                                  # eq. 30-31
 
     def _perceived_frame(self, inp: SegmentInputs):

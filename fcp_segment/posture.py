@@ -75,17 +75,33 @@ def solve_intersegment_rear(w_forward) -> tuple:
     return beta, gamma
 
 
-def intersegment_targets(R_ci_bs: np.ndarray, d_ci, beta: float, gamma: float):
-    """eq. 27-28 for s >= 3: (beta_s*, gamma_s*) from ^{C_i}_{B_s}R (3, 3, eq. 12), the tangent ^{C_i}e_{B_s* x}
-    (3,, eq. 19) and the present joint angles (beta_s, gamma_s): w = (^{C_i}_{B_s}R ^{B_s}_{B_{s-1}}R)^T d."""
+def intersegment_targets(R_ci_bs: np.ndarray, d_ci, beta: float, gamma: float, R_fwd_fwdstar=None):
+    """eq. 27-28 for s >= 2: (beta_s*, gamma_s*) from ^{C_i}_{B_s}R (3, 3, eq. 12), the tangent ^{C_i}e_{B_s* x}
+    (3,, eq. 19) and the present joint angles (beta_s, gamma_s): w = (^{C_i}_{B_s}R ^{B_s}_{B_{s-1}}R)^T d.
+
+    R_fwd_fwdstar: ^{B_{s-1}}_{B_{s-1}*}R (3, 3), the desired posture of the forward body relative to its present
+    one (from the forward segment's message). Given, the forward body is "held still" at B_{s-1}* instead of at
+    its present posture: w = (^{C_i}_{B_s}R ^{B_s}_{B_{s-1}}R ^{B_{s-1}}_{B_{s-1}*}R)^T d. None: the paper's
+    literal reading (the present B_{s-1})."""
     R_ci_prev = R_ci_bs @ intersegment_rotation(beta, gamma)        # ^{C_i}_{B_{s-1}}R
+    if R_fwd_fwdstar is not None:
+        R_ci_prev = R_ci_prev @ np.asarray(R_fwd_fwdstar, dtype=float)   # ^{C_i}_{B_{s-1}*}R
     return solve_intersegment_rear(R_ci_prev.T @ np.asarray(d_ci, dtype=float))
 
 
-def rear_desired_posture(R_bs_ci: np.ndarray, beta: float, gamma: float, beta_t: float, gamma_t: float):
+def rear_desired_posture(R_bs_ci: np.ndarray, beta: float, gamma: float, beta_t: float, gamma_t: float,
+                         R_fwd_fwdstar=None):
     """eq. 29: ^{B_s*}_{C_i}R = ^{B_s*}_{B_{s-1}}R ^{B_{s-1}}_{B_s}R ^{B_s}_{C_i}R, (3, 3), from the present
-    (beta, gamma) and target (beta_t, gamma_t) joint angles and the measured ^{B_s}_{C_i}R."""
-    return intersegment_rotation(beta_t, gamma_t) @ intersegment_rotation(beta, gamma).T @ R_bs_ci
+    (beta, gamma) and target (beta_t, gamma_t) joint angles and the measured ^{B_s}_{C_i}R.
+
+    With R_fwd_fwdstar = ^{B_{s-1}}_{B_{s-1}*}R (see intersegment_targets) the target joint turns B_s* from the
+    forward body's desired posture: ^{B_s*}_{C_i}R = ^{B_s*}_{B_{s-1}*}R ^{B_{s-1}*}_{B_{s-1}}R ^{B_{s-1}}_{B_s}R
+    ^{B_s}_{C_i}R, so that B_s* and B_{s-1}* are related exactly by the joint target (the chain of desired bodies
+    is one the 2-DoF joints can take, and the head's levelled roll, eq. 21-23, reaches every B_s*)."""
+    R = intersegment_rotation(beta, gamma).T @ R_bs_ci                 # ^{B_{s-1}}_{C_i}R
+    if R_fwd_fwdstar is not None:
+        R = np.asarray(R_fwd_fwdstar, dtype=float).T @ R               # ^{B_{s-1}*}_{C_i}R
+    return intersegment_rotation(beta_t, gamma_t) @ R
 
 
 def solve_intersegment_head(w_rear) -> tuple:
@@ -102,6 +118,24 @@ def solve_intersegment_head(w_rear) -> tuple:
     beta = float(np.arcsin(np.clip(w[2], -1.0, 1.0)))
     gamma = float(np.arctan2(-w[1], w[0]))
     return beta, gamma
+
+
+def roll_rotation(alpha: float) -> np.ndarray:
+    """R_x(alpha) (3, 3): the first factor of eq. 23, transposed: ^{B}_{B'}R of the body B' that is B rolled by alpha
+    about its own x axis (alpha = theta_tilt of eq. 21 levels its lateral axis)."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def desired_body_in_body(R_bs_ci: np.ndarray, p_ci, R_bstar_ci: np.ndarray, x4) -> np.ndarray:
+    """^{B_s}T_{B_s*} (4, 4): the desired body of eq. 18 seen from the present one, from the measured CP frame
+    (^{B_s}_{C_i}R, ^{B_s}P_{C_i}) and the desired one (^{B_s*}_{C_i}R, x_4* = ^{B_s*}P_{C_i}):
+    ^{B_s}_{B_s*}R = ^{B_s}_{C_i}R (^{B_s*}_{C_i}R)^T, ^{B_s}P_{B_s*} = ^{B_s}P_{C_i} - ^{B_s}_{B_s*}R x_4*."""
+    R = np.asarray(R_bs_ci, dtype=float) @ np.asarray(R_bstar_ci, dtype=float).T
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = np.asarray(p_ci, dtype=float) - R @ np.asarray(x4, dtype=float)
+    return T
 
 
 def stance_foot_target(R_bstar_ci: np.ndarray, p_ci_bstar) -> np.ndarray:

@@ -13,10 +13,12 @@ from fcp_common.kinematics import forward_to_rear, intersegment_rotation, rear_t
 from fcp_common.robot import load_robot
 from fcp_common.transforms import apply, homogeneous, invert, rot_x, rot_y, rot_z
 from fcp_segment.posture import (
+    desired_body_in_body,
     head_desired_posture,
     head_rotation,
     intersegment_targets,
     rear_desired_posture,
+    roll_rotation,
     solve_head_angles,
     solve_intersegment_head,
     solve_intersegment_rear,
@@ -309,3 +311,49 @@ def test_intersegment_rotation_is_the_joint_of_the_chain():
     for _ in range(50):
         b, g = random_joint(rng)
         assert np.allclose(forward_to_rear(ROBOT, b, g)[:3, :3].T, intersegment_rotation(b, g), atol=1e-14)
+
+
+# --- eq. 27-29 with the forward body held at a rolled reference (issue 9 item 2) -------------------------------
+def test_eq27_29_with_a_rolled_forward_reference_turn_the_body_from_that_reference():
+    """With the forward body held at B_ref = B_{s-1} rolled by a (^{B_{s-1}}_{B_ref}R = R_x(a)): the desired body
+    faces along the tangent (eq. 27-28) and is B_ref turned by the target joint, checked against the joint's own
+    kinematics (kinematics.rear_to_forward, not eq. 26): ^{B_s*}_{C_i}R ^{C_i}_{B_ref}R = ^{B_s}_{B_{s-1}}R at the
+    target angles. a = 0 (or None) is the paper's literal reading."""
+    rng = np.random.default_rng(91)
+    worst_dir = worst_rel = 0.0
+    for _ in range(N_RANDOM):
+        R_ci_bs = random_rotation(rng)                         # ^{C_i}_{B_s}R
+        b, g = random_joint(rng)
+        a = rng.uniform(-0.3, 0.3)
+        R_ref = rot_x(a)                                       # independent of roll_rotation
+        np.testing.assert_allclose(roll_rotation(a), R_ref, atol=1e-15)
+        R_ci_ref = R_ci_bs @ rear_to_forward(ROBOT, b, g)[:3, :3] @ R_ref   # ^{C_i}_{B_ref}R
+        # a tangent that the joint can reach from B_ref (inside the limits)
+        bt0, gt0 = 0.7 * np.array(random_joint(rng))
+        d = R_ci_ref @ rear_to_forward(ROBOT, bt0, gt0)[:3, :3].T @ np.array([1.0, 0.0, 0.0])
+        bt, gt = intersegment_targets(R_ci_bs, d, b, g, R_ref)
+        R_bstar_ci = rear_desired_posture(R_ci_bs.T, b, g, bt, gt, R_ref)
+        worst_dir = max(worst_dir, angle_between(R_bstar_ci.T @ np.array([1.0, 0.0, 0.0]), d))
+        rel = R_bstar_ci @ R_ci_ref
+        target = rear_to_forward(ROBOT, bt, gt)[:3, :3]
+        worst_rel = max(worst_rel, float(np.abs(rel - target).max()))
+        assert abs(bt - bt0) < 1e-9 and abs(gt - gt0) < 1e-9
+    assert worst_dir < 1e-9 and worst_rel < 1e-12
+    # None is the identity reference
+    R_ci_bs = random_rotation(rng)
+    d = R_ci_bs @ np.array([0.9, 0.3, -0.1])
+    assert np.allclose(intersegment_targets(R_ci_bs, d, 0.1, 0.2),
+                       intersegment_targets(R_ci_bs, d, 0.1, 0.2, np.eye(3)))
+    np.testing.assert_allclose(rear_desired_posture(R_ci_bs.T, 0.1, 0.2, 0.3, -0.1),
+                               rear_desired_posture(R_ci_bs.T, 0.1, 0.2, 0.3, -0.1, np.eye(3)), atol=1e-15)
+
+
+def test_desired_body_in_body_inverts_eq18():
+    """^{B_s}T_{B_s*} from the measured CP frame and the desired one: a known desired body and CP frame give back
+    the desired body (eq. 18 gives x_4* = ^{B_s*}P_{C_i})."""
+    rng = np.random.default_rng(93)
+    for _ in range(N_RANDOM):
+        T_b_bstar, T_b_c = random_pose(rng), random_pose(rng)
+        T_bstar_c = invert(T_b_bstar) @ T_b_c
+        got = desired_body_in_body(T_b_c[:3, :3], T_b_c[:3, 3], T_bstar_c[:3, :3], T_bstar_c[:3, 3])
+        np.testing.assert_allclose(got, T_b_bstar, atol=1e-12)
