@@ -185,7 +185,7 @@ def test_without_restart_stale_commands_do_not_hide_a_hung_segment(ros_env, tmp_
     """--no-restart: the bridge's own silence check (timeout 10 s) names the frozen segment although a foreign
     node keeps publishing commands stamped tick 0 in its name (before, each of them refreshed "last heard")."""
     out = tmp_path / "run"
-    w = Walk(ARGS[:-2] + ["--discovery", "localhost", "--no-restart", "--out", str(out)], ros_env, stub=False)
+    w = Walk(ARGS + ["--no-restart", "--out", str(out)], ros_env, stub=False)
     inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), "2", "100", "STOP", "--junk"],
                            env=ros_env, stdout=subprocess.PIPE, text=True, start_new_session=True)
     try:
