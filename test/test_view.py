@@ -86,13 +86,14 @@ def test_a_websocket_client_sees_the_channels_and_scenes(walk):
     assert ch[names.VIEW_SCENE]["schemaName"] == "foxglove.SceneUpdate"
     assert ch[names.VIEW_PLAN]["schemaName"] == "foxglove.SceneUpdate"
     assert ch[names.VIEW_TF]["schemaName"] == "foxglove.FrameTransforms"
-    assert ch[names.ROBOT_DESCRIPTION] == {**ch[names.ROBOT_DESCRIPTION], "encoding": "cdr",
-                                           "schemaName": "std_msgs/msg/String"}
+    C = names.canonical                                              # ROS topics are served by their recorded names
+    assert ch[C(names.ROBOT_DESCRIPTION)] == {**ch[C(names.ROBOT_DESCRIPTION)], "encoding": "cdr",
+                                              "schemaName": "std_msgs/msg/String"}
     for t in [names.metrics_errors(s) for s in range(1, S + 1)] + [names.METRICS_TAIL_ERRORS]:
-        assert ch[t]["encoding"] == "json"
+        assert ch[C(t)]["encoding"] == "json"
     assert c["counts"][names.VIEW_SCENE] >= 10 and c["counts"][names.VIEW_PLAN] >= 1
     assert c["status"] == []                                         # no refused subscription
-    e = c["json"][names.metrics_errors(1)][0]
+    e = c["json"][C(names.metrics_errors(1))][0]
     assert e["name"] == list(names.METRICS_ERRORS_FIELDS)
     stamp = e["header"]["stamp"]["sec"] + e["header"]["stamp"]["nsec"] * 1e-9
     assert 0 <= stamp <= DURATION + 0.1                              # sim time, not wall time
@@ -122,10 +123,10 @@ def test_replay_view_serves_the_recording_tf_included(walk):
         assert rp.returncode == 0, err
         assert "not republished into ROS" in err and names.TF in err
         c = json.loads(out.read_text())
-        assert c["channels"][names.TF] == {**c["channels"][names.TF], "encoding": "cdr",
-                                           "schemaName": "tf2_msgs/msg/TFMessage"}
-        assert c["channels"][names.GROUND_TRUTH_BODIES]["encoding"] == "cdr"
-        assert c["counts"].get(names.TF, 0) >= 1 and c["counts"][names.VIEW_SCENE] >= 5
+        tf, bodies = names.canonical(names.TF), names.canonical(names.GROUND_TRUTH_BODIES)
+        assert c["channels"][tf] == {**c["channels"][tf], "encoding": "cdr", "schemaName": "tf2_msgs/msg/TFMessage"}
+        assert c["channels"][bodies]["encoding"] == "cdr"
+        assert c["counts"].get(tf, 0) >= 1 and c["counts"][names.VIEW_SCENE] >= 5
     finally:
         release_domain(lock)
 
@@ -139,21 +140,22 @@ def test_rosbags_decodes_every_topic_and_tf_puts_the_bodies_on_ground_truth(walk
     with AnyReader([walk["out"]]) as reader:
         for con, _t, raw in reader.messages():
             msg = reader.deserialize(raw, con.msgtype)      # every message of every topic decodes
-            seen[con.topic] += 1
-            if con.topic == names.GROUND_TRUTH_BODIES:
+            topic = names.relative(con.topic)              # the file holds canonical names ("/tf")
+            seen[topic] += 1
+            if topic == names.GROUND_TRUTH_BODIES:
                 st = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 truth[st] = [(np.array([p.position.x, p.position.y, p.position.z]),
                               np.array([p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]))
                              for p in msg.poses]
-            elif con.topic == names.TF:
+            elif topic == names.TF:
                 st = msg.transforms[0].header.stamp
                 tf[st.sec * 10**9 + st.nanosec] = msg
-            elif con.topic == names.TF_STATIC:
+            elif topic == names.TF_STATIC:
                 static.append(msg)
-            elif con.topic == names.JOINT_STATES:
+            elif topic == names.JOINT_STATES:
                 st = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 joints[st] = dict(zip(msg.name, msg.position))
-        types = {c.topic: c.msgtype for c in reader.connections}
+        types = {names.relative(c.topic): c.msgtype for c in reader.connections}
     assert types[names.TF] == types[names.TF_STATIC] == "tf2_msgs/msg/TFMessage"
     assert types[names.JOINT_STATES] == "sensor_msgs/msg/JointState"
     assert seen[names.ROBOT_DESCRIPTION] == 1 and seen[names.TF_STATIC] == 1

@@ -131,14 +131,17 @@ class LiveView:
 
     # -- input ---------------------------------------------------------------------------------------------
     def forward(self, topic: str, type_name: str, definition: str, latched: bool = False) -> None:
-        """Serve `topic` raw (cdr, schema ros2msg `definition`): feed() then logs its messages as they come."""
+        """Serve `topic` raw (cdr, schema ros2msg `definition`) under its recorded (canonical) name: feed() then
+        logs its messages as they come. `topic` may be relative or canonical."""
         schema = self._fg.Schema(name=type_name, encoding="ros2msg", data=definition.encode("utf-8"))
-        ch = self._fg.Channel(topic, schema=schema, message_encoding="cdr", context=self.ctx)
+        ch = self._fg.Channel(names.canonical(topic), schema=schema, message_encoding="cdr", context=self.ctx)
         with self._lock:
-            self._forward[topic] = (ch, latched)
+            self._forward[names.relative(topic)] = (ch, latched)
 
     def feed(self, topic: str, data, log_time_ns: int) -> None:
-        """One message (CDR bytes) of the run; cheap: keeps the latest per topic for the view's thread."""
+        """One message (CDR bytes) of the run (`topic`: its relative name, as the recorder and the bag reader give
+        it); cheap: keeps the latest per topic for the view's thread."""
+        topic = names.relative(topic)
         fwd = self._forward.get(topic)
         if fwd is not None:
             fwd[0].log(bytes(data), log_time=int(log_time_ns))
@@ -269,7 +272,7 @@ class LiveView:
         ch = self._errors.get(s)
         if ch is None:
             topic = names.metrics_errors(s) if s else names.METRICS_TAIL_ERRORS
-            ch = self._errors[s] = self._fg.Channel(topic, schema=errors_schema(), context=self.ctx)
+            ch = self._errors[s] = self._fg.Channel(names.canonical(topic), schema=errors_schema(), context=self.ctx)
         return ch
 
     def _robot_scene(self, pos, quat, joints, cmds, stamp_ns: int):
