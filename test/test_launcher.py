@@ -368,7 +368,7 @@ def test_bad_scenario_from_the_command_line(ros_env, tmp_path):
                         "--out", str(tmp_path / "run")], env=ros_env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "fcp-walk: --scenario nope: scenario 'nope': no file" in r.stderr
-    assert "available: flat_curve, stairs, straight" in r.stderr
+    assert "available: flat_curve, stairs, stairs_faces, straight" in r.stderr
     assert not (tmp_path / "run").exists()           # refused before anything was started or written
     print(f"bad scenario refused in {time.monotonic() - t0:.2f} s")
 

@@ -177,7 +177,7 @@ def test_bad_scenarios_and_impossible_plans_exit_2(ros_env, python, tmp_path):
         cases.append((["-p", f"scenario:={path}", "-p", "num_segments:=3"], expect))
     cases += [
         (["-p", "scenario:=no_such_scenario", "-p", "num_segments:=3"],
-         ["no_such_scenario", "no file", "available: flat_curve, stairs, straight"]),
+         ["no_such_scenario", "no file", "available: flat_curve, stairs, stairs_faces, straight"]),
         (["-p", "scenario:=straight", "-p", "num_segments:=99"], ["num_segments = 99", "out of range", "3 .. 40"]),
         (["-p", "scenario:=straight", "-p", "num_segments:=three"], ["num_segments", "wrong type"]),
         (["-p", "scenario:=straight", "-p", "segments:=3"], ["unknown parameter", "segments"]),

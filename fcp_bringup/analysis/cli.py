@@ -15,7 +15,7 @@ import sys
 from typing import List, Optional
 
 from .. import exitcodes
-from ..recording.bag import BagError, CorruptBagError, TruncatedBagError, resolve_mcap
+from ..recording.bag import BagError, BagReader, CorruptBagError, TruncatedBagError, resolve_mcap
 from .outputs import write_outputs
 from .series import WalkSeries
 
@@ -37,6 +37,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
         mcap_path = resolve_mcap(args.bag)
+        if not args.recover:
+            BagReader(args.bag).verify()              # damage in chunks the metrics do not read is damage too
         series = WalkSeries.from_bag(args.bag, recover=args.recover)
     except (TruncatedBagError, CorruptBagError) as exc:
         print(f"fcp-metrics: {exc}", file=sys.stderr)

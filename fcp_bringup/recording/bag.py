@@ -697,6 +697,11 @@ class BagReader:
         return out
 
     # -- access ---------------------------------------------------------------------------------------------
+    def verify(self) -> int:
+        """Read every chunk of the file (a reader of a few topics skips the chunks without them, and so would not
+        see their damage); the number of messages. CorruptBagError when a chunk is damaged."""
+        return sum(1 for _ in self.messages(log_time_order=False))
+
     def messages(self, topics: Optional[Sequence[str]] = None, log_time_order: bool = True
                  ) -> Iterator[BagMessage]:
         """The messages (of `topics`: relative or canonical names; default all), by log time (ties in file
