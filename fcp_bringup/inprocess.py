@@ -223,14 +223,14 @@ class _Bodies:
 def run_walk(args, plan) -> int:
     """fcp-walk --inprocess: the walk of `args` in this process; writes the outputs as fcp-walk does and returns
     its exit code (0 completed or ended by --duration, 1 failed, 130 / 143 on SIGINT / SIGTERM)."""
-    from .analysis.video import render_gif
     from .launch.progress import ProgressBar
     from .launch.run import LOST_PITCHES, Stop, Walk
     from .launch.summary import summary
+    from .launch.videos import render_videos
 
     EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
     os.makedirs(args.out, exist_ok=True)
-    for name in ("walk.gif", "metrics.json", "errors.png", "path.png"):
+    for name in ("walk.gif", "walk.mp4", "metrics.json", "errors.png", "path.png"):
         try:
             os.unlink(os.path.join(args.out, name))
         except FileNotFoundError:
@@ -312,14 +312,9 @@ def run_walk(args, plan) -> int:
         except Exception:  # noqa: BLE001
             pass
     if not args.no_video and series is not None and len(walk.signals) <= 1:
-        try:
-            t_video = time.monotonic()
-            if render_gif(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.gif"),
-                          title=f"{plan.scenario.name} S={plan.segments}"):
-                files.append("walk.gif")
-                timings["video_s"] = round(time.monotonic() - t_video, 3)
-        except Exception as exc:  # noqa: BLE001
-            walk.note(f"could not render walk.gif: {exc!r}")
+        vfiles, vtimes = render_videos(args, plan, series, walk.note)
+        files += vfiles
+        timings.update(vtimes)
     if m is not None:
         print(summary(m, args.out, files, timings), file=sys.stderr, flush=True)
     if stop.signum is not None:

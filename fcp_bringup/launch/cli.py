@@ -76,18 +76,16 @@ from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
-from ..analysis.mp4 import render_mp4
-from ..analysis.video import render_gif
 from ..recording.bag import message_definition
 from . import discovery, domains, graph, params_file
 from .children import stop_children
 from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
 from .options import UsageError, parse_args
-from .progress import ProgressBar
 from .run import CONTROL_DT, HANG_TIMEOUT, Stop, Walk
 from .sinks import CollectorSink, RecorderSink
 from .summary import summary
+from .videos import render_videos
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -300,30 +298,9 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
     if len(walk.signals) > 1:
         walk.note("a second signal: walk.gif and walk.mp4 skipped")
     elif not args.no_video and series is not None:
-        try:
-            t_video = time.monotonic()
-            info = render_gif(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.gif"),
-                              title=f"{plan.scenario.name} S={plan.segments}")
-            if info:
-                files.append("walk.gif")
-                timings["gif_s"] = round(time.monotonic() - t_video, 3)
-            else:
-                walk.note("no ground truth recorded: walk.gif not written")
-        except Exception as exc:  # noqa: BLE001
-            walk.note(f"could not render walk.gif: {exc!r}")
-        try:
-            t_mp4 = time.monotonic()
-            bar = ProgressBar()
-            info = render_mp4(series, plan.robot, plan.scenario.terrain, os.path.join(args.out, "walk.mp4"),
-                              speedup=args.video_speedup, title=f"{plan.scenario.name} S={plan.segments}",
-                              u_end=float(plan.scenario.u_end), progress=bar.update)
-            if info:
-                bar.finish(1.0, f"walk.mp4: {info['frames']} frames, {info['size'][0]}x{info['size'][1]}, "
-                                f"{info['fps']} fps, x{info['speedup']:g}")
-                files.append("walk.mp4")
-                timings["mp4_s"] = round(time.monotonic() - t_mp4, 3)
-        except Exception as exc:  # noqa: BLE001
-            walk.note(f"could not render walk.mp4: {exc!r}")
+        vfiles, vtimes = render_videos(args, plan, series, walk.note)
+        files += vfiles
+        timings.update(vtimes)
     out_dir = getattr(sink, "outputs_dir", args.out) if sink is not None else args.out
     if out_dir != args.out:
         walk.note(f"{args.out} could not take the outputs (disk full?): metrics.json and the plots are in {out_dir}; "

@@ -143,6 +143,14 @@ def parse_args(argv: Optional[List[str]] = None):
             raise UsageError("--view goes without --no-record: the view feeds on the recorder's messages")
     if args.inprocess and args.realtime:
         raise UsageError("--inprocess runs lockstep only: drop --realtime")
+    if args.inprocess:                 # one process, no ROS graph: the graph's options have nothing to act on
+        for opt, given in (("--external-segments", args.external_segments), ("--view", args.view is not None),
+                           ("--params-file", args.params_file is not None), ("--namespace", bool(args.namespace)),
+                           ("--segments-per-process", args.segments_per_process != 1),
+                           ("--strict-graph", args.strict_graph)):
+            if given:
+                raise UsageError(f"{opt} goes with the distributed walk, not with --inprocess (one process, no "
+                                 "ROS graph)")
     if not (1 <= args.segments_per_process <= names.MAX_SEGMENTS):
         raise UsageError(f"--segments-per-process {args.segments_per_process} is out of range: allowed 1 .. "
                          f"{names.MAX_SEGMENTS}")
