@@ -147,4 +147,17 @@ def test_robot_description_is_checked():
         load_robot(segments=2)
     with pytest.raises(ConfigError, match="3 .. 40"):
         load_robot(segments=41)
+    assert ROBOT.gait.forward_reference == "level"
+
+
+def test_a_bad_forward_reference_is_refused_naming_it(tmp_path):
+    import yaml
+
+    from fcp_common import paths
+    y = yaml.safe_load(open(paths.robot_yaml()))
+    y["gait"]["forward_reference"] = "desired"
+    f = tmp_path / "robot.yaml"
+    f.write_text(yaml.safe_dump(y))
+    with pytest.raises(ConfigError, match="gait.forward_reference = 'desired': allowed 'level' or 'present'"):
+        load_robot(str(f))
     assert ROBOT.segment_mass(2) == pytest.approx(30.5)

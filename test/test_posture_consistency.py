@@ -17,6 +17,7 @@ must be the same rotation within 0.5 deg: what the joint is told to do from the 
 told to hold. The roll itself is no joint's: every segment's legs aim for the same levelled roll, as the head's
 do with its gyro. Run with -s to see the numbers.
 """
+import copy
 import dataclasses
 
 import numpy as np
@@ -49,17 +50,22 @@ def _rot_axis(axis, phi) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def stopped_walks():
-    """{forward_reference: (plan, KinematicWalk stopped at T_STOP)}."""
-    out = {}
-    for ref in ("level", "present"):
-        base = load_robot(segments=S)
-        robot = dataclasses.replace(base, gait=dataclasses.replace(base.gait, forward_reference=ref))
-        plan = make_plan(robot, load_scenario("flat_curve"))
-        walk = KinematicWalk(plan)
-        walk.run(max_time=T_STOP)
-        out[ref] = (plan, walk)
-    return out
+def stopped_walk():
+    """(plan, KinematicWalk stopped at T_STOP) with the default gait.forward_reference (level)."""
+    plan = make_plan(load_robot(segments=S), load_scenario("flat_curve"))
+    walk = KinematicWalk(plan)
+    walk.run(max_time=T_STOP)
+    return plan, walk
+
+
+def _copy_with_reference(stopped, ref):
+    """A copy of the stopped walk whose controllers use gait.forward_reference = ref from now on."""
+    plan, walk = copy.deepcopy(stopped)
+    robot = dataclasses.replace(plan.robot, gait=dataclasses.replace(plan.robot.gait, forward_reference=ref))
+    for c in walk.ctrl.values():
+        c.robot = robot
+    assert walk.ctrl[2].robot.gait.forward_reference == ref
+    return plan, walk
 
 
 def _roll_and_settle(plan, walk, phi_deg):
@@ -138,8 +144,8 @@ def _tilt_deg(bodies, outs, s) -> float:
 
 
 @pytest.mark.parametrize("phi_deg", [3.0, 12.0])
-def test_legs_and_joints_describe_one_posture_of_a_rolled_chain(stopped_walks, phi_deg):
-    plan, walk = stopped_walks["level"]
+def test_legs_and_joints_describe_one_posture_of_a_rolled_chain(stopped_walk, phi_deg):
+    plan, walk = _copy_with_reference(stopped_walk, "level")
     joints0 = [abs(np.degrees(walk.q[s][0])) for s in range(2, S + 1)]
     assert max(joints0) > 10.0, "the test needs the chain in the bend"
     outs, joints, bodies = _roll_and_settle(plan, walk, phi_deg)
@@ -156,11 +162,11 @@ def test_legs_and_joints_describe_one_posture_of_a_rolled_chain(stopped_walks, p
     assert all(v < 0.5 * phi_deg for v in tilts.values()), tilts
 
 
-def test_the_paper_literal_reference_disagrees_with_the_head_on_a_rolled_chain(stopped_walks):
+def test_the_paper_literal_reference_disagrees_with_the_head_on_a_rolled_chain(stopped_walk):
     """With the forward body held at its present posture (eq. 27-31 as printed), every s >= 2 is consistent with
     its forward body's present posture, but the head levels itself by its gyro while the rest of the chain keeps
     the roll: the head's legs and joint 2 ask for postures phi apart (the joint has no roll)."""
-    plan, walk = stopped_walks["present"]
+    plan, walk = _copy_with_reference(stopped_walk, "present")
     outs, joints, bodies = _roll_and_settle(plan, walk, 12.0)
     mis, present = _mismatch(outs, joints, bodies)
     tilts = {s: _tilt_deg(bodies, outs, s) for s in range(1, S + 1)}
