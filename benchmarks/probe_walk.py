@@ -100,8 +100,8 @@ def main(argv=None):
                 consist_present[s].append(angle(J.T @ D[s] @ Jt))
                 # the forward body rolled level about its own x axis (true vertical, ground truth)
                 e = body_R[s - 1].T @ np.array([0.0, 0.0, 1.0])
-                a = -np.arctan2(e[1], e[2])
-                Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+                roll_a = -np.arctan2(e[1], e[2])
+                Rx = np.array([[1, 0, 0], [0, np.cos(roll_a), -np.sin(roll_a)], [0, np.sin(roll_a), np.cos(roll_a)]])
                 consist_level[s].append(angle((J @ Rx).T @ D[s] @ Jt))
         for s, out in outs.items():
             for i, side in enumerate(SIDES):
