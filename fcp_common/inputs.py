@@ -162,12 +162,18 @@ def merge_counts(per_node: Mapping[str, Mapping[str, int]]) -> Dict[str, int]:
 
 
 # --- the graph: topics with exactly one publisher --------------------------------------------------------------
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"     # how the graph lists a writer whose participant it has not matched yet
+
+
 def find_intruders(publishers: Mapping[str, Iterable[Tuple[str, str]]], expected: Mapping[str, str],
-                   namespace: str = "/") -> list:
+                   namespace: str = "/", restarting: Iterable[str] = ()) -> list:
     """[(topic, node)] of the publishers that must not be there: on a topic of `expected` ({topic: the one node
     that may publish it}), every publisher node other than the expected one (in `namespace`), and a second
-    publisher of the expected name. `publishers`: {topic: [(node namespace, node name)]} as the graph lists them."""
+    publisher of the expected name. `publishers`: {topic: [(node namespace, node name)]} as the graph lists them.
+    On the topics `restarting` (those of a segment the launcher has just restarted) a second publisher of the
+    expected name and a not yet named one are the old and the new process, not intruders."""
     out = []
+    restarting = set(restarting)
     for topic, nodes in publishers.items():
         want = expected.get(topic)
         if want is None:
@@ -175,9 +181,11 @@ def find_intruders(publishers: Mapping[str, Iterable[Tuple[str, str]]], expected
         own = 0
         for ns, name in nodes:
             full = (ns.rstrip("/") or "") + "/" + name
+            if topic in restarting and name == UNKNOWN_NODE:
+                continue
             if name == want and (ns or "/") == namespace:
                 own += 1
-                if own == 1:
+                if own == 1 or topic in restarting:
                     continue
                 out.append((topic, f"{full} (a second publisher of that name)"))
             else:

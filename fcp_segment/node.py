@@ -235,6 +235,10 @@ class SegmentNode(Node):
         self.rejections = RejectionReporter(self)
         self._pid = os.getpid()
         self._restore = self._read_checkpoint(pv["restore"]) if pv["restore"] else None
+        if self._restore is not None:
+            # before the subscriptions exist: the writers' history (LOCKSTEP_QOS) of the ticks after the checkpoint
+            # must fall inside the input window (fcp_common.inputs), not be taken for ticks far ahead of tick 0
+            self._next_tick = self._restore[0] + 1
         self._resumed = self._restore is None      # the checkpoint's answer published again
         self._resume_wait: Optional[float] = None
         self._make_topics()

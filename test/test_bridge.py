@@ -127,7 +127,7 @@ def _wait_until(cond, timeout: float) -> bool:
 
 def _status_of(pr):
     st = pr.get(names.BRIDGE_STATUS)
-    return json.loads(st[-1].data) if st else {}
+    return (walk_msgs.bridge_status(st[-1]) or {}) if st else {}
 
 
 def _wait_discovery(probe_obj, topic, n=1, timeout=10.0):
@@ -200,7 +200,7 @@ def test_killed_segment_stops_the_bridge(ros_env, spawn, python, tmp_path, probe
     """Segments 1 and 3 in one process, segment 2 in another; killing the second stops the bridge within the
     timeout with an error naming segment 2 and the tick, exit code 3; the status says so too."""
     log = tmp_path / "a.json"
-    pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS)})
+    pr = probe({names.BRIDGE_STATUS: (DiagnosticArray, LATCHED_QOS)})
     b = spawn(bridge_cmd(python, num_segments=3, timeout=1.0), env=ros_env)
     a = spawn(commander_cmd(python, [1, 3], log), env=ros_env)
     k = spawn(commander_cmd(python, [2]), env=ros_env)
@@ -233,7 +233,7 @@ def test_startup_timeout_names_the_missing_segment(ros_env, spawn, python):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_stops_cleanly(ros_env, spawn, python, sig, probe):
     """Alone (no segments), the bridge just steps the standing robot; SIGTERM / SIGINT end it with exit 0."""
-    pr = probe({names.BRIDGE_STATUS: (String, LATCHED_QOS)})
+    pr = probe({names.BRIDGE_STATUS: (DiagnosticArray, LATCHED_QOS)})
     b = spawn(bridge_cmd(python, num_segments=3, wait_for_segments=False), env=ros_env)
     # once it steps (its signal handlers are installed by then), not after a fixed time
     assert _wait_until(lambda: _status_of(pr).get("tick", 0) > 10 or b.poll() is not None, 120)

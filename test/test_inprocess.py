@@ -14,6 +14,7 @@ import pytest
 
 from fcp_bringup.recording.bag import BagReader
 from fcp_bringup.rosutil import deserialize
+from fcp_common.ros.catalogue import TF_TYPE
 
 WALK_TIMEOUT = 900          # [s] generous: the machine may be loaded
 
@@ -36,7 +37,10 @@ def messages(out):
     r = BagReader(str(out))
     got = {}
     for m in r.messages():
-        got.setdefault(m.topic, []).append(deserialize(m.data, r.topics[m.topic].type))
+        typ = r.topics[m.topic].type
+        # /tf, /tf_static: no Python package here; the recorder serialises them itself (rosbags), so both runs'
+        # bytes are comparable as they are
+        got.setdefault(m.topic, []).append(bytes(m.data) if typ == TF_TYPE else deserialize(m.data, typ))
     return got
 
 

@@ -103,8 +103,8 @@ def test_bags_store_canonical_names_and_read_relative_ones(tmp_path):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String
     w = BagWriter(str(tmp_path / "new"))
-    w.add_topic(names.BRIDGE_STATUS, "std_msgs/msg/String")
-    w.write(names.BRIDGE_STATUS, serialize_message(String(data="a")), 1)
+    w.add_topic(names.PLAN_TERRAIN, "std_msgs/msg/String")
+    w.write(names.PLAN_TERRAIN, serialize_message(String(data="a")), 1)
     w.close()
     old = tmp_path / "old"
     old.mkdir()
@@ -112,17 +112,17 @@ def test_bags_store_canonical_names_and_read_relative_ones(tmp_path):
         mw = Writer(f)
         mw.start(profile="ros2")
         sid = mw.register_schema(name="std_msgs/msg/String", encoding="ros2msg", data=b"string data")
-        cid = mw.register_channel(topic="/bridge/status", message_encoding="cdr", schema_id=sid)
+        cid = mw.register_channel(topic="/plan/terrain", message_encoding="cdr", schema_id=sid)
         mw.add_message(channel_id=cid, log_time=1, data=serialize_message(String(data="b")), publish_time=1)
         mw.finish()
     import mcap.reader
     with open(tmp_path / "new" / "walk.mcap", "rb") as f:
-        assert [c.topic for c in mcap.reader.make_reader(f).get_summary().channels.values()] == ["/bridge/status"]
+        assert [c.topic for c in mcap.reader.make_reader(f).get_summary().channels.values()] == ["/plan/terrain"]
     for d, text in (("new", "a"), ("old", "b")):
         r = BagReader(str(tmp_path / d))
-        assert list(r.topics) == [names.BRIDGE_STATUS]
-        got = list(r.messages([names.BRIDGE_STATUS])) + list(r.messages(["/bridge/status"]))
-        assert [m.topic for m in got] == [names.BRIDGE_STATUS] * 2 and text.encode() in got[0].data
+        assert list(r.topics) == [names.PLAN_TERRAIN]
+        got = list(r.messages([names.PLAN_TERRAIN])) + list(r.messages(["/plan/terrain"]))
+        assert [m.topic for m in got] == [names.PLAN_TERRAIN] * 2 and text.encode() in got[0].data
 
 
 # -- params files -------------------------------------------------------------------------------------------------
@@ -234,7 +234,8 @@ def test_fcp_walk_forwards_the_params_file_to_every_child(ros_env, tmp_path, ns)
     env = dict(ros_env, FCP_WALK_SEGMENT_CMD=stub, STUB_PARAMS_DUMP=str(dump))
     out = tmp_path / "o"
     r = subprocess.run([FCP_WALK, "--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video",
-                        "--no-record", "--duration", "1", "--params-file", str(pf)]
+                        "--no-record", "--duration", "1", "--params-file", str(pf),
+                            "--no-restart"]
                        + (["--namespace", ns] if ns else []), env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "seg2: intersegment = 'passive' ignored: fcp-walk sets intersegment itself" in r.stderr

@@ -454,8 +454,8 @@ def test_a_cut_file_is_reported_and_recovered(walk, tmp_path):
 
 
 def test_a_corrupted_file_is_reported_and_recover_reads_the_intact_chunks(walk, tmp_path):
-    """1 KB overwritten in the middle of a complete bag: reading it reports it corrupted (no KeyError); fcp-metrics
-    and fcp-replay exit 3 naming --recover; --recover reads every intact chunk."""
+    """1 KB overwritten in the middle chunk of a complete bag: reading it reports it corrupted (no KeyError);
+    fcp-metrics and fcp-replay exit 3 naming --recover; --recover reads every intact chunk."""
     from fcp_bringup.recording.bag import CorruptBagError
     d = tmp_path / "corrupt"
     d.mkdir()
@@ -463,7 +463,8 @@ def test_a_corrupted_file_is_reported_and_recover_reads_the_intact_chunks(walk, 
     good = BagReader(str(walk["bag"]))
     n_all = good.message_count
     assert len(good._chunk_indexes) >= 3
-    mid = len(data) // 2
+    ci = good._chunk_indexes[len(good._chunk_indexes) // 2]          # inside the middle chunk
+    mid = ci.chunk_start_offset + ci.chunk_length // 2
     data[mid:mid + 1024] = bytes((i * 37 + 11) % 256 for i in range(1024))
     (d / "walk.mcap").write_bytes(bytes(data))
     r = BagReader(str(d))                                 # the summary is intact

@@ -12,6 +12,8 @@ import time
 
 import pytest
 
+from fcp_common import names
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 FCP_WALK = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
 ROGUE = os.path.join(HERE, "fixtures", "rogue.py")
@@ -68,10 +70,10 @@ def test_rogue_nan_frames_and_commands_change_nothing_and_are_counted(ros_env, t
     for k in WALK_KEYS:
         assert m[k] == clean_walk[k], k
     rej = m["rejected_messages"]
-    assert rej.get("/seg2/frames", 0) > 10 and rej.get("/seg3/joint_commands", 0) > 10, rej
+    assert rej.get(names.frames(2), 0) > 10 and rej.get(names.joint_commands(3), 0) > 10, rej
     assert clean_walk["rejected_messages"] == {} and clean_walk["intruders"] == []
     found = {(e["topic"], e["node"]) for e in m["intruders"]}
-    assert ("/seg2/frames", "/rogue") in found and ("/seg3/joint_commands", "/rogue") in found, m["intruders"]
+    assert (names.frames(2), "/rogue") in found and (names.joint_commands(3), "/rogue") in found, m["intruders"]
     assert "intruder: node /rogue" in p.stderr
     t_created = float(created.read_text())
     lat = min(e["detected_unix_s"] for e in m["intruders"]) - t_created
@@ -101,7 +103,7 @@ def test_bridge_never_applies_out_of_range_or_misdated_commands(ros_env, spawn, 
         logs.append(json.loads(log.read_text())["segments"])
         errs.append(err)
     assert "rejected" not in errs[0]
-    assert "/seg2/joint_commands: message rejected: " in errs[1], errs[1][-3000:]   # warned (rate-limited)
+    assert f"{names.joint_commands(2)}: message rejected: " in errs[1], errs[1][-3000:]   # warned (rate-limited)
     import re
     n = re.search(r"rejected messages: \{'/seg2/joint_commands': (\d+)\}", errs[1])
     assert n and int(n.group(1)) >= 30, errs[1][-3000:]       # 3 a tick while the rogue ran
@@ -124,7 +126,7 @@ def test_strict_graph_stops_a_plausible_rogue(ros_env, tmp_path, spawn):
                        text=True, timeout=600)
     assert p.returncode == 1, p.stderr[-3000:]
     m = _metrics(out)
-    assert m["reason"].startswith("--strict-graph: a second publisher on /seg2/joint_commands: node /rogue"), \
+    assert m["reason"].startswith(f"--strict-graph: a second publisher on {names.joint_commands(2)}: node /rogue"), \
         m["reason"]
     assert m["sim_time_s"] < 60.0
     e = m["intruders"][0]

@@ -138,7 +138,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     forwarded = {}
     if doc is not None:
         try:
-            copies, notes = params_file.forwarded(doc, args.namespace, args.params_file)
+            copies, notes = params_file.forwarded(doc, args.namespace, args.params_file,
+                                                  restarts=not args.no_restart and args.segments_per_process == 1)
         except params_file.ParamsFileError as e:
             print(f"fcp-walk: {e}", file=sys.stderr)
             if lock is not None:

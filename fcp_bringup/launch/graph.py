@@ -10,7 +10,7 @@ from fcp_common import inputs
 from fcp_common.ros import catalogue
 
 CHECK_PERIOD = 0.25        # [s wall] between two looks at the graph (detection within 1 s of discovery)
-PROBE_TIME = 2.0           # [s wall] how long to listen for another walk before starting (localhost / subnet)
+PROBE_TIME = 5.0           # [s wall] how long to listen for another walk before starting (localhost / subnet)
 WALK_NODES = (catalogue.PLANNER_NODE, catalogue.BRIDGE_NODE, catalogue.LAUNCHER_NODE, "fcp_recorder")
 
 
@@ -26,7 +26,7 @@ class GraphWatch:
         self._seen = set()
         self._next = 0.0
 
-    def check(self, sim_time: float, force: bool = False) -> List[dict]:
+    def check(self, sim_time: float, force: bool = False, restarting=()) -> List[dict]:
         """The intruders new since the last call (at most every CHECK_PERIOD s unless force), each
         {topic, node, detected_wall_s (since fcp-walk started), detected_unix_s, sim_time_s}."""
         now = time.monotonic()
@@ -36,7 +36,7 @@ class GraphWatch:
         pubs = {t: [(i.node_namespace, i.node_name) for i in self.node.get_publishers_info_by_topic(t)]
                 for t in self.expected}
         new = []
-        for topic, who in inputs.find_intruders(pubs, self.expected, self.namespace):
+        for topic, who in inputs.find_intruders(pubs, self.expected, self.namespace, restarting):
             if (topic, who) in self._seen:
                 continue
             self._seen.add((topic, who))

@@ -26,11 +26,13 @@ import yaml
 from fcp_common import names
 
 # the parameters fcp-walk passes itself (fcp_bringup.launch.run); a file's value for them is dropped with a note
-MANAGED = frozenset({
+_MANAGED = MANAGED = frozenset({
     "segment_index", "num_segments", "use_sim_time", "scenario",                                 # structure
     "intersegment", "lockstep", "control_dt", "model", "perception_noise",                       # options
     "plan", "start_gate", "duration", "wait_for_segments", "startup_timeout",                    # bridge: the run
+    "passive_stiffness", "passive_damping",                                                      # options
 })
+RESTART_MANAGED = frozenset({"timeout", "neighbour_timeout"})    # set by fcp-walk too while it restarts segments
 
 
 class ParamsFileError(Exception):
@@ -96,9 +98,12 @@ def node_parameters() -> Dict[str, frozenset]:
 
 
 def forwarded(doc: Dict[str, dict], namespace: str = "/", path: str = "",
-              known: Optional[Dict[str, frozenset]] = None) -> Tuple[Dict[str, Dict[str, dict]], List[str]]:
-    """({kind: the copy that kind of node gets}, notes): managed parameters removed (a note each), only the
-    parameters of that kind, relative keys in `namespace`. ParamsFileError for a parameter no node declares."""
+              known: Optional[Dict[str, frozenset]] = None,
+              restarts: bool = False) -> Tuple[Dict[str, Dict[str, dict]], List[str]]:
+    """({kind: the copy that kind of node gets}, notes): managed parameters removed (a note each; with `restarts`
+    also RESTART_MANAGED), only the parameters of that kind, relative keys in `namespace`. ParamsFileError for a
+    parameter no node declares."""
+    MANAGED = _MANAGED | (RESTART_MANAGED if restarts else frozenset())
     known = node_parameters() if known is None else known
     every = frozenset().union(*known.values())
     notes = []

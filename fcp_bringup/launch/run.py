@@ -27,6 +27,7 @@ SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
 EXTERNAL_TIMEOUT = 3600.0       # [s wall] --external-segments: how long to wait for the segments started by hand
 HANG_TIMEOUT = 2.0              # [s wall] a segment that owes the bridge's tick and whose checkpoint has not advanced
                                 # for this long is hung: killed (SIGKILL) and restarted
+RESTART_GRACE = 60.0            # [s wall] after a restart, the segment's second publishers are its two processes
 MAX_RESTARTS = 5                # restarts of one segment before the walk is given up
 RESTART_TIMEOUT = STARTUP_TIMEOUT   # [s wall] the bridge's timeout and the segments' neighbour_timeout when
                                 # restarting (the launcher watches for silence itself)
@@ -137,7 +138,11 @@ class Walk:
         stops at once."""
         if self.graph is None:
             self.graph = GraphWatch(monitor.node, self.S, self.wall_start)
-        for e in self.graph.check(self.sim_time):
+        # a restarted segment: its old and new process overlap on the graph until the old one's lease runs out
+        now = time.monotonic()
+        restarting = [t.name for r in self.restarts if now - r["_detected"] < RESTART_GRACE
+                      for t in catalogue.segment_topics(self.S) if t.name.startswith(f"seg{r['segment']}/")]
+        for e in self.graph.check(self.sim_time, restarting=restarting):
             self.note(f"intruder: node {e['node']} publishes on {e['topic']} (seen {e['detected_wall_s']:.2f} s "
                       f"after start, sim time {e['sim_time_s']:.2f} s)")
             if getattr(self.args, "strict_graph", False):

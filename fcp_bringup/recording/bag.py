@@ -572,8 +572,11 @@ class BagReader:
             if summary.statistics:
                 self.start_time = summary.statistics.message_start_time
                 self.end_time = summary.statistics.message_end_time
-            for md in reader.iter_metadata():
-                self.metadata[md.name] = dict(md.metadata)
+            try:
+                for md in reader.iter_metadata():
+                    self.metadata[md.name] = dict(md.metadata)
+            except Exception as exc:  # noqa: BLE001 - a damaged metadata record (bad UTF-8, lengths ...)
+                raise CorruptBagError(self.path, f"metadata record: {type(exc).__name__}: {exc}") from None
         for cid, ch in sorted(self._channels.items()):
             self._add_topic(ch, counts.get(cid, 0))
         return None
