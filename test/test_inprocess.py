@@ -14,13 +14,14 @@ import pytest
 
 from fcp_bringup.recording.bag import BagReader
 from fcp_bringup.rosutil import deserialize
+from fcp_common import names
 from fcp_common.ros.catalogue import TF_TYPE
 
 WALK_TIMEOUT = 900          # [s] generous: the machine may be loaded
 
 # what depends on the machine (wall time) or on the graph (ROS logs, parameter events), not on the walk
 RUN_KEYS = {"wall_time_s", "real_time_factor", "launcher_timings", "exit_codes", "command", "ros_domain_id",
-            "discovery", "recorder"}
+            "discovery", "recorder", "restart", "restarts"}    # how the run was run (one process restarts nothing)
 
 
 def walk(tmp_path, name, env, *extra):
@@ -53,22 +54,22 @@ def pose_bits(msg) -> bytes:
 
 def compare(a, b, S):
     """Every tick's ground truth bit for bit, every segment message and sensor equal; returns the ticks compared."""
-    for topic in ("/ground_truth/bodies", "/ground_truth/feet", "/ground_truth/contacts"):
+    for topic in (names.GROUND_TRUTH_BODIES, names.GROUND_TRUTH_FEET, names.GROUND_TRUTH_CONTACTS):
         x, y = a[topic], b[topic]
         assert len(x) == len(y) and len(x) > 0, (topic, len(x), len(y))
         for i, (p, q) in enumerate(zip(x, y)):
             assert pose_bits(p) == pose_bits(q), f"{topic}: message {i} differs"
     per_seg = ["joint_states", "foot_contacts", "joint_commands", "frames", "gait"]
-    topics = [f"/seg{s}/{t}" for s in range(1, S + 1) for t in per_seg] + ["/seg1/imu", "/seg1/perception",
-                                                                           "/seg2/perception", "/clock"]
+    topics = [f"seg{s}/{t}" for s in range(1, S + 1) for t in per_seg] + [names.imu(1), names.perception(1),
+                                                                          names.perception(2), names.CLOCK]
     for topic in topics:
         x, y = a[topic], b[topic]
         assert len(x) == len(y), (topic, len(x), len(y))
         bad = [i for i, (p, q) in enumerate(zip(x, y)) if p != q]
         assert not bad, f"{topic}: {len(bad)} of {len(x)} messages differ, first {bad[0]}"
-    for topic in [t for t in a if t.startswith("/plan/") and t != "/plan/markers"]:
+    for topic in [t for t in a if t.startswith("plan/") and t != names.PLAN_MARKERS]:
         assert a[topic] == b[topic], topic
-    return len(a["/ground_truth/bodies"])
+    return len(a[names.GROUND_TRUTH_BODIES])
 
 
 def metrics_of(out):
