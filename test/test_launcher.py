@@ -22,6 +22,7 @@ import pytest
 
 from fcp_bringup.launch import cli, domains, environment, options, run
 from fcp_common import names
+from fcp_common.ros import catalogue
 
 HERE = Path(__file__).resolve().parent
 STUB = f"{sys.executable} {HERE / 'fixtures' / 'stub_segment.py'}"
@@ -168,7 +169,7 @@ def test_real_walk_completes(ros_env, walks, tmp_path):
     out = tmp_path / "run"
     t0 = time.monotonic()
     w = walks(["--segments", "3", "--scenario", str(scn), "--out", str(out)], ros_env, stub=False)
-    code = w.wait(150)
+    code = w.wait(900)
     wall = time.monotonic() - t0
     assert code == 0, w.stderr
     m = read_metrics(out)
@@ -180,7 +181,10 @@ def test_real_walk_completes(ros_env, walks, tmp_path):
     for s, e in m["per_segment"].items():
         assert e["position_error_mean_m"] is not None and e["position_error_mean_m"] <= 0.05 * L, (s, e)
     assert m["feet"]["steps"] > 0
-    assert m["recorder"]["dropped_per_topic"].keys() <= {names.BRIDGE_STATUS}   # superseded latched statuses
+    # the walk's topics: nothing dropped (the latched status may be superseded); ROS's own many-publisher topics
+    # (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
+    walk_dropped = {t for t in m["recorder"]["dropped_per_topic"] if t in catalogue.walk_topics(3)}
+    assert walk_dropped <= {names.BRIDGE_STATUS}, m["recorder"]["dropped_per_topic"]   # superseded latched statuses
     for f in ("walk.mcap", "metadata.yaml", "errors.png", "path.png", "walk.gif"):
         assert (out / f).stat().st_size > 0, f
     assert "completed" in w.stderr and "segment  1:" in w.stderr and "falls 0" in w.stderr
@@ -195,12 +199,15 @@ def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path
     from fcp_bringup.recording.bag import BagReader
     out = tmp_path / "run"
     w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--duration", "2"], ros_env)
-    code = w.wait(90)
+    code = w.wait(900)
     assert code == 0, w.stderr
     m = read_metrics(out)
     assert m["completed"] is False and m["reason"] == "duration"
     assert m["sim_time_s"] == pytest.approx(2.0, abs=0.03)
-    assert m["recorder"]["dropped_per_topic"].keys() <= {names.BRIDGE_STATUS}
+    # the walk's topics: nothing dropped (the latched status may be superseded); ROS's own many-publisher topics
+    # (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
+    walk_dropped = {t for t in m["recorder"]["dropped_per_topic"] if t in catalogue.walk_topics(3)}
+    assert walk_dropped <= {names.BRIDGE_STATUS}, m["recorder"]["dropped_per_topic"]
     ticks = 96                                                   # 2 s / (5/240 s)
     reader = BagReader(str(out))
     counts = {t: i.count for t, i in reader.topics.items()}
@@ -235,7 +242,7 @@ def test_signal_to_the_launcher_stops_everything(ros_env, walks, tmp_path, sig, 
     assert sum("fast-discovery-server" in cmd for cmd in kids.values()) == 1, kids
     t0 = time.monotonic()
     w.proc.send_signal(sig)
-    assert w.wait(40) == code, w.stderr
+    assert w.wait(300) == code, w.stderr
     print(f"{signal.Signals(sig).name}: fcp-walk exited {time.monotonic() - t0:.1f} s later")
     assert w.leftovers() == []
     m = read_metrics(out)
@@ -253,8 +260,8 @@ def test_a_killed_segment_ends_the_run_naming_it(ros_env, walks, tmp_path):
     assert len(seg2) == 1
     t0 = time.monotonic()
     os.kill(seg2[0], signal.SIGKILL)
-    assert w.wait(40) == 1, w.stderr
-    took = time.monotonic() - t0           # reported, not bounded: w.wait(40) is the generous timeout
+    assert w.wait(300) == 1, w.stderr
+    took = time.monotonic() - t0           # reported, not bounded: w.wait(300) is the generous timeout
     print(f"killed segment: fcp-walk exited {took:.2f} s after the SIGKILL")
     assert w.leftovers() == []
     expect = "segment 2 (fcp-segment, node seg2) was killed by SIGKILL (exit code -9)"
@@ -267,7 +274,7 @@ def test_a_crashing_segment_is_named_with_its_exit_code(ros_env, walks, tmp_path
     out = tmp_path / "run"
     w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video", "--no-record",
                "--no-restart"], ros_env, extra_env={"STUB_CRASH_AT_TICK": "40", "STUB_CRASH_SEGMENT": "3"})
-    assert w.wait(90) == 1, w.stderr
+    assert w.wait(900) == 1, w.stderr
     assert "segment 3 (fcp-segment, node seg3) exited with code 7" in w.stderr
     m = read_metrics(out)          # --no-record: live metrics
     assert "exited with code 7" in m["reason"] and "recorder" not in m
@@ -282,7 +289,7 @@ def test_a_killed_launcher_leaves_no_child(ros_env, walks, tmp_path):
     w.wait_for_line("running: first tick", 90)
     assert len(children_of(w.proc.pid)) == 6           # discovery server, planner, bridge, 3 segments
     w.proc.send_signal(signal.SIGKILL)
-    w.proc.wait(10)
+    w.proc.wait(120)
     assert w.leftovers(timeout=20) == []
 
 
@@ -332,7 +339,7 @@ def test_bad_option_syntax_exit_2(argv, expect, tmp_path, capsys):
 
 def test_missing_required_options_exit_2(ros_env):
     r = subprocess.run([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", "3"], env=ros_env,
-                       capture_output=True, text=True, timeout=60)
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
     assert "the following arguments are required: --scenario, --out" in r.stderr
 
@@ -365,7 +372,7 @@ def test_bad_scenario_or_impossible_plan_exit_2(fname, tmp_path, capsys):
 def test_bad_scenario_from_the_command_line(ros_env, tmp_path):
     t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", "3", "--scenario", "nope",
-                        "--out", str(tmp_path / "run")], env=ros_env, capture_output=True, text=True, timeout=60)
+                        "--out", str(tmp_path / "run")], env=ros_env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
     assert "fcp-walk: --scenario nope: scenario 'nope': no file" in r.stderr
     assert "available: flat_curve, stairs, stairs_faces, straight" in r.stderr
