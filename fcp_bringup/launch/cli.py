@@ -44,7 +44,7 @@ What it does, in order:
      - head or tail more than LOST_PITCHES segment pitches from f     -> failure, "the robot left f" (fallen);
      - the bridge reports an error (e.g. a segment timed out)         -> failure, the bridge's error text;
      - the planner or the bridge exits                                -> failure naming it and its exit code;
-     - a segment process dies, or hangs (its checkpoint does not advance for HANG_TIMEOUT = 2 s while it owes
+     - a segment process dies, or hangs (its checkpoint does not advance for HANG_TIMEOUT = 1.8 s while it owes
        the bridge's tick: killed)                                     -> restarted from its latest checkpoint
        (docs/DESIGN.md, restart protocol; every restart in metrics.json "restarts" and the summary); with
        --no-restart, or after MAX_RESTARTS of one segment            -> failure naming it and its exit code;

@@ -25,7 +25,7 @@ LOOP_PERIOD = 0.1               # [s wall] the run loop: ground truth, status an
 LOST_PITCHES = 2.0              # a head or tail farther than this many segment pitches from f ends the run: fallen
 SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
 EXTERNAL_TIMEOUT = 3600.0       # [s wall] --external-segments: how long to wait for the segments started by hand
-HANG_TIMEOUT = 2.0              # [s wall] a segment that owes the bridge's tick and whose checkpoint has not advanced
+HANG_TIMEOUT = 1.8              # [s wall] a segment that owes the bridge's tick and whose checkpoint has not advanced
                                 # for this long is hung: killed (SIGKILL) and restarted
 RESTART_GRACE = 60.0            # [s wall] after a restart, the segment's second publishers are its two processes
 MAX_RESTARTS = 5                # restarts of one segment before the walk is given up
