@@ -440,7 +440,8 @@ def test_a_cut_file_is_reported_and_recovered(walk, tmp_path):
     d.mkdir()
     src = walk["bag"] / "walk.mcap"
     data = src.read_bytes()
-    (d / "walk.mcap").write_bytes(data[: len(data) * 2 // 3])
+    last = BagReader(str(walk["bag"]))._chunk_indexes[-1]       # cut inside the last chunk of messages
+    (d / "walk.mcap").write_bytes(data[: last.chunk_start_offset + last.chunk_length // 2])
     with pytest.raises(TruncatedBagError, match="truncated"):
         BagReader(str(d))
     r = BagReader(str(d), recover=True)

@@ -105,7 +105,7 @@ def test_bridge_never_applies_out_of_range_or_misdated_commands(ros_env, spawn, 
     assert "rejected" not in errs[0]
     assert f"{names.joint_commands(2)}: message rejected: " in errs[1], errs[1][-3000:]   # warned (rate-limited)
     import re
-    n = re.search(r"rejected messages: \{'/seg2/joint_commands': (\d+)\}", errs[1])
+    n = re.search(r"rejected messages: \{'" + re.escape(names.joint_commands(2)) + r"': (\d+)\}", errs[1])
     assert n and int(n.group(1)) >= 30, errs[1][-3000:]       # 3 a tick while the rogue ran
     print(f"bridge: {n.group(1)} rogue commands rejected; trajectories bit-identical to the clean run")
     # had one of them been applied, or taken a tick's slot (a command 1 s ahead would have shut out the
@@ -163,7 +163,7 @@ def test_recorder_write_error_stops_the_walk_with_metrics(ros_env, tmp_path):
     """An injected write error (disk full) in the recorder: the walk stops (exit 1), soon after the failure, and
     metrics.json and the summary are written from the complete chunks."""
     out = tmp_path / "walk"
-    env = dict(ros_env, FCP_BAG_FAIL_AFTER_BYTES="300000")
+    env = dict(ros_env, FCP_BAG_FAIL_AFTER_BYTES="1200000")     # a few seconds of sim time at S = 3
     p = subprocess.run(_args(out, duration=60.0), env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 1, p.stderr[-3000:]
     m = _metrics(out)
