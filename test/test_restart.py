@@ -122,7 +122,9 @@ def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_pa
     r = _first_restart(m)
     _report(f"SIGKILL seg{seg}", inj, r)
     assert r["segment"] == seg and r["old_pid"] == inj["pid"] and "killed by SIGKILL" in r["cause"]
-    assert r["tick"] == r["checkpoint_tick"] + 1 and r["checkpoint_tick"] >= inj["tick"]
+    # restored from the newest checkpoint the launcher had: the injector's (it killed at that checkpoint) or, when
+    # that one was still on its way to the launcher, the one before (the walk is the same either way, below)
+    assert r["tick"] == r["checkpoint_tick"] + 1 and inj["tick"] - 1 <= r["checkpoint_tick"] <= inj["tick"]
     assert r["recovered_after_s"] is not None and r["restarted_after_s"] >= 0.0
     assert (out / "logs" / f"seg{seg}.restart1.log").exists() and (out / "logs" / f"seg{seg}.checkpoint").exists()
     assert f"restart: segment {seg} at tick {r['tick']}" in w.stderr          # the summary lists it
