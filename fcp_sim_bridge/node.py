@@ -602,6 +602,13 @@ class SimBridge(Node):
     def _finish(self, state: str, code: int) -> int:
         self.state = state
         wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
+        if os.getppid() == self._ppid and self.world is not None:
+            # the last tick's ground truth reaches the recorder before the final status ends the walk (a reader
+            # across a slower transport, e.g. UDPv4 between network namespaces, could otherwise miss it)
+            for name in ("pub_bodies", "pub_feet", "pub_clock"):
+                pub = getattr(self, name, None)
+                if pub is not None:
+                    pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
         self.publish_status()
         self.rejections.close()
         # the final status is what a launcher reads: let every matched reader acknowledge it before exiting (not
