@@ -20,7 +20,7 @@ import resource
 import signal
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, Optional
 
 from rclpy.serialization import serialize_message
 
@@ -225,6 +225,7 @@ def run_walk(args, plan) -> int:
     its exit code (0 completed or ended by --duration, 1 failed, 130 / 143 on SIGINT / SIGTERM)."""
     from .launch.progress import ProgressBar
     from .launch.run import LOST_PITCHES, Stop, Walk
+    from .launch.sinks import finish_outputs
     from .launch.summary import summary
     from .launch.videos import render_videos
 
@@ -296,21 +297,10 @@ def run_walk(args, plan) -> int:
     timings = {"start_up_s": round(twin.wall0 - walk.wall_start, 3), "walk_s": round(wall, 3),
                "stop_children_s": 0.0, "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}
     meta["launcher_timings"] = timings
-    files: List[str] = []
-    m = series = None
     t_out = time.monotonic()
-    try:
-        m, series = sink.finish(meta, args.out)
+    m, series, files = finish_outputs(sink, meta, args.out, args.no_record, walk.note)
+    if m is not None:
         timings["outputs_s"] = round(time.monotonic() - t_out, 3)
-        files = (["walk.mcap", "metadata.yaml"] if not args.no_record else []) + ["metrics.json", "errors.png",
-                                                                                   "path.png"]
-    except Exception as exc:  # noqa: BLE001 - report, keep going
-        walk.note(f"could not write the metrics: {exc!r}")
-    finally:
-        try:
-            sink.close()
-        except Exception:  # noqa: BLE001
-            pass
     if not args.no_video and series is not None and len(walk.signals) <= 1:
         vfiles, vtimes = render_videos(args, plan, series, walk.note)
         files += vfiles

@@ -390,15 +390,8 @@ class SegmentNode(Node):
         self._gait[n][tick] = gait
 
     def _on_plan(self, topic: str, msg) -> None:
-        if topic in self._plan:
-            return
-        try:
-            inputs.check_finite(plan_msgs.numbers_of(msg), "plan values")
-        except inputs.Rejected as e:
-            self.rejections.reject(topic, str(e))
-            return
-        self._plan[topic] = msg
-        self._build_controller()
+        if self.rejections.accept_plan(self._plan, topic, msg):
+            self._build_controller()
 
     def _build_controller(self) -> None:
         """The SegmentController, once every plan topic it needs is in (ConfigError for a plan that does not fit

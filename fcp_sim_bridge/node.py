@@ -282,14 +282,7 @@ class SimBridge(Node):
 
     # -- the world, from the plan ----------------------------------------------------------------------------
     def _on_plan(self, topic: str, msg) -> None:
-        if topic in self._plan_msgs:
-            return
-        try:
-            inputs.check_finite(plan_msgs.numbers_of(msg), "plan values")
-        except inputs.Rejected as e:
-            self.rejections.reject(topic, str(e))
-            return
-        self._plan_msgs[topic] = msg
+        self.rejections.accept_plan(self._plan_msgs, topic, msg)
 
     def _on_start(self, msg) -> None:
         self._gate_open = True

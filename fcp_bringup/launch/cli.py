@@ -83,7 +83,7 @@ from .environment import apply_to_this_process, ros_environment, with_discovery
 from .monitor import Monitor
 from .options import UsageError, parse_args
 from .run import CONTROL_DT, HANG_TIMEOUT, Stop, Walk
-from .sinks import CollectorSink, RecorderSink
+from .sinks import CollectorSink, RecorderSink, finish_outputs
 from .summary import summary
 from .videos import render_videos
 
@@ -273,29 +273,15 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
     if walk.t_detected is not None:
         timings["detected_to_stopped_s"] = round(end_wall - walk.t_detected, 3)
     meta["launcher_timings"] = timings
-    files = []
-    m = None
-    series = None
-    try:
-        m, series = sink.finish(meta, args.out)
+    m, series, files = finish_outputs(sink, meta, args.out, args.no_record, walk.note)
+    if m is not None:
         timings["outputs_s"] = round(time.monotonic() - end_wall, 3)
-        files = [f for f in (["walk.mcap", "metadata.yaml"] if not args.no_record else []) + ["metrics.json",
-                 "errors.png", "path.png"] if os.path.exists(os.path.join(getattr(sink, "outputs_dir", args.out)
-                                                                          if f.endswith((".json", ".png"))
-                                                                          else args.out, f))]
-    except Exception as exc:  # noqa: BLE001 - report, keep going to close everything
-        walk.note(f"could not write the metrics: {exc!r}")
-    finally:
-        try:
-            sink.close()
-        except Exception:  # noqa: BLE001
-            pass
-        if monitor is not None:
-            monitor.close()
-        if view is not None:
-            view.close()
-        if rclpy.ok():
-            rclpy.shutdown()
+    if monitor is not None:
+        monitor.close()
+    if view is not None:
+        view.close()
+    if rclpy.ok():
+        rclpy.shutdown()
     if len(walk.signals) > 1:
         walk.note("a second signal: walk.gif and walk.mp4 skipped")
     elif not args.no_video and series is not None:

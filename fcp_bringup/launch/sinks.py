@@ -93,3 +93,24 @@ class CollectorSink:
     def close(self) -> None:
         """Destroy the collector's node."""
         self.col.close()
+
+
+def finish_outputs(sink, meta: dict, out: str, no_record: bool, note):
+    """Close the sink and write the walk's outputs (fcp-walk and fcp-walk --inprocess): (metrics or None, series or
+    None, [files written]). A failure is a note (`note(text)`), never an exception."""
+    m = series = None
+    files = []
+    try:
+        m, series = sink.finish(meta, out)
+        outputs_dir = getattr(sink, "outputs_dir", out)
+        made = (["walk.mcap", "metadata.yaml"] if not no_record else []) + ["metrics.json", "errors.png", "path.png"]
+        files = [f for f in made
+                 if os.path.exists(os.path.join(outputs_dir if f.endswith((".json", ".png")) else out, f))]
+    except Exception as exc:  # noqa: BLE001 - report, keep going to close everything
+        note(f"could not write the metrics: {exc!r}")
+    finally:
+        try:
+            sink.close()
+        except Exception:  # noqa: BLE001
+            pass
+    return m, series, files

@@ -6,8 +6,8 @@ import time
 from rclpy.duration import Duration
 
 from .. import names
-from ..inputs import RejectCounter
-from . import catalogue, walk_msgs
+from ..inputs import RejectCounter, Rejected, check_finite
+from . import catalogue, plan_msgs, walk_msgs
 
 PUBLISH_PERIOD = 0.5     # [s wall]
 
@@ -25,6 +25,19 @@ class RejectionReporter:
         text = self.counter.reject(topic, reason)
         if text is not None:
             self.node.get_logger().warning(text)
+
+    def accept_plan(self, store: dict, topic: str, msg) -> bool:
+        """A latched plan message into `store` ({topic: message}): the first one of each topic, when every number in
+        it is finite (else rejected and counted). True when it was stored."""
+        if topic in store:
+            return False
+        try:
+            check_finite(plan_msgs.numbers_of(msg), "plan values")
+        except Rejected as e:
+            self.reject(topic, str(e))
+            return False
+        store[topic] = msg
+        return True
 
     def publish(self) -> None:
         self.pub.publish(walk_msgs.rejections_msg(self.node.get_name(), self.counter.counts))
