@@ -333,9 +333,10 @@ class SimBridge(Node):
         self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, SENSOR_QOS)
         self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
         self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
-        # the sensors a segment reads keep a short history for a segment process restarted mid-walk (LOCKSTEP_QOS);
-        # the commands and gait are read volatile (SENSOR_QOS matches any writer), and a restarted segment waits
-        # until this reader is matched before it sends
+        # the sensors a segment reads keep a short history for a segment process restarted mid-walk, and the
+        # commands and gait are read with the same LOCKSTEP_QOS (transient local): an answer a segment sent before
+        # its writer had matched this reader (the two sides of a DDS match are discovered separately) is delivered
+        # from the writer's history when it matches, never lost (a lost tick-0 command stalled a walk)
         self.pub_imu = self.create_publisher(Imu, names.imu(1), LOCKSTEP_QOS)
         self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), LOCKSTEP_QOS)
                                for s in (1, 2)}
@@ -349,10 +350,10 @@ class SimBridge(Node):
                              **{names.joint_states(s): p for s, p in self.pub_joints.items()},
                              **{names.foot_contacts(s): p for s, p in self.pub_contacts.items()}}
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
-                                                         lambda m, s=s: self._on_command(s, m), SENSOR_QOS)
+                                                         lambda m, s=s: self._on_command(s, m), LOCKSTEP_QOS)
                              for s in range(1, S + 1)}
         self.sub_gait = {s: self.create_subscription(Int32MultiArray, names.gait(s),
-                                                     lambda m, s=s: self._on_gait(s, m), SENSOR_QOS)
+                                                     lambda m, s=s: self._on_gait(s, m), LOCKSTEP_QOS)
                          for s in range(1, S + 1)}
         self._seg_names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
         self._seg_name_set = {s: set(v) for s, v in self._seg_names.items()}
@@ -502,12 +503,20 @@ class SimBridge(Node):
             self._spin(executor, 0.05)
         return self._gate_open and self._stop_signal is None
 
+    def _answered(self, s: int, k: int) -> bool:
+        """Lockstep: segment s's answer needed to step tick k is in - its command of tick k and its gait of tick
+        k - 1 (the gait anchors springs one tick later, GaitAnchors.apply(before_tick=k)). Gait and command come
+        on different DDS writers, whose messages may arrive in either order: waiting for both makes the anchors,
+        and so the walk, independent of arrival times."""
+        return k in self._pending[s] and (k == 0 or (k - 1) in self._gait_ticks[s])
+
     def _wait_for_commands(self, executor) -> bool:
-        """Lockstep: until every segment's command of the current tick is in; SegmentTimeout when one is silent."""
+        """Lockstep: until every segment's answer for the current tick is in (_answered); SegmentTimeout when one
+        is silent."""
         k = self.world.tick
         start = time.monotonic()
         while self._stop_signal is None:
-            missing = [s for s in range(1, self.S + 1) if k not in self._pending[s]]
+            missing = [s for s in range(1, self.S + 1) if not self._answered(s, k)]
             if not missing:
                 return True
             now = time.monotonic()
@@ -517,8 +526,9 @@ class SimBridge(Node):
                 # for a heartbeat of the reliable protocol (seconds), which is start-up, not a silent segment
                 limit = self.timeout if s in self._last_heard else max(self.timeout, self.params["startup_timeout"])
                 if now - heard > limit:
-                    raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no command for "
-                                         f"tick {k} "
+                    what = (f"command for tick {k}" if k not in self._pending[s] else
+                            f"gait for tick {k - 1} ({self._fq(names.gait(s))})")
+                    raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no {what} "
                                          f"within {'timeout' if limit == self.timeout else 'startup_timeout'} = "
                                          f"{limit} s")
             self._spin(executor, 0.1)

@@ -1,7 +1,8 @@
 """`python -m fcp_sim_bridge.scripted`: a scripted stand-in for segment nodes, for tests and benchmarks.
 
 One process answers the bridge for the segments it is given: for every /segN/joint_states of tick k it publishes
-/segN/joint_commands stamped k (the same stamp) with the joint targets of the script:
+/segN/joint_commands stamped k (the same stamp) with the joint targets of the script, and a /segN/gait of tick k
+that anchors nothing (both legs SWING_UP, no CP), as the lockstep bridge waits for both:
     q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
 where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
 at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
@@ -20,25 +21,32 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Int32MultiArray
 
 from fcp_common import names
 from fcp_common.ros import walk_msgs
 
-from .node import LATCHED_QOS, SENSOR_QOS
+from .node import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
 FINAL_STATES = ("done", "error", "stopped")
 
 
 class ScriptedSegments(Node):
-    def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0):
+    def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0,
+                 control_dt: float = names.CONTROL_DT):
         super().__init__("scripted_segments")
+        self.dt_ns = int(round(control_dt * 1e9))
         self.segments = list(segments)
         self.wave_joint, self.amplitude, self.period = wave_joint, amplitude, period
         self.q0: Dict[int, Dict[str, float]] = {}
         self.log: Dict[int, dict] = {s: {"stamp_ns": [], "position": [], "velocity": [], "effort": []}
                                      for s in self.segments}
         self.final = None
-        self.pub = {s: self.create_publisher(JointState, names.joint_commands(s), SENSOR_QOS) for s in self.segments}
+        # the answer of a tick, as a segment node sends it (the catalogue's QoS): the command, and a gait that
+        # anchors nothing (both legs in mode SWING_UP, no CP) - the lockstep bridge steps once both are in
+        self.pub = {s: self.create_publisher(JointState, names.joint_commands(s), LOCKSTEP_QOS) for s in self.segments}
+        self.pub_gait = {s: self.create_publisher(Int32MultiArray, names.gait(s), LOCKSTEP_QOS)
+                         for s in self.segments}
         self.subs = [self.create_subscription(JointState, names.joint_states(s),
                                               lambda m, s=s: self._on_state(s, m), SENSOR_QOS) for s in self.segments]
         self.sub_status = self.create_subscription(DiagnosticArray, names.BRIDGE_STATUS, self._on_status,
@@ -72,6 +80,8 @@ class ScriptedSegments(Node):
                 v += self.amplitude * math.sin(2.0 * math.pi * t / self.period)
             q.append(v)
         cmd.position = q
+        self.pub_gait[s].publish(walk_msgs.gait_msg([names.SWING_UP, -1, names.SWING_UP, -1],
+                                                   walk_msgs.tick_of(msg.header, self.dt_ns)))
         self.pub[s].publish(cmd)
 
 
@@ -83,12 +93,13 @@ def main(argv=None) -> int:
     ap.add_argument("--wave-joint", default="", help="joint name to move by A sin(2 pi t / T)")
     ap.add_argument("--amplitude", type=float, default=0.0, help="A [rad]")
     ap.add_argument("--period", type=float, default=1.0, help="T [s]")
+    ap.add_argument("--control-dt", type=float, default=names.CONTROL_DT, help="the bridge's control tick [s]")
     ap.add_argument("--log", default="", help="write the received joint states to this JSON file at exit")
     args = ap.parse_args(remove_ros_args(args=argv)[1:])
     segs = [int(a) for a in args.segments.split(",") if a.strip()]
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
-    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period)
+    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period, args.control_dt)
     from rclpy.experimental import EventsExecutor
     ex = EventsExecutor()
     for sg in (signal.SIGINT, signal.SIGTERM):
