@@ -227,6 +227,10 @@ class SegmentNode(Node):
         self._perception: Dict[int, PointCloud2] = {}
         self._frames: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
         self._gait: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
+        # the neighbours' frames and gait of the last ticks used (forgotten from the buffers): the same message
+        # again (a restarted neighbour re-sends its checkpoint's answer) is ignored, not rejected
+        self._used: Dict[tuple, Dict[int, np.ndarray]] = {(kind, n): {} for n in self.neighbours
+                                                          for kind in ("frames", "gait")}
         self._next_tick = 0
         self._waiting_since: Optional[float] = None
         self._stop_signal = None
@@ -330,6 +334,11 @@ class SegmentNode(Node):
         return walk_msgs.tick_of(header, self.dt_ns)
 
     # -- inputs: checked before they reach a buffer (fcp_common.inputs; the first message of a tick wins) -----
+    def _is_history(self, tick: int, lowest: int) -> bool:
+        """A restored process: a message of a tick up to its checkpoint's and below the input window is the
+        writers' history of the ticks before the restart (LOCKSTEP_QOS keeps 10), expected, ignored unreported."""
+        return self.lockstep and self._restore is not None and tick < lowest and tick <= self._restore[0]
+
     def _own_window(self, buf: dict, tick: int) -> None:
         """Own sensors: not a tick already answered, not implausibly far ahead, not a second one of a tick."""
         if self.lockstep:
@@ -361,6 +370,8 @@ class SegmentNode(Node):
     def _store(self, buf: dict, msg, topic: str) -> None:
         try:
             tick = self._tick_of(msg.header)
+            if self._is_history(tick, self._next_tick):
+                return
             self._own_window(buf, tick)
             self._check_own(topic, msg)
         except ValueError as e:          # inputs.Rejected, walk_msgs.MessageError
@@ -368,12 +379,23 @@ class SegmentNode(Node):
             return
         buf[tick] = msg
 
+    def _is_repeat(self, kind: str, n: int, tick: int, value: np.ndarray) -> bool:
+        """The neighbour's message of `tick` is the very one held or used for that tick (lockstep)."""
+        if not self.lockstep:
+            return False
+        held = (self._frames if kind == "frames" else self._gait)[n].get(tick)
+        if held is None:
+            held = self._used[(kind, n)].get(tick)
+        return held is not None and np.array_equal(held, value)
+
     def _on_frames(self, n: int, msg: PoseArray) -> None:
         try:
             tick = self._tick_of(msg.header)
-            self._neighbour_window(self._frames[n], tick)
             inputs.check_frames(*walk_msgs.pose_arrays_of(msg))
             frames = walk_msgs.frames_from_msg(msg)
+            if self._is_repeat("frames", n, tick, frames) or self._is_history(tick, self._next_tick - 1):
+                return
+            self._neighbour_window(self._frames[n], tick)
         except ValueError as e:
             self.rejections.reject(names.frames(n), str(e))
             return
@@ -382,6 +404,8 @@ class SegmentNode(Node):
     def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
+            if self._is_repeat("gait", n, tick, gait) or self._is_history(tick, self._next_tick - 1):
+                return
             self._neighbour_window(self._gait[n], tick)
             inputs.check_gait(gait, self._n_cps())
         except ValueError as e:
@@ -508,9 +532,12 @@ class SegmentNode(Node):
             for t in [t for t in buf if t <= k]:
                 del buf[t]
         for n in self.neighbours:
-            for buf in (self._frames[n], self._gait[n]):
+            for kind, buf in (("frames", self._frames[n]), ("gait", self._gait[n])):
+                used = self._used[(kind, n)]
                 for t in [t for t in buf if t < k]:
-                    del buf[t]
+                    used[t] = buf.pop(t)
+                for t in [t for t in used if t < k - 3]:
+                    del used[t]
 
     def request_stop(self, signum) -> None:
         self._stop_signal = signum

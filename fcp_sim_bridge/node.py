@@ -278,7 +278,10 @@ class SimBridge(Node):
         self._warned: set = set()
         self._limits: Dict[int, Dict[str, Tuple[float, float]]] = {}    # joint limits of the robot model
         self._latest_gait: Dict[int, int] = {}                             # realtime: the newest gait tick taken
-        self._gait_ticks: Dict[int, set] = {s: set() for s in range(1, self.S + 1)}
+        # lockstep: the gait of every recent tick, and the commands applied in the recent ticks, per segment: the
+        # same message again (a restarted segment re-sends its checkpoint's answer) is ignored, not rejected
+        self._gait_ticks: Dict[int, Dict[int, tuple]] = {s: {} for s in range(1, self.S + 1)}
+        self._applied: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
 
     # -- the world, from the plan ----------------------------------------------------------------------------
     def _on_plan(self, topic: str, msg) -> None:
@@ -390,6 +393,8 @@ class SimBridge(Node):
         topic = names.joint_commands(s)
         try:
             tick = walk_msgs.tick_of(msg.header, self.control_dt_ns)
+            if self._is_repeat(s, tick, msg):
+                return
             self._command_window(s, tick)
             targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
             inputs.check_targets(targets, self._limits[s])
@@ -409,11 +414,26 @@ class SimBridge(Node):
         self._latest[s] = (tick, targets)
         self._held_tick[s] = tick
 
+    def _is_repeat(self, s: int, tick: int, msg: JointState) -> bool:
+        """Lockstep: the command is the very one already taken for its tick (same joints, same targets)."""
+        if not (self.lockstep and self.wait):
+            return False
+        held = self._applied[s].get(tick, self._pending[s].get(tick))
+        if held is None:
+            return False
+        try:
+            targets, _ = walk_msgs.joint_targets(msg, self._seg_name_set[s])
+        except ValueError:
+            return False
+        return targets == held
+
     def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
         if self.world is None:
             return
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
+            if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == tuple(int(v) for v in gait):
+                return                                       # the same message again
             k = self.world.tick
             if self.lockstep and self.wait:
                 # a gait message may come a little late (it only anchors springs): the window reaches back too
@@ -426,9 +446,9 @@ class SimBridge(Node):
             return
         self._latest_gait[s] = tick
         seen = self._gait_ticks[s]
-        seen.add(tick)
+        seen[tick] = tuple(int(v) for v in gait)
         for old in [t for t in seen if t < k - inputs.MAX_TICKS_AHEAD]:
-            seen.discard(old)
+            del seen[old]
         self.anchors.push(tick, s, list(gait))
 
     def _apply_gait(self, before_tick: Optional[int]) -> None:
@@ -572,9 +592,13 @@ class SimBridge(Node):
                     if not self._wait_for_commands(executor):
                         break
                     for s in range(1, self.S + 1):
-                        w.apply_commands(self._pending[s].pop(k))
+                        applied = self._applied[s]
+                        applied[k] = self._pending[s].pop(k)
+                        w.apply_commands(applied[k])
                         for old in [t for t in self._pending[s] if t <= k]:
                             del self._pending[s][old]
+                        for old in [t for t in applied if t < k - inputs.MAX_TICKS_AHEAD]:
+                            del applied[old]
                     self._apply_gait(before_tick=k)
                 else:
                     self._spin(executor, 0.0)

@@ -128,6 +128,10 @@ def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_pa
     assert r["recovered_after_s"] is not None and r["restarted_after_s"] >= 0.0
     assert (out / "logs" / f"seg{seg}.restart1.log").exists() and (out / "logs" / f"seg{seg}.checkpoint").exists()
     assert f"restart: segment {seg} at tick {r['tick']}" in w.stderr          # the summary lists it
+    # nothing of a restart is taken for a bad message: the writers' history the new process gets, and the
+    # checkpoint's answer it sends again, are expected (only a second restart under load could add stale ones)
+    if len(m["restarts"]) == 1:
+        assert m["rejected_messages"] == {}, m["rejected_messages"]
     _assert_unchanged(unbroken, m, out)
 
 
