@@ -33,9 +33,10 @@ FINAL_STATES = ("done", "error", "stopped")
 
 class ScriptedSegments(Node):
     def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0,
-                 control_dt: float = names.CONTROL_DT):
+                 control_dt: float = names.CONTROL_DT, no_gait_from: int = -1):
         super().__init__("scripted_segments")
         self.dt_ns = int(round(control_dt * 1e9))
+        self.no_gait_from = no_gait_from          # >= 0: from this tick on, commands only (a test of the bridge)
         self.segments = list(segments)
         self.wave_joint, self.amplitude, self.period = wave_joint, amplitude, period
         self.q0: Dict[int, Dict[str, float]] = {}
@@ -80,8 +81,9 @@ class ScriptedSegments(Node):
                 v += self.amplitude * math.sin(2.0 * math.pi * t / self.period)
             q.append(v)
         cmd.position = q
-        self.pub_gait[s].publish(walk_msgs.gait_msg([names.SWING_UP, -1, names.SWING_UP, -1],
-                                                   walk_msgs.tick_of(msg.header, self.dt_ns)))
+        tick = walk_msgs.tick_of(msg.header, self.dt_ns)
+        if self.no_gait_from < 0 or tick < self.no_gait_from:
+            self.pub_gait[s].publish(walk_msgs.gait_msg([names.SWING_UP, -1, names.SWING_UP, -1], tick))
         self.pub[s].publish(cmd)
 
 
@@ -94,12 +96,15 @@ def main(argv=None) -> int:
     ap.add_argument("--amplitude", type=float, default=0.0, help="A [rad]")
     ap.add_argument("--period", type=float, default=1.0, help="T [s]")
     ap.add_argument("--control-dt", type=float, default=names.CONTROL_DT, help="the bridge's control tick [s]")
+    ap.add_argument("--no-gait-from-tick", type=int, default=-1,
+                    help="from this tick on send commands but no gait (tests the lockstep bridge's wait)")
     ap.add_argument("--log", default="", help="write the received joint states to this JSON file at exit")
     args = ap.parse_args(remove_ros_args(args=argv)[1:])
     segs = [int(a) for a in args.segments.split(",") if a.strip()]
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
-    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period, args.control_dt)
+    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period, args.control_dt,
+                            args.no_gait_from_tick)
     from rclpy.experimental import EventsExecutor
     ex = EventsExecutor()
     for sg in (signal.SIGINT, signal.SIGTERM):
