@@ -255,6 +255,13 @@ class SegmentController:
         for side in SIDES:
             leg = self.legs[side]
             if leg.mode == STANCE and leg.cp == j:
+                if float(inp.foot_force[SIDES.index(side)]) < self.robot.gait.touch_force:
+                    # the foot carries nothing: it is not standing on C_j (assumption 1 fails), and a CP frame
+                    # (eq. 8-13) through it would turn with the leg's own target, a runaway (S = 3 flat_curve:
+                    # the head's unloaded stance foot rose 0.3 m). Segments 1 and 2 see C_j through their perception
+                    p = self._perceived_cp(j, inp)
+                    if p is not None:
+                        return p
                 return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
             if n not in T_nb:
@@ -482,7 +489,15 @@ class SegmentController:
             w = roll_rotation(tilt_angle(st.e_G)).T @ w
         return solve_intersegment_head(w)                                  # eq. 30-31
 
-    def _perceived_frame(self, inp: SegmentInputs):
+    def _perceived_cp(self, j: int, inp: SegmentInputs) -> Optional[np.ndarray]:
+        """^{B_s}P_{C_j} (3,) from a CP frame the perception gives (assumption 5, _perceived_frame) and the plan's
+        ^G T_{C_k}: ^{B_s}T_{C_k} ^{C_k}T_G ^G P_{C_j}; None without perception."""
+        k, T = self._perceived_frame(inp, full=True)
+        if T is None:
+            return None
+        return apply(T @ self.cp_frames_inv[k - 1], self.cp_frames[j - 1][:3, 3])
+
+    def _perceived_frame(self, inp: SegmentInputs, full: bool = False):
         """(j, ^{B_s}_{C_j}R) of the first CP frame whose three CPs C_j, C_{j+1}, C_{j+2} (eq. 8-10) are all seen by
         the perception (assumption 5), or (None, None).
 
@@ -501,5 +516,5 @@ class SegmentController:
                     T = cp_frame(seen[j], seen[j + 1], seen[j + 2], index=j)
                 except CollinearCPError:
                     continue
-                return j, T[:3, :3]
+                return j, (T if full else T[:3, :3])
         return None, None
