@@ -311,3 +311,27 @@ def test_a_leg_lifts_only_when_its_own_cp_is_handed_over(handed):
     nb[s + 1] = _msg(robot, s + 1, q[s + 1], [DESCEND, my_r, DESCEND, my_l], -0.02)
     out = ctrl2.step(_inputs(robot, plan, poses, q, s, 0.0, nb))
     assert out.diagnostics.transitions == []
+
+
+@pytest.mark.parametrize("s", [1, 2])
+def test_an_unloaded_stance_foot_is_not_taken_for_its_cp(s):
+    """Assumption 1 says a stance foot stands on its CP; one that carries nothing (force below touch_force) may
+    hang above it. Segments 1 and 2 then locate that CP through their perception and the plan (the true CP in
+    Sigma_{B_s}), not through the foot's forward kinematics; a loaded foot is its CP as before."""
+    S = 3
+    robot, plan, poses, q = _setup(S)
+    ctrl = SegmentController(robot, s, plan.trajectory, plan.cp_frames, plan.u0[s - 1], plan.scenario.du,
+                             plan.initial_cp[s - 1], u0_all=plan.u0)
+    T_b_g = invert(poses[s - 1])
+    feet = dict(zip(names.LEGS, _feet(robot, s, q[s])))
+    lifted = dict(feet, R=feet["R"] + np.array([0.0, 0.0, 0.012]))       # the right foot 12 mm above its CP
+    j = plan.initial_cp[s - 1][0]
+    true_cp = T_b_g[:3, :3] @ plan.cps[j - 1] + T_b_g[:3, 3]
+    assert np.linalg.norm(feet["R"] - true_cp) < 1e-3                    # the standing pose: feet on their CPs
+    inp = _inputs(robot, plan, poses, q, s, 0.0, {})
+    inp.foot_force = np.array([0.0, 100.0])
+    p = ctrl._cp_position(j, lifted, {s: np.eye(4)}, inp)
+    assert np.linalg.norm(p - true_cp) < 1e-6
+    inp.foot_force = np.array([100.0, 100.0])
+    p = ctrl._cp_position(j, lifted, {s: np.eye(4)}, inp)
+    assert np.allclose(p, lifted["R"])
