@@ -76,8 +76,6 @@ gait:
   forward_reference: level     # eq. 27-31: the neighbour body is "held still" rolled level about its own x axis
                                # (not at its present roll): legs and joint targets describe one posture, levelled
                                # like the head's (README "Roll"); `present` is the paper's literal reading
-  one_desired_body: true       # both stance legs aim for the B_s* of the leg with the foremost CP (the other stance
-                               # foot held where it is): two B_s* from disagreeing CP frames slide a foot on a face
 virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
   distance: 0.03
   stiffness: 30000.0

@@ -42,7 +42,6 @@ class GaitParams:
     landing_zone: float
     landing_speed: float
     forward_reference: str = "level"   # eq. 27-31: the neighbour body held still rolled level / at its present posture
-    one_desired_body: bool = True      # both stance legs of a segment aim for the B_s* of the leg with the foremost CP
 
 
 @dataclass(frozen=True)
@@ -209,8 +208,7 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
             reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
             gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
-                            **{k: (_choice(v, k, ("level", "present")) if k == "forward_reference"
-                                   else _choice(v, k, (True, False)) if k == "one_desired_body" else float(v))
+                            **{k: (_choice(v, k, ("level", "present")) if k == "forward_reference" else float(v))
                                for k, v in y["gait"].items() if k != "p_up"}),
             spring_distance=_positive(y["virtual_spring"], "distance", "virtual_spring"),
             spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),

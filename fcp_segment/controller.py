@@ -5,7 +5,7 @@ foot contact forces, the head's gyro (orientation), the plan (CP frames ^G T_{C_
 segments 1 and 2 the perception of the CPs ahead of the head's legs (assumption 5), and the previous tick's
 messages of the neighbours s-2 .. s+1 (their feet and forward body in their own frames, and their gait states).
 """
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
@@ -345,23 +345,7 @@ class SegmentController:
             st = self._stance_target(side, self.legs[side].cp, x, inp)
             if st is not None:
                 stance[side] = st
-        if len(stance) == 2 and self.robot.gait.one_desired_body:
-            # one desired body per segment (gait.one_desired_body): the rigid body cannot take two B_s* at once;
-            # when the two legs' CP frames disagree (a foot off its CP) the servos push the difference into the
-            # feet, and a foot on a pi/3 face, 3.4 deg inside its friction cone, slides (README "Stairs as the
-            # paper's scene"). The leg with the rearmost CP sets B_s* (eq. 17-29, 18): its frame C_i, C_{i+1},
-            # C_{i+2} holds both own feet, measured by the own kinematics (the foremost leg's frame rests on the
-            # neighbours' one-tick-old frames: taken as the reference, the chain rolled over within 0.9 s);
-            # the other stance foot's target is its present position seen from that B_s*
-            ref = min(stance, key=lambda k: stance[k].cp)
-            other = "L" if ref == "R" else "R"
-            T = stance[ref].T_b_bstar
-            stance[other] = replace(stance[other], x4=apply(invert(T), stance[other].p_i), T_b_bstar=T)
-        for side in SIDES:
-            if self.legs[side].mode != STANCE:
-                continue
-            if side in stance:
-                self._last_x4[side] = stance[side].x4
+                self._last_x4[side] = st.x4
             elif self._last_x4[side] is None:
                 self._last_x4[side] = x.feet[side]
         return stance
