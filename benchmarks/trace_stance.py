@@ -1,7 +1,7 @@
 """What the controllers command, tick by tick, in a window of an in-process walk (the bit-exact twin of fcp-walk
 --inprocess): per segment and leg the mode, CP, IK reach and foot target ^{B_s}x*, and for stance legs the vertical
 ^{B_s}e_G of their CP frame (tilt and pitch), (alpha, beta*, gamma*) of eq. 21-23 / 27-28 and the roll of
-^{B_s}T_{B_s*} and its position; the joint target sent. Used for the S = 10 stairs_faces failure (README, "stairs_faces").
+^{B_s}T_{B_s*} and its position; the joint target sent. Used for the S = 10 stairs_faces failure (README).
 
     PYTHONPATH=. .venv/bin/python benchmarks/trace_stance.py --scenario stairs_faces --segments 10 \
         --from 86 --to 93.2 --seg 1,2,3,4 --every 10
