@@ -181,10 +181,12 @@ def test_real_walk_completes(ros_env, walks, tmp_path):
     for s, e in m["per_segment"].items():
         assert e["position_error_mean_m"] is not None and e["position_error_mean_m"] <= 0.05 * L, (s, e)
     assert m["feet"]["steps"] > 0
-    # the walk's topics: nothing dropped (the latched status may be superseded); ROS's own many-publisher topics
-    # (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
-    walk_dropped = {t for t in m["recorder"]["dropped_per_topic"] if t in catalogue.walk_topics(3)}
-    assert walk_dropped <= {names.BRIDGE_STATUS}, m["recorder"]["dropped_per_topic"]   # superseded latched statuses
+    # the walk's topics: nothing dropped (a latched status or checkpoint may be superseded, reported apart); ROS's
+    # own many-publisher topics (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
+    walk = catalogue.walk_topics(3)
+    walk_dropped = {t for t in m["recorder"]["dropped_per_topic"] if t in walk}
+    assert walk_dropped == set(), m["recorder"]["dropped_per_topic"]
+    assert all(walk[t].latched for t in m["recorder"]["superseded_per_topic"]), m["recorder"]
     for f in ("walk.mcap", "metadata.yaml", "errors.png", "path.png", "walk.gif"):
         assert (out / f).stat().st_size > 0, f
     assert "completed" in w.stderr and "segment  1:" in w.stderr and "falls 0" in w.stderr
@@ -204,10 +206,12 @@ def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path
     m = read_metrics(out)
     assert m["completed"] is False and m["reason"] == "duration"
     assert m["sim_time_s"] == pytest.approx(2.0, abs=0.03)
-    # the walk's topics: nothing dropped (the latched status may be superseded); ROS's own many-publisher topics
-    # (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
-    walk_dropped = {t for t in m["recorder"]["dropped_per_topic"] if t in catalogue.walk_topics(3)}
-    assert walk_dropped <= {names.BRIDGE_STATUS}, m["recorder"]["dropped_per_topic"]
+    # the walk's topics: nothing dropped (a latched status or checkpoint may be superseded, reported apart); ROS's
+    # own many-publisher topics (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
+    walk = catalogue.walk_topics(3)
+    walk_dropped = {t for t in m["recorder"]["dropped_per_topic"] if t in walk}
+    assert walk_dropped == set(), m["recorder"]["dropped_per_topic"]
+    assert all(walk[t].latched for t in m["recorder"]["superseded_per_topic"]), m["recorder"]
     ticks = 96                                                   # 2 s / (5/240 s)
     reader = BagReader(str(out))
     counts = {t: i.count for t, i in reader.topics.items()}

@@ -513,3 +513,20 @@ def test_recorder_refuses_an_existing_bag_and_bad_arguments(walk):
     assert p.returncode == 2 and "--depth" in p.stderr and ">= 1" in p.stderr
     p = subprocess.run([os.path.join(BIN, "fcp-record")], capture_output=True, text=True, timeout=30)
     assert p.returncode == 2 and "--out" in p.stderr
+
+
+def test_a_latched_topic_s_gaps_are_superseded_not_dropped():
+    """drop_report from sequence numbers: gaps on a latched topic of the catalogue (a checkpoint: only the latest
+    counts) are reported as superseded, gaps on a stream topic as dropped."""
+    import threading
+    from types import SimpleNamespace
+
+    from fcp_bringup.recording.recorder import Recorder, _SeqTrack
+    tracks = {names.checkpoint(2): _SeqTrack(), names.GROUND_TRUTH_BODIES: _SeqTrack()}
+    for seq in (1, 2, 5, 9):                 # 4 of 9 received: 5 missing on each
+        for t in tracks.values():
+            t.add(seq)
+    fake = SimpleNamespace(_lock=threading.Lock(), _counts={t: 4 for t in tracks}, _seq=tracks)
+    r = Recorder.drop_report(fake)
+    assert r["dropped"] == 5 and r["dropped_per_topic"] == {names.GROUND_TRUTH_BODIES: 5}
+    assert r["superseded_per_topic"] == {names.checkpoint(2): 5}

@@ -25,6 +25,9 @@ A ``tap`` (callable(topic, data, log_time_ns)) sees every message as it is writt
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
 the numbers missing up to the last message it got (also those sent before it was subscribed: ``missed_at_start``).
+On a latched topic (catalogue QoS depth 1: a segment's checkpoint, the bridge's status) a newer message replaces
+the one not yet taken by design - only the latest counts - so its gaps are reported as ``superseded_per_topic``,
+not as dropped.
 ``drop_report(published)`` compares instead with the counts a caller knows were published ({topic: n}).
 """
 import argparse
@@ -284,8 +287,9 @@ class Recorder:
             seqs = {t: (s.gaps(), s.consistent) for t, s in self._seq.items()}
             before = {t: s.first - 1 for t, s in self._seq.items()
                       if s.consistent and s.first is not None and s.first > 1}
-        dropped, per = 0, {}
+        dropped, per, superseded = 0, {}, {}
         unverified = []
+        walk = catalogue.walk_topics(names.MAX_SEGMENTS)
         if published is not None:
             method = "published_counts"
             for t, n in sorted(published.items()):
@@ -302,11 +306,15 @@ class Recorder:
                         unverified.append(t)
                     continue
                 g += before.get(t, 0)
+                if g and t in walk and walk[t].latched:
+                    superseded[t] = g
+                    continue
                 if g:
                     per[t] = g
                 dropped += g
         return {"dropped": int(dropped), "received": int(sum(counts.values())), "topics": len(counts),
-                "method": method, "dropped_per_topic": per, "unverified_topics": unverified,
+                "method": method, "dropped_per_topic": per, "superseded_per_topic": superseded,
+                "unverified_topics": unverified,
                 "missed_at_start": {t: int(n) for t, n in sorted(before.items())}}
 
     def dropped(self, published: Optional[Dict[str, int]] = None) -> int:
@@ -350,8 +358,8 @@ class Recorder:
         report["wall_time_s"] = round((self.wall_end_ns - self.wall_start_ns) * 1e-9, 6)
         stored = dict(meta or {})
         stored.setdefault("recorder", {k: report[k] for k in ("dropped", "received", "topics", "method",
-                                                              "dropped_per_topic", "unverified_topics",
-                                                              "missed_at_start")})
+                                                              "dropped_per_topic", "superseded_per_topic",
+                                                              "unverified_topics", "missed_at_start")})
         if self.failure is not None:
             stored["recorder_failure"] = dict(self.failure)
             try:
