@@ -45,6 +45,8 @@ from .controller import NeighbourMsg, SegmentController, SegmentInputs
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 RESUME_MATCH_WAIT = 10.0       # [s wall] a restarted segment waits this long for every reader of its answers
+USED_TICKS = 3                 # the neighbours' frames and gait kept this many ticks after use: a restarted neighbour
+                               # re-sends its checkpoint's tick c while this segment works on c + 2 at most
 
 PARAMS = (
     Param("segment_index", int, 1, "this segment s (1 = head, num_segments = tail)", (1, names.MAX_SEGMENTS)),
@@ -536,7 +538,7 @@ class SegmentNode(Node):
                 used = self._used[(kind, n)]
                 for t in [t for t in buf if t < k]:
                     used[t] = buf.pop(t)
-                for t in [t for t in used if t < k - 3]:
+                for t in [t for t in used if t < k - USED_TICKS]:
                     del used[t]
 
     def request_stop(self, signum) -> None:

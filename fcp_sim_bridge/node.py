@@ -393,10 +393,10 @@ class SimBridge(Node):
         topic = names.joint_commands(s)
         try:
             tick = walk_msgs.tick_of(msg.header, self.control_dt_ns)
-            if self._is_repeat(s, tick, msg):
+            targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
+            if self._is_repeat(s, tick, targets):
                 return
             self._command_window(s, tick)
-            targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
             inputs.check_targets(targets, self._limits[s])
         except ValueError as e:            # inputs.Rejected, walk_msgs.MessageError
             self.rejections.reject(topic, str(e))
@@ -414,25 +414,20 @@ class SimBridge(Node):
         self._latest[s] = (tick, targets)
         self._held_tick[s] = tick
 
-    def _is_repeat(self, s: int, tick: int, msg: JointState) -> bool:
-        """Lockstep: the command is the very one already taken for its tick (same joints, same targets)."""
+    def _is_repeat(self, s: int, tick: int, targets: Dict[str, float]) -> bool:
+        """Lockstep: the command's targets are the very ones already taken for its tick."""
         if not (self.lockstep and self.wait):
             return False
         held = self._applied[s].get(tick, self._pending[s].get(tick))
-        if held is None:
-            return False
-        try:
-            targets, _ = walk_msgs.joint_targets(msg, self._seg_name_set[s])
-        except ValueError:
-            return False
-        return targets == held
+        return held is not None and targets == held
 
     def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
         if self.world is None:
             return
         try:
             tick, gait = walk_msgs.gait_from_msg(msg)
-            if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == tuple(int(v) for v in gait):
+            gait = tuple(int(v) for v in gait)
+            if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == gait:
                 return                                       # the same message again
             k = self.world.tick
             if self.lockstep and self.wait:
@@ -446,7 +441,7 @@ class SimBridge(Node):
             return
         self._latest_gait[s] = tick
         seen = self._gait_ticks[s]
-        seen[tick] = tuple(int(v) for v in gait)
+        seen[tick] = gait
         for old in [t for t in seen if t < k - inputs.MAX_TICKS_AHEAD]:
             del seen[old]
         self.anchors.push(tick, s, list(gait))

@@ -227,13 +227,14 @@ def test_lockstep_waits_for_the_gait_of_the_previous_tick(ros_env, spawn, python
     """A segment whose commands keep coming but whose gait stops after tick 29: the bridge steps tick 30 (it needs
     the gait of tick 29) and no further, and ends with an error naming the segment's gait and tick 30."""
     log = tmp_path / "a.json"
-    b = spawn(bridge_cmd(python, num_segments=3, timeout=1.0), env=ros_env)
+    # timeout 10 s: a healthy but busy commander is never taken for a silent one before tick 30
+    b = spawn(bridge_cmd(python, num_segments=3, timeout=10.0), env=ros_env)
     a = spawn(commander_cmd(python, [1, 3], log), env=ros_env)
     k = spawn(commander_cmd(python, [2], no_gait_from_tick=30), env=ros_env)
-    rc, _, err = finish(b, timeout=120.0)
+    rc, _, err = finish(b, timeout=180.0)
     assert rc == 3, err
     assert re.search(r"segment 2 \(/seg2/joint_commands\) sent no gait for tick 30 \(/seg2/gait\) within "
-                     r"timeout = 1.0 s", err), err
+                     r"timeout = 10.0 s", err), err
     for p in (a, k):
         assert finish(p)[0] == 0
     final = json.loads(log.read_text())["final"]

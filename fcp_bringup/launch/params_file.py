@@ -26,7 +26,7 @@ import yaml
 from fcp_common import names
 
 # the parameters fcp-walk passes itself (fcp_bringup.launch.run); a file's value for them is dropped with a note
-_MANAGED = MANAGED = frozenset({
+MANAGED = frozenset({
     "segment_index", "num_segments", "use_sim_time", "scenario",                                 # structure
     "intersegment", "lockstep", "control_dt", "model", "perception_noise",                       # options
     "plan", "start_gate", "duration", "wait_for_segments", "startup_timeout",                    # bridge: the run
@@ -103,7 +103,7 @@ def forwarded(doc: Dict[str, dict], namespace: str = "/", path: str = "",
     """({kind: the copy that kind of node gets}, notes): managed parameters removed (a note each; with `restarts`
     also RESTART_MANAGED), only the parameters of that kind, relative keys in `namespace`. ParamsFileError for a
     parameter no node declares."""
-    MANAGED = _MANAGED | (RESTART_MANAGED if restarts else frozenset())
+    managed = MANAGED | (RESTART_MANAGED if restarts else frozenset())
     known = node_parameters() if known is None else known
     every = frozenset().union(*known.values())
     notes = []
@@ -112,7 +112,7 @@ def forwarded(doc: Dict[str, dict], namespace: str = "/", path: str = "",
             if name not in every:
                 raise ParamsFileError(f"--params-file {path}: {key}: no node has a parameter {name!r} (see "
                                       "fcp-segment --help, fcp-planner --help, fcp-sim-bridge --help)")
-            if name in MANAGED:
+            if name in managed:
                 notes.append(f"params file: {key}: {name} = {sec['ros__parameters'][name]!r} ignored: fcp-walk "
                              f"sets {name} itself")
     out = {}
@@ -121,7 +121,7 @@ def forwarded(doc: Dict[str, dict], namespace: str = "/", path: str = "",
         for key, sec in doc.items():
             new_sec = dict(sec)
             new_sec["ros__parameters"] = {k: v for k, v in sec["ros__parameters"].items()
-                                          if k in names_ and k not in MANAGED}
+                                          if k in names_ and k not in managed}
             if new_sec["ros__parameters"]:
                 copy[_key_in_ns(key, namespace)] = new_sec
         out[kind] = copy
