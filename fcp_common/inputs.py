@@ -166,13 +166,15 @@ UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"     # how the graph lists a writer whose pa
 
 
 def find_intruders(publishers: Mapping[str, Iterable[Tuple[str, str]]], expected: Mapping[str, str],
-                   namespace: str = "/", restarting: Iterable[str] = ()) -> list:
+                   namespace: str = "/", restarting: Iterable[str] = (), unnamed_pending: Iterable[str] = ()) -> list:
     """[(topic, node)] of the publishers that must not be there: on a topic of `expected` ({topic: the one node
     that may publish it}), every publisher node other than the expected one (in `namespace`), and a second
     publisher of the expected name. `publishers`: {topic: [(node namespace, node name)]} as the graph lists them.
     On the topics `restarting` (those of a segment the launcher has just restarted) a second publisher of the
-    expected name and a not yet named one are the old and the new process, not intruders."""
+    expected name and a not yet named one are the old and the new process, not intruders. On the topics
+    `unnamed_pending` a publisher the graph does not name yet (UNKNOWN_NODE) is not judged until it is named."""
     out = []
+    excused = set(restarting) | set(unnamed_pending)
     restarting = set(restarting)
     for topic, nodes in publishers.items():
         want = expected.get(topic)
@@ -181,7 +183,7 @@ def find_intruders(publishers: Mapping[str, Iterable[Tuple[str, str]]], expected
         own = 0
         for ns, name in nodes:
             full = (ns.rstrip("/") or "") + "/" + name
-            if topic in restarting and name == UNKNOWN_NODE:
+            if topic in excused and name == UNKNOWN_NODE:
                 continue
             if name == want and (ns or "/") == namespace:
                 own += 1

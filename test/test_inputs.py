@@ -97,6 +97,10 @@ def test_intruders_and_other_walks_from_the_graph():
     twin = {"/plan/trajectory": [("/", "planner"), ("/", "planner")]}
     assert inputs.find_intruders(twin, expected) == [("/plan/trajectory",
                                                       "/planner (a second publisher of that name)")]
+    unnamed = {"/seg2/frames": [("/", "seg2"), ("_NODE_NAMESPACE_UNKNOWN_", inputs.UNKNOWN_NODE)]}
+    assert inputs.find_intruders(unnamed, expected, unnamed_pending=["/seg2/frames"]) == []
+    assert inputs.find_intruders(unnamed, expected) == [("/seg2/frames",
+                                                         "_NODE_NAMESPACE_UNKNOWN_/" + inputs.UNKNOWN_NODE)]
     elsewhere = {"/seg2/frames": [("/run2", "seg2")]}
     assert inputs.find_intruders(elsewhere, expected) == [("/seg2/frames", "/run2/seg2")]
     nodes = [("fcp_walk", "/"), ("planner", "/"), ("planner", "/other_ns"), ("fcp_walk", "/")]

@@ -11,6 +11,8 @@ from fcp_common.ros import catalogue
 
 CHECK_PERIOD = 0.25        # [s wall] between two looks at the graph (detection within 1 s of discovery)
 PROBE_TIME = 5.0           # [s wall] how long to listen for another walk before starting (localhost / subnet)
+UNNAMED_GRACE = 5.0        # [s wall] a publisher the graph lists before it knows its node (the walk's own, at
+                           # start-up) is judged only once named, or once it has stayed unnamed this long
 WALK_NODES = (catalogue.PLANNER_NODE, catalogue.BRIDGE_NODE, catalogue.LAUNCHER_NODE, "fcp_recorder")
 
 
@@ -25,6 +27,7 @@ class GraphWatch:
         self.intruders: List[dict] = []
         self._seen = set()
         self._next = 0.0
+        self._unnamed_since: Dict[str, float] = {}    # topic -> when an unnamed publisher was first listed on it
 
     def check(self, sim_time: float, force: bool = False, restarting=()) -> List[dict]:
         """The intruders new since the last call (at most every CHECK_PERIOD s unless force), each
@@ -35,8 +38,11 @@ class GraphWatch:
         self._next = now + CHECK_PERIOD
         pubs = {t: [(i.node_namespace, i.node_name) for i in self.node.get_publishers_info_by_topic(t)]
                 for t in self.expected}
+        unnamed = {t for t, who in pubs.items() if any(name == inputs.UNKNOWN_NODE for _, name in who)}
+        self._unnamed_since = {t: self._unnamed_since.get(t, now) for t in unnamed}
+        pending = [t for t, t1 in self._unnamed_since.items() if now - t1 < UNNAMED_GRACE]
         new = []
-        for topic, who in inputs.find_intruders(pubs, self.expected, self.namespace, restarting):
+        for topic, who in inputs.find_intruders(pubs, self.expected, self.namespace, restarting, pending):
             if (topic, who) in self._seen:
                 continue
             self._seen.add((topic, who))
