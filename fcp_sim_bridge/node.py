@@ -270,6 +270,7 @@ class SimBridge(Node):
         self._touching: set = set()
         self._stop_signal: Optional[int] = None
         self._wall0 = None
+        self._wall_end = None          # monotonic time the walk ended (_finish): the final status's wall_time
         self._pending: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._held_tick: Dict[int, int] = {}       # the newest command tick taken per segment
@@ -462,7 +463,7 @@ class SimBridge(Node):
 
     def publish_status(self, **extra) -> None:
         tick = self.world.tick if self.world is not None else 0
-        wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
+        wall = self._walk_wall()
         self.pub_status.publish(status_msg(self.state, tick, self.control_dt, wall, self.S, self.params["model"],
                                            self.lockstep, self.falls, self._touching, self.error, **extra))
 
@@ -621,9 +622,18 @@ class SimBridge(Node):
             self.get_logger().error(self.error)
             return self._finish("error", EXIT_TIMEOUT)
 
+    def _walk_wall(self) -> float:
+        """[s] wall time of the walk: from the first tick to now, or to the end of the last tick once finished
+        (the final status's wall_time, and so the run's real-time factor, leaves out the shut-down waits)."""
+        if self._wall0 is None:
+            return 0.0
+        return (self._wall_end if self._wall_end is not None else time.monotonic()) - self._wall0
+
     def _finish(self, state: str, code: int) -> int:
         self.state = state
-        wall = time.monotonic() - self._wall0 if self._wall0 is not None else 0.0
+        if self._wall0 is not None and self._wall_end is None:
+            self._wall_end = time.monotonic()
+        wall = self._walk_wall()
         if os.getppid() == self._ppid and self.world is not None:
             # the last tick's ground truth reaches the recorder before the final status ends the walk (a reader
             # across a slower transport, e.g. UDPv4 between network namespaces, could otherwise miss it)

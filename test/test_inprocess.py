@@ -114,6 +114,8 @@ def test_pose_bits_tell_signed_zero_and_nan():
 @pytest.mark.parametrize("argv, expect", [
     (["--inprocess", "--realtime"], "--inprocess runs lockstep only"),
     (["--segments-per-process", "0"], "--segments-per-process 0 is out of range: allowed 1 .. 40"),
+    (["--transport", "udp", "--discovery", "localhost"], "--transport udp does not go with --discovery localhost"),
+    (["--inprocess", "--transport", "shm"], "--transport goes with the distributed walk"),
 ])
 def test_bad_speed_options(tmp_path, argv, expect):
     from fcp_bringup.launch.options import UsageError, parse_args

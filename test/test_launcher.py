@@ -10,6 +10,7 @@ Leftovers are found by a tag in the environment (FCP_TEST_TAG=<unique>) that eve
 """
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -206,6 +207,10 @@ def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path
     m = read_metrics(out)
     assert m["completed"] is False and m["reason"] == "duration"
     assert m["sim_time_s"] == pytest.approx(2.0, abs=0.03)
+    # the run's wall time is the walk's (the bridge's, first tick to last), not the shut-down waits after it
+    bridge_wall = float(re.search(r"duration reached: .* wall ([0-9.]+) s", (out / "logs" / "bridge.log").read_text())
+                        .group(1))
+    assert m["wall_time_s"] == pytest.approx(bridge_wall, abs=0.006), (m["wall_time_s"], bridge_wall)
     # the walk's topics: nothing dropped (a latched status or checkpoint may be superseded, reported apart); ROS's
     # own many-publisher topics (/parameter_events, /rosout) carry no per-publisher sequence the recorder could check
     walk = catalogue.walk_topics(3)

@@ -159,8 +159,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                     print(f"fcp-walk: --discovery server: {e}", file=sys.stderr)
                     return EXIT_FAILED
             env = dict(env, ROS_LOG_DIR=os.path.join(args.out, "logs", "ros"))   # every ROS log of the run in DIR
-            children_env = with_discovery(env, domain, args.discovery, server)
-            apply_to_this_process(with_discovery(env, domain, args.discovery, server, super_client=True))
+            children_env = with_discovery(env, domain, args.discovery, server, transport=args.transport)
+            apply_to_this_process(with_discovery(env, domain, args.discovery, server, super_client=True,
+                                                 transport=args.transport))
             if server is not None:
                 print(f"fcp-walk: discovery server {server.locator} (ROS_DISCOVERY_SERVER={server.locator}; tools "
                       "that inspect the graph need ROS_SUPER_CLIENT=TRUE too)", file=sys.stderr, flush=True)

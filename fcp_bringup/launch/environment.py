@@ -35,16 +35,21 @@ def ros_environment(env: Dict[str, str]):
     return env, dom, lock
 
 
-def with_discovery(env: Dict[str, str], domain: int, mode: str, server=None, super_client: bool = False):
+def with_discovery(env: Dict[str, str], domain: int, mode: str, server=None, super_client: bool = False,
+                   transport: str = "shm"):
     """`env` with the discovery set-up `mode` (fcp_bringup.launch.discovery): for "server" the run's server, and
-    super_client for a process that must see the whole graph (fcp-walk's monitor and recorder)."""
-    return discovery.discovery_env(mode, env, domain, server=server if mode == "server" else None,
-                                   super_client=super_client and mode == "server")
+    super_client for a process that must see the whole graph (fcp-walk's monitor and recorder); transport "udp"
+    (UDPv4 only) or "shm" (Fast DDS's default: shared memory + UDPv4)."""
+    out = discovery.discovery_env(mode, env, domain, server=server if mode == "server" else None,
+                                  super_client=super_client and mode == "server", udp_only=transport == "udp")
+    if transport == "shm":
+        out["FASTDDS_BUILTIN_TRANSPORTS"] = "DEFAULT"     # shared memory + UDPv4, whatever the caller's env had
+    return out
 
 
 def apply_to_this_process(env: Dict[str, str]) -> None:
     """Make this process's own ROS participants (monitor, recorder) use `env`'s domain and discovery."""
-    for k in discovery.DISCOVERY_VARS + ("ROS_DOMAIN_ID", "ROS_LOG_DIR"):
+    for k in discovery.DISCOVERY_VARS + ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "FASTDDS_BUILTIN_TRANSPORTS"):
         if k in env:
             os.environ[k] = env[k]
         else:

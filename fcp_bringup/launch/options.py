@@ -12,6 +12,7 @@ INTERSEGMENT = ("active", "passive")
 MODELS = ("per_segment", "single")
 MAX_DURATION = 1e7              # the bridge's range for `duration`
 DISCOVERY = ("server", "localhost", "subnet")
+TRANSPORTS = ("udp", "shm")     # --transport (README "Speed": UDP loopback measured cheaper than shared memory)
 VIEW_PORT = 8765                # --view's default port (Foxglove's)
 VIDEO_SPEEDUP = 2.0             # --video-speedup's default (walk.mp4 at 2x sim time; README "Watching a walk")
 
@@ -71,6 +72,10 @@ def _parser():
                         "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
                         "RANGE=LOCALHOST: loses participants beyond about 32), subnet (multicast on the network: "
                         "for segments on other hosts)")
+    p.add_argument("--transport", choices=TRANSPORTS, default=None,
+                   help="how DDS carries the data between the processes: udp (FASTDDS_BUILTIN_TRANSPORTS=UDPv4; the "
+                        "default: measured cheaper here than shared memory) or shm (Fast DDS's default, shared "
+                        "memory + UDP). --discovery localhost takes shm only (rmw_fastrtps then sets its own)")
     p.add_argument("--namespace", default="", metavar="NS",
                    help="the robot's ROS namespace: every node (planner, bridge, segments, recorder, monitor) in "
                         "/NS, every topic under it (/NS/seg3/frames, /NS/clock); the recording keeps the canonical "
@@ -147,7 +152,7 @@ def parse_args(argv: Optional[List[str]] = None):
         for opt, given in (("--external-segments", args.external_segments), ("--view", args.view is not None),
                            ("--params-file", args.params_file is not None), ("--namespace", bool(args.namespace)),
                            ("--segments-per-process", args.segments_per_process != 1),
-                           ("--strict-graph", args.strict_graph)):
+                           ("--strict-graph", args.strict_graph), ("--transport", args.transport is not None)):
             if given:
                 raise UsageError(f"{opt} goes with the distributed walk, not with --inprocess (one process, no "
                                  "ROS graph)")
@@ -167,6 +172,11 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError(f"--discovery-address {args.discovery_address!r} is not an IPv4 address") from None
     if args.discovery_address != "127.0.0.1" and args.discovery != "server":
         raise UsageError("--discovery-address goes with --discovery server")
+    if args.transport is None:
+        args.transport = "shm" if args.discovery == "localhost" else "udp"
+    elif args.transport == "udp" and args.discovery == "localhost":
+        raise UsageError("--transport udp does not go with --discovery localhost (rmw_fastrtps then configures "
+                         "shared memory + UDP itself): allowed --transport shm, or --discovery server|subnet")
     if args.domain is not None and not 0 <= args.domain <= 232:
         raise UsageError(f"--domain {args.domain} is out of range: allowed 0 .. 232")
     ns = args.namespace.strip().strip("/")
