@@ -5,9 +5,8 @@ For S = 10 (`flat_curve`) and S = 40 (`straight`), each over --seconds10 / --sec
   physics     the bridge's World alone (the plan's initial configuration, no controllers): step_control_tick;
   inprocess   fcp-walk's in-process twin (fcp_bringup.inprocess.TwinWalk): bridge logic, S controllers and every
               message encoded and decoded, no DDS, no recording;
-  distributed fcp-walk (one process per segment, lockstep), with and without recording (--transport udp, the
-              default), and for S <= 10 once more with recording over --transport shm (the comparison behind
-              that default).
+  distributed fcp-walk (one process per segment, lockstep), with and without recording (default transport,
+              shared memory), and for S <= 10 once more with recording over --transport udp (UDPv4 only).
 Real-time factors (RTF = sim time / wall time) for all; the CPU time of this process for the first two (RTF by
 CPU: what one free core would give); for the distributed runs the CPU time of every process over the walk (psutil,
 from the launcher's "running" line to the end), given as % of a core at real time (CPU s per sim s), the RSS of
@@ -177,8 +176,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds10", type=float, default=15.0, help="sim time of the S = 10 runs [s]")
     ap.add_argument("--seconds40", type=float, default=4.0, help="sim time of the S = 40 runs [s]")
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 40])
-    ap.add_argument("--no-shm", action="store_true",
-                    help="skip the S = 10 walk with --transport shm (the comparison behind the udp default)")
+    ap.add_argument("--no-udp", action="store_true",
+                    help="skip the S = 10 walk with --transport udp (UDPv4 only, against the default shared memory)")
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     doc = {"benchmark": "bench_speed", "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
@@ -195,9 +194,9 @@ def main(argv=None) -> int:
         r["inprocess"] = inprocess(S, scenario, ticks)
         print(f"  in process     RTF {r['inprocess']['rtf']:.2f} (by CPU {r['inprocess']['rtf_cpu']:.2f}, "
               f"{r['inprocess']['ms_per_tick_cpu']:.1f} ms CPU a tick)", flush=True)
-        runs = [("distributed_record", True, "udp"), ("distributed_no_record", False, "udp")]
-        if S <= 10 and not args.no_shm:
-            runs.append(("distributed_record_shm", True, "shm"))
+        runs = [("distributed_record", True, "shm"), ("distributed_no_record", False, "shm")]
+        if S <= 10 and not args.no_udp:
+            runs.append(("distributed_record_udp", True, "udp"))
         for key, record, transport in runs:
             d = distributed(S, scenario, seconds, record, os.path.join(args.out, f"walk_S{S}_{key}"),
                             extra=["--transport", transport])
@@ -215,11 +214,10 @@ def main(argv=None) -> int:
                        "distributed_no_record_over_inprocess":
                            r["distributed_no_record"]["rtf"] / r["inprocess"]["rtf"],
                        "wall_per_sim_s_distributed_record": 1.0 / r["distributed_record"]["rtf"]}
-        if "distributed_record_shm" in r:
-            r["ratios"]["udp_over_shm_rtf"] = r["distributed_record"]["rtf"] / r["distributed_record_shm"]["rtf"]
-            r["ratios"]["udp_over_shm_cpu"] = (r["distributed_record"]["cpu_total_s"] / r["distributed_record"]["sim_s"]
-                                               / (r["distributed_record_shm"]["cpu_total_s"]
-                                                  / r["distributed_record_shm"]["sim_s"]))
+        if "distributed_record_udp" in r:
+            u, d = r["distributed_record_udp"], r["distributed_record"]
+            r["ratios"]["udp_over_shm_rtf"] = u["rtf"] / d["rtf"]
+            r["ratios"]["udp_over_shm_cpu"] = (u["cpu_total_s"] / u["sim_s"]) / (d["cpu_total_s"] / d["sim_s"])
         doc["results"][str(S)] = r
         with open(os.path.join(args.out, "bench.json"), "w") as f:
             json.dump(doc, f, indent=1)

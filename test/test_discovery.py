@@ -90,8 +90,8 @@ def test_discovery_env_modes_and_errors():
 
 
 def test_the_walk_s_transport_reaches_the_environment(tmp_path):
-    """fcp-walk --transport: udp -> UDPv4 only, shm -> Fast DDS's default (whatever the caller's environment
-    said); the default is udp, except with --discovery localhost, where rmw_fastrtps sets shared memory itself."""
+    """fcp-walk --transport: udp -> UDPv4 only, shm (the default) -> Fast DDS's default, whatever the caller's
+    environment said."""
     from fcp_bringup.launch.environment import with_discovery
     from fcp_bringup.launch.options import parse_args
     base = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "PATH": "/bin"}
@@ -100,9 +100,9 @@ def test_the_walk_s_transport_reaches_the_environment(tmp_path):
     e = with_discovery({}, 7, "server", server="127.0.0.1:11888", transport="udp")
     assert e["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4" and e["ROS_DISCOVERY_SERVER"] == "127.0.0.1:11888"
     argv = ["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)]
-    assert parse_args(argv).transport == "udp"
+    assert parse_args(argv).transport == "shm"
     assert parse_args(argv + ["--discovery", "localhost"]).transport == "shm"
-    assert parse_args(argv + ["--transport", "shm"]).transport == "shm"
+    assert parse_args(argv + ["--transport", "udp"]).transport == "udp"
 
 
 def test_the_server_dies_with_the_process_that_started_it(tmp_path):

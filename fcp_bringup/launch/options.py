@@ -12,7 +12,7 @@ INTERSEGMENT = ("active", "passive")
 MODELS = ("per_segment", "single")
 MAX_DURATION = 1e7              # the bridge's range for `duration`
 DISCOVERY = ("server", "localhost", "subnet")
-TRANSPORTS = ("udp", "shm")     # --transport (README "Speed": UDP loopback measured cheaper than shared memory)
+TRANSPORTS = ("shm", "udp")     # --transport (README "Speed": no cost difference measurable between them here)
 VIEW_PORT = 8765                # --view's default port (Foxglove's)
 VIDEO_SPEEDUP = 2.0             # --video-speedup's default (walk.mp4 at 2x sim time; README "Watching a walk")
 
@@ -73,9 +73,10 @@ def _parser():
                         "RANGE=LOCALHOST: loses participants beyond about 32), subnet (multicast on the network: "
                         "for segments on other hosts)")
     p.add_argument("--transport", choices=TRANSPORTS, default=None,
-                   help="how DDS carries the data between the processes: udp (FASTDDS_BUILTIN_TRANSPORTS=UDPv4; the "
-                        "default: measured cheaper here than shared memory) or shm (Fast DDS's default, shared "
-                        "memory + UDP). --discovery localhost takes shm only (rmw_fastrtps then sets its own)")
+                   help="how DDS carries the data between the processes: shm (default: Fast DDS's own, shared "
+                        "memory + UDPv4) or udp (FASTDDS_BUILTIN_TRANSPORTS=UDPv4 only: for processes on one "
+                        "kernel but in different network namespaces or containers). --discovery localhost takes "
+                        "shm only (rmw_fastrtps then sets its transports itself)")
     p.add_argument("--namespace", default="", metavar="NS",
                    help="the robot's ROS namespace: every node (planner, bridge, segments, recorder, monitor) in "
                         "/NS, every topic under it (/NS/seg3/frames, /NS/clock); the recording keeps the canonical "
@@ -173,7 +174,7 @@ def parse_args(argv: Optional[List[str]] = None):
     if args.discovery_address != "127.0.0.1" and args.discovery != "server":
         raise UsageError("--discovery-address goes with --discovery server")
     if args.transport is None:
-        args.transport = "shm" if args.discovery == "localhost" else "udp"
+        args.transport = "shm"
     elif args.transport == "udp" and args.discovery == "localhost":
         raise UsageError("--transport udp does not go with --discovery localhost (rmw_fastrtps then configures "
                          "shared memory + UDP itself): allowed --transport shm, or --discovery server|subnet")
