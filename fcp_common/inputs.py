@@ -104,7 +104,7 @@ def check_targets(targets: Mapping[str, float], limits: Mapping[str, Tuple[float
 
 
 def check_forces(forces, n: int = 2) -> None:
-    """/segN/foot_contacts: n finite forces within ±MAX_FORCE [N]."""
+    """The foot contacts of /segN/joint_states: n finite forces within ±MAX_FORCE [N]."""
     f = check_finite(forces, "force")
     check_size(len(f.ravel()), n, "forces")
     if len(f) and float(np.abs(f).max()) > MAX_FORCE:

@@ -86,11 +86,6 @@ def joint_commands(s: int) -> str:
     return f"seg{s}/joint_commands"
 
 
-def foot_contacts(s: int) -> str:
-    """sensor_msgs/JointState: name = foot_names(s), effort = normal force [N]."""
-    return f"seg{s}/foot_contacts"
-
-
 def imu(s: int = 1) -> str:
     return f"seg{s}/imu"
 
@@ -144,14 +139,19 @@ def segment_joint_names(s: int) -> list:
 
 
 # --- message layouts ----------------------------------------------------------------------------------------
-# /segN/foot_contacts: one sensor_msgs/JointState (a standard message that carries named scalars and a stamp):
-# name = foot_names(N) (right, left), effort = the foot's total normal contact force [N] (0 in the air).
+# The foot contacts ride on /segN/joint_states (sensor_msgs/JointState, named scalars with a stamp): after the
+# joints, name = foot_names(N) (right, left), position = velocity = 0, effort = the foot's total normal contact
+# force [N] (0 in the air).
 
 
 def foot_names(s: int) -> list:
     return [f"seg{s}_R_foot", f"seg{s}_L_foot"]
 
-# /segN/frames: PoseArray in Sigma_{B_N} (frame_id segN_body):
+# /segN/frames: Float64MultiArray, flat (fcp_common.ros.walk_msgs.frames_msg): three poses in Sigma_{B_N} of
+# 7 values (x, y, z, qx, qy, qz, qw), in this order, then the gait of /segN/gait (4 values); layout.dim =
+# [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3), (GAIT_LABEL, 4)]: the neighbours need one message a tick.
+FRAMES_LABEL = "frames"
+GAIT_LABEL = "gait"
 FRAME_RIGHT_FOOT = 0
 FRAME_LEFT_FOOT = 1
 FRAME_FORWARD_BODY = 2    # ^{B_N}T_{B_{N-1}} from the segment's own joint angles; identity for the head

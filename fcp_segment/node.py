@@ -1,10 +1,10 @@
 """fcp-segment: the rclpy shell around one SegmentController (one OS process per segment).
 
-Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_states, /segN/foot_contacts, the
+Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_states (with the foot contacts), the
 head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
-the neighbours' /segM/frames and /segM/gait for M in s-2 .. s+1. Publications: /segN/joint_commands (stamp = the
-tick it answers), /segN/frames, /segN/gait, and /segN/checkpoint (latched: the controller's state and the answer of
-the last tick, after every tick).
+the neighbours' /segM/frames (their frames and gait in one message) for M in s-2 .. s+1. Publications:
+/segN/joint_commands (stamp = the tick it answers), /segN/frames, /segN/gait (for the bridge and the recording),
+and /segN/checkpoint (latched: the controller's state and the answer of the last tick, after every tick).
 
 Restart (`restore:=FILE`, a /segN/checkpoint message that fcp-walk kept when the previous process of this segment
 died): the controller resumes from the checkpoint's state, the node publishes that tick's answer again (receivers
@@ -26,7 +26,6 @@ import time
 from typing import Dict, Optional
 
 import numpy as np
-from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState, PointCloud2
@@ -116,15 +115,15 @@ def lockstep_neighbours(k: int, dt_ns: int, frames: Dict[int, Dict[int, np.ndarr
             for n in frames}
 
 
-def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, contacts, imu, perception,
+def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, imu, perception,
                 neighbours: Dict[int, NeighbourMsg], warn=None):
     """One control step of segment s from its messages of tick k: (ControllerOutputs, (gait, frames,
-    joint_commands) messages, published in that order). ConfigError for joint states without its joints."""
+    joint_commands) messages, published in that order). ConfigError for joint states without its joints or feet."""
     try:
         q = walk_msgs.positions_by_name(joints, joint_names)
+        force = walk_msgs.foot_forces_from_msg(joints, s)
     except walk_msgs.MessageError as e:
         raise ConfigError(f"{names.joint_states(s)}: {e}") from None
-    force = walk_msgs.foot_forces_from_msg(contacts)
     imu_q = walk_msgs.imu_orientation_from_msg(imu) if s == 1 else None
     try:
         seen = walk_msgs.perception_from_msg(perception) if s <= 2 else None
@@ -136,7 +135,7 @@ def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, contacts,
                         neighbours=neighbours)
     out = ctrl.step(inp)
     t_ns = k * dt_ns
-    return out, (walk_msgs.gait_msg(out.gait, k), walk_msgs.frames_msg(out.frames, s, t_ns),
+    return out, (walk_msgs.gait_msg(out.gait, k), walk_msgs.frames_msg(out.frames, out.gait, k),
                  walk_msgs.joint_state_msg(joint_names, out.q_target, s=s, t_ns=t_ns))
 
 
@@ -223,8 +222,7 @@ class SegmentNode(Node):
         self._plan: Dict[str, object] = {}       # the latched /plan/* messages received
         self._plan_needed = self._plan_topics(pv)
         # buffers, by tick
-        self._joints: Dict[int, JointState] = {}
-        self._contacts: Dict[int, JointState] = {}
+        self._joints: Dict[int, JointState] = {}          # with the foot contacts
         self._imu: Dict[int, Imu] = {}
         self._perception: Dict[int, PointCloud2] = {}
         self._frames: Dict[int, Dict[int, np.ndarray]] = {n: {} for n in self.neighbours}
@@ -286,8 +284,6 @@ class SegmentNode(Node):
         self.subs = [
             *[sub(catalogue.topic(t).type, t, lambda m, t=t: self._on_plan(t, m), LATCHED_QOS)
               for t in self._plan_needed],
-            sub(JointState, names.foot_contacts(s), lambda m: self._store(self._contacts, m, names.foot_contacts(s)),
-                LOCKSTEP_QOS),
         ]
         if s == 1:
             self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m, names.imu(1)),
@@ -296,16 +292,15 @@ class SegmentNode(Node):
             self.subs.append(sub(PointCloud2, names.perception(s),
                                  lambda m: self._store(self._perception, m, names.perception(s)),
                                  LOCKSTEP_QOS))
-        for n in self.neighbours:
-            self.subs.append(sub(PoseArray, names.frames(n), lambda m, n=n: self._on_frames(n, m), LOCKSTEP_QOS))
-            self.subs.append(sub(Int32MultiArray, names.gait(n), lambda m, n=n: self._on_gait(n, m), LOCKSTEP_QOS))
-        self.pub_frames = self.create_publisher(PoseArray, names.frames(s), LOCKSTEP_QOS)
+        self.sub_frames = {n: sub(Float64MultiArray, names.frames(n), lambda m, n=n: self._on_frames(n, m),
+                                  LOCKSTEP_QOS) for n in self.neighbours}
+        self.subs += list(self.sub_frames.values())
+        self.pub_frames = self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
         self.pub_gait = self.create_publisher(Int32MultiArray, names.gait(s), LOCKSTEP_QOS)
         self.pub_checkpoint = self.create_publisher(Float64MultiArray, names.checkpoint(s), LATCHED_QOS)
         self.joint_names = names.segment_joint_names(s)
         # the segments that listen to this one: those that have s among their neighbours s-2 .. s+1
         self.listeners = [n for n in (s + 2, s + 1, s - 1) if 1 <= n <= self.S]
-        self.sub_frames = {n: sb for n, sb in zip(self.neighbours, self.subs[-2 * len(self.neighbours)::2])}
         self.pub_cmd = None        # created once the neighbours are connected: the bridge waits for it
 
     def _connect(self) -> bool:
@@ -315,10 +310,8 @@ class SegmentNode(Node):
             return True
         if self.ctrl is None:
             return False
-        nb_ok = all(sub.get_publisher_count() >= 1 for sub in self.subs[-2 * len(self.neighbours):]) \
-            if self.neighbours else True
-        out_ok = (self.pub_frames.get_subscription_count() >= len(self.listeners)
-                  and self.pub_gait.get_subscription_count() >= len(self.listeners))
+        nb_ok = all(sub.get_publisher_count() >= 1 for sub in self.sub_frames.values())
+        out_ok = self.pub_frames.get_subscription_count() >= len(self.listeners)
         if not (nb_ok and out_ok):
             return False
         self.subs.append(self.create_subscription(JointState, names.joint_states(self.s),
@@ -362,8 +355,7 @@ class SegmentNode(Node):
         """The content of a sensor message of the bridge; Rejected / MessageError when it is not usable."""
         if topic == names.joint_states(self.s):
             inputs.check_finite(walk_msgs.positions_by_name(msg, self.joint_names), "joint positions")
-        elif topic == names.foot_contacts(self.s):
-            inputs.check_forces(msg.effort, 2)
+            inputs.check_forces(walk_msgs.foot_forces_from_msg(msg, self.s), 2)
         elif topic == names.imu(1):
             inputs.check_quaternion(walk_msgs.imu_orientation_from_msg(msg), "orientation")
         else:
@@ -390,29 +382,21 @@ class SegmentNode(Node):
             held = self._used[(kind, n)].get(tick)
         return held is not None and np.array_equal(held, value)
 
-    def _on_frames(self, n: int, msg: PoseArray) -> None:
+    def _on_frames(self, n: int, msg: Float64MultiArray) -> None:
+        """A neighbour's frames and gait of one tick (one message)."""
         try:
-            tick = self._tick_of(msg.header)
-            inputs.check_frames(*walk_msgs.pose_arrays_of(msg))
-            frames = walk_msgs.frames_from_msg(msg)
-            if self._is_repeat("frames", n, tick, frames) or self._is_history(tick, self._next_tick - 1):
+            tick, pos, quat, g = walk_msgs.frames_arrays_of(msg)
+            inputs.check_frames(pos, quat)
+            frames, gait = walk_msgs.frames_from_arrays(pos, quat, g)
+            if (self._is_repeat("frames", n, tick, frames) and self._is_repeat("gait", n, tick, gait)) \
+                    or self._is_history(tick, self._next_tick - 1):
                 return
             self._neighbour_window(self._frames[n], tick)
+            inputs.check_gait(gait, self._n_cps())
         except ValueError as e:
             self.rejections.reject(names.frames(n), str(e))
             return
         self._frames[n][tick] = frames
-
-    def _on_gait(self, n: int, msg: Int32MultiArray) -> None:
-        try:
-            tick, gait = walk_msgs.gait_from_msg(msg)
-            if self._is_repeat("gait", n, tick, gait) or self._is_history(tick, self._next_tick - 1):
-                return
-            self._neighbour_window(self._gait[n], tick)
-            inputs.check_gait(gait, self._n_cps())
-        except ValueError as e:
-            self.rejections.reject(names.gait(n), str(e))
-            return
         self._gait[n][tick] = gait
 
     def _on_plan(self, topic: str, msg) -> None:
@@ -459,7 +443,7 @@ class SegmentNode(Node):
         k, _, q, frames, gait = self._restore[:5]
         t_ns = k * self.dt_ns
         self.pub_gait.publish(walk_msgs.gait_msg(gait, k))
-        self.pub_frames.publish(walk_msgs.frames_msg(frames, self.s, t_ns))
+        self.pub_frames.publish(walk_msgs.frames_msg(frames, gait, k))
         self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, q, s=self.s, t_ns=t_ns))
         self._resumed = True
         self.get_logger().info(f"resumed: the answer of tick {k} published again; answering from tick {k + 1}")
@@ -467,7 +451,7 @@ class SegmentNode(Node):
 
     # -- the control step ------------------------------------------------------------------------------------
     def _ready(self, k: int) -> bool:
-        if self.ctrl is None or k not in self._joints or k not in self._contacts:
+        if self.ctrl is None or k not in self._joints:
             return False
         if self.s == 1 and k not in self._imu:
             return False
@@ -518,7 +502,7 @@ class SegmentNode(Node):
         def warn(text):
             self.get_logger().warning(text)
         out, (gait, frames, cmd) = answer_tick(
-            self.ctrl, self.s, self.joint_names, self.dt_ns, k, self._joints[k], self._contacts[k],
+            self.ctrl, self.s, self.joint_names, self.dt_ns, k, self._joints[k],
             self._imu.get(k), self._perception.get(k), self._neighbour_inputs(k), warn)
         for side, old, new, cp in out.diagnostics.transitions:
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
@@ -530,7 +514,7 @@ class SegmentNode(Node):
                                                              self._pid, readers))
         self.ticks_done += 1
         # forget what is no longer needed
-        for buf in (self._joints, self._contacts, self._imu, self._perception):
+        for buf in (self._joints, self._imu, self._perception):
             for t in [t for t in buf if t <= k]:
                 del buf[t]
         for n in self.neighbours:

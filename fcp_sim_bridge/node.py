@@ -3,8 +3,8 @@
 Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fcp_common.names):
   /clock                       rosgraph_msgs/Clock
   /robot_description           std_msgs/String, transient_local (latched): the URDF (urdf.description_urdf)
-  /segN/joint_states           sensor_msgs/JointState, names.segment_joint_names(N), effort = motor torque [N m]
-  /segN/foot_contacts          sensor_msgs/JointState, name = names.foot_names(N), effort = normal force [N]
+  /segN/joint_states           sensor_msgs/JointState, names.segment_joint_names(N), effort = motor torque [N m],
+                               then the feet names.foot_names(N), effort = normal contact force [N]
   /seg1/imu                    sensor_msgs/Imu, frame names.IMU_FRAME: orientation in world, angular velocity and
                                proper acceleration in the head body frame
   /seg1/perception, /seg2/perception  sensor_msgs/PointCloud2 in segN_body: the CPs ahead of the head's legs
@@ -18,8 +18,8 @@ Subscribes:
   /segN/gait                   std_msgs/Int32MultiArray [mode_R, cp_R, mode_L, cp_L], tick in layout.dim[0].size:
                                used only to anchor the virtual springs (Sec. 4.1) and to log where C_i was taken.
 
-Within a tick the sensors are published in this order: /clock, ground truth, foot contacts, IMU, perception,
-joint states (last: a segment that waits for joint_states of tick k has been sent everything else of tick k).
+Within a tick the sensors are published in this order: /clock, ground truth, IMU, perception, joint states with
+the foot contacts (last: a segment that waits for joint_states of tick k has been sent everything else of tick k).
 
 Lockstep (default): publish the sensors of tick k, wait until every segment's command stamped k has arrived,
 apply, step the physics `substeps` times, advance. A segment silent for `timeout` s of wall time stops the run
@@ -194,16 +194,14 @@ def world_from_plan(robot, S: int, pv: dict, m: Optional[dict], physics_dt: floa
 
 
 def sensor_messages(w: World, perception, S: int, control_dt_ns: int):
-    """[(topic, message)] of the world's current tick, in publishing order: /clock, ground truth, foot contacts,
-    IMU, perception, joint states last."""
+    """[(topic, message)] of the world's current tick, in publishing order: /clock, ground truth, IMU, perception,
+    joint states (with the foot contacts) last."""
     t_ns = w.tick * control_dt_ns
     clock = Clock()
     clock.clock.sec, clock.clock.nanosec = messages.stamp(t_ns)
     out = [(names.CLOCK, clock),
            (names.GROUND_TRUTH_BODIES, walk_msgs.poses_msg(*w.body_positions_quaternions(), t_ns)),
            (names.GROUND_TRUTH_FEET, walk_msgs.poses_msg(*w.foot_positions_quaternions(), t_ns))]
-    for s in range(1, S + 1):
-        out.append((names.foot_contacts(s), walk_msgs.foot_contacts_msg(s, w.foot_contact_forces(s), t_ns)))
     q, omega = w.imu()
     out.append((names.imu(1), walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns)))
     for s in (1, 2):
@@ -211,7 +209,8 @@ def sensor_messages(w: World, perception, S: int, control_dt_ns: int):
         out.append((names.perception(s), walk_msgs.perception_msg(s, idx, pos, t_ns)))
     for s in range(1, S + 1):
         jn, pos, vel, eff = w.read_joint_states(s)
-        out.append((names.joint_states(s), walk_msgs.joint_state_msg(jn, pos, vel, eff, s=s, t_ns=t_ns)))
+        out.append((names.joint_states(s), walk_msgs.sensor_joint_states_msg(s, jn, pos, vel, eff,
+                                                                             w.foot_contact_forces(s), t_ns)))
     return out
 
 
@@ -346,13 +345,10 @@ class SimBridge(Node):
                                for s in (1, 2)}
         self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), LOCKSTEP_QOS)
                            for s in range(1, S + 1)}
-        self.pub_contacts = {s: self.create_publisher(JointState, names.foot_contacts(s), LOCKSTEP_QOS)
-                             for s in range(1, S + 1)}
         self._sensor_pubs = {names.CLOCK: self.pub_clock, names.GROUND_TRUTH_BODIES: self.pub_bodies,
                              names.GROUND_TRUTH_FEET: self.pub_feet, names.imu(1): self.pub_imu,
                              **{names.perception(s): p for s, p in self.pub_perception.items()},
-                             **{names.joint_states(s): p for s, p in self.pub_joints.items()},
-                             **{names.foot_contacts(s): p for s, p in self.pub_contacts.items()}}
+                             **{names.joint_states(s): p for s, p in self.pub_joints.items()}}
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
                                                          lambda m, s=s: self._on_command(s, m), LOCKSTEP_QOS)
                              for s in range(1, S + 1)}

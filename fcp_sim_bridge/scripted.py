@@ -62,20 +62,23 @@ class ScriptedSegments(Node):
 
     def _on_state(self, s: int, msg: JointState) -> None:
         t_ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        jn = names.segment_joint_names(s)          # the joints (the message also names the feet, for contacts)
+        idx = [list(msg.name).index(n) for n in jn]
         if s not in self.q0:
-            self.q0[s] = dict(zip(msg.name, msg.position))
+            self.q0[s] = {n: msg.position[i] for n, i in zip(jn, idx)}
         lg = self.log[s]
         lg["stamp_ns"].append(t_ns)
-        lg["position"].append(list(msg.position))
-        lg["velocity"].append(list(msg.velocity))
-        lg["effort"].append(list(msg.effort))
+        lg["position"].append([msg.position[i] for i in idx])
+        lg["velocity"].append([msg.velocity[i] for i in idx])
+        lg["effort"].append([msg.effort[i] for i in idx])
+        lg.setdefault("foot_force", []).append(walk_msgs.foot_forces_from_msg(msg, s).tolist())
         t = t_ns * 1e-9
         cmd = JointState()
         cmd.header.stamp = msg.header.stamp
         cmd.header.frame_id = msg.header.frame_id
-        cmd.name = list(msg.name)
+        cmd.name = jn
         q = []
-        for n in msg.name:
+        for n in jn:
             v = self.q0[s][n]
             if n == self.wave_joint:
                 v += self.amplitude * math.sin(2.0 * math.pi * t / self.period)

@@ -140,7 +140,7 @@ def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     """Lockstep, S = 3: the bridge publishes joint states for every tick 0 .. 47 (stamp = k control_dt), waits
     for each segment's command of that tick, and ends after `duration`; the sensors carry what docs/DESIGN.md says."""
     pr = probe({names.BRIDGE_STATUS: (DiagnosticArray, LATCHED_QOS), names.ROBOT_DESCRIPTION: (String, LATCHED_QOS),
-                names.foot_contacts(2): (JointState, SENSOR_QOS), names.imu(1): (Imu, SENSOR_QOS),
+                names.joint_states(2): (JointState, SENSOR_QOS), names.imu(1): (Imu, SENSOR_QOS),
                 names.GROUND_TRUTH_BODIES: (PoseArray, SENSOR_QOS), names.perception(1): (PointCloud2, SENSOR_QOS)})
     log = tmp_path / "cmd.json"
     b = spawn(bridge_cmd(python, num_segments=3, duration=1.0, timeout=5.0), env=ros_env)
@@ -164,9 +164,11 @@ def test_lockstep_answers_every_tick(ros_env, spawn, python, probe, tmp_path):
     assert last.status[0].name == names.BRIDGE_DIAGNOSTIC and last.status[0].level == last.status[0].OK
     assert last.header.stamp.sec == 1 and last.header.stamp.nanosec == 0       # 48 ticks: sim time 1 s
     assert status["state"] == "done" and status["falls"] == 0 and status["mode"] == "lockstep"
-    contacts = [m for m in pr.get(names.foot_contacts(2)) if m.header.stamp.sec or m.header.stamp.nanosec]
-    assert contacts and contacts[-1].name == names.foot_names(2)
-    assert min(contacts[-1].effort) > 50.0                        # each foot carries ~147 N
+    # /seg2/joint_states: the joints, then the feet with the normal contact force as effort
+    js = [m for m in pr.get(names.joint_states(2)) if m.header.stamp.sec or m.header.stamp.nanosec]
+    assert js and list(js[-1].name) == names.segment_joint_names(2) + names.foot_names(2)
+    assert len(js[-1].position) == len(js[-1].velocity) == len(js[-1].effort) == 10
+    assert min(js[-1].effort[-2:]) > 50.0                         # each foot carries ~147 N
     imu = pr.get(names.imu(1))
     assert imu and imu[-1].header.frame_id == names.IMU_FRAME and abs(imu[-1].orientation.w) > 0.9999
     bodies = pr.get(names.GROUND_TRUTH_BODIES)

@@ -22,7 +22,8 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
             made[names.relative(pub.topic_name)] = (pub.msg_type, pub.qos_profile)
         for sub in seg.subs:
             made[names.relative(sub.topic_name)] = (sub.msg_type, sub.qos_profile)
-        assert names.frames(1) in made and names.gait(3) in made and names.PLAN_CONTACT_POINTS in made
+        assert names.frames(1) in made and names.frames(3) in made and names.PLAN_CONTACT_POINTS in made
+        assert names.gait(2) in made and names.gait(3) not in made     # a neighbour's gait rides on its frames
         for topic, (typ, qos) in made.items():
             if topic in table:
                 assert typ is table[topic].type, topic
@@ -47,7 +48,7 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
             assert pub.qos_profile.durability == entry.qos.durability, pub.topic_name
             assert pub.qos_profile.depth == entry.qos.depth, pub.topic_name
             checked += 1
-        assert checked >= 9 + 2 * S
+        assert checked == 9 + S == len(catalogue.bridge_topics(S))    # one /segN/joint_states a segment
         br.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)

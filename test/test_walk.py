@@ -88,8 +88,9 @@ def check_perception(out) -> None:
 
 
 def _allowed_subscriptions(s: int, S: int) -> set:
-    """docs/DESIGN.md section 2: own sensors, the plan, perception for s = 1, 2, the neighbours s-2 .. s+1."""
-    allowed = {names.joint_states(s), names.foot_contacts(s), names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY,
+    """docs/DESIGN.md section 2: own sensors (joint states with the foot contacts), the plan, perception for
+    s = 1, 2, the neighbours' frames (with their gait) s-2 .. s+1."""
+    allowed = {names.joint_states(s), names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY,
                names.PLAN_INITIAL_U, names.PLAN_SCHEDULE, names.PLAN_INITIAL_CPS,     # u(s, 0), du, u_end, CPs
                names.CLOCK, "/parameter_events"}
     if s == 1:
@@ -98,7 +99,7 @@ def _allowed_subscriptions(s: int, S: int) -> set:
         allowed.add(names.perception(s))
     for n in (s - 2, s - 1, s + 1):
         if 1 <= n <= S:
-            allowed |= {names.frames(n), names.gait(n)}
+            allowed.add(names.frames(n))
     return {names.canonical(t) for t in allowed}      # graph names: the walk runs in the root namespace
 
 

@@ -16,9 +16,9 @@ DT_NS = round(names.CONTROL_DT * 1e9)
 def test_stamps_and_ticks():
     h = Header(stamp=Time(sec=2, nanosec=83_333_333))          # tick 100 of 5/240 s
     assert walk_msgs.tick_of(h, DT_NS) == 100
-    msg = walk_msgs.frames_msg(np.array([np.eye(4)] * 3), 4, 100 * DT_NS)
-    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 83_333_300)
-    assert walk_msgs.tick_of(msg.header, DT_NS) == 100 and msg.header.frame_id == "seg4_body"
+    js = walk_msgs.joint_state_msg(names.segment_joint_names(4), np.zeros(8), s=4, t_ns=100 * DT_NS)
+    assert (js.header.stamp.sec, js.header.stamp.nanosec) == (2, 83_333_300)
+    assert walk_msgs.tick_of(js.header, DT_NS) == 100 and js.header.frame_id == "seg4_body"
 
 
 def test_gait_round_trip_and_layout():
@@ -35,13 +35,28 @@ def test_gait_round_trip_and_layout():
 
 
 def test_frames_round_trip():
+    """/segN/frames (names.py): layout dims tick / frames (3) / gait (4); data = 3 poses of x, y, z, qx, qy, qz, qw
+    then the 4 gait values; decoded to what a Pose of each frame gives."""
     T = homogeneous(rot_z(0.3) @ rot_x(-0.1), [0.2, -0.05, 0.01])
     frames = np.array([homogeneous(np.eye(3), [0.1, -0.3, -0.2]), homogeneous(np.eye(3), [-0.1, 0.3, -0.2]), T])
-    msg = walk_msgs.frames_msg(frames, 3, 0)
-    assert [p.position.y for p in msg.poses] == [-0.3, 0.3, -0.05]
-    np.testing.assert_allclose(walk_msgs.frames_from_msg(msg), frames, atol=1e-15)
-    msg.poses = msg.poses[:2]
-    with pytest.raises(MessageError, match="3 poses"):
+    msg = walk_msgs.frames_msg(frames, [4, 17, 1, -1], 42)
+    assert [(d.label, d.size) for d in msg.layout.dim] == [("tick", 42), ("frames", 3), ("gait", 4)]
+    data = list(msg.data)
+    assert len(data) == 25 and data[:7] == [0.1, -0.3, -0.2, 0.0, 0.0, 0.0, 1.0] and data[21:] == [4, 17, 1, -1]
+    # the forward body's quaternion (x, y, z, w) of rot_z(0.3) rot_x(-0.1), by the half-angle products
+    cz, sz, cx, sx = np.cos(0.15), np.sin(0.15), np.cos(-0.05), np.sin(-0.05)
+    np.testing.assert_allclose(data[14:21], [0.2, -0.05, 0.01, cz * sx, sz * sx, sz * cx, cz * cx], atol=1e-15)
+    tick, got, gait = walk_msgs.frames_from_msg(msg)
+    assert tick == 42 and gait.tolist() == [4, 17, 1, -1]
+    np.testing.assert_allclose(got, frames, atol=1e-15)
+    msg.data = data[:24]
+    with pytest.raises(MessageError, match="25 values"):
+        walk_msgs.frames_from_msg(msg)
+    msg.data = data[:21] + [4.5, 17, 1, -1]
+    with pytest.raises(MessageError, match="not integers"):
+        walk_msgs.frames_from_msg(msg)
+    msg.layout.dim = msg.layout.dim[:1]
+    with pytest.raises(MessageError, match="layout dims"):
         walk_msgs.frames_from_msg(msg)
 
 
@@ -59,9 +74,14 @@ def test_joint_states_by_name_and_commands():
 
 
 def test_contacts_imu_perception():
-    c = walk_msgs.foot_contacts_msg(5, [120.5, 0.0], 0)
-    assert c.name == ["seg5_R_foot", "seg5_L_foot"] and list(c.effort) == [120.5, 0.0]
-    assert walk_msgs.foot_forces_from_msg(c).tolist() == [120.5, 0.0]
+    jn = names.segment_joint_names(5)
+    c = walk_msgs.sensor_joint_states_msg(5, jn, np.arange(8.0), np.ones(8), np.zeros(8), [120.5, 0.0], 0)
+    assert list(c.name) == jn + ["seg5_R_foot", "seg5_L_foot"]
+    assert list(c.effort)[-2:] == [120.5, 0.0] and list(c.position)[-2:] == [0.0, 0.0]
+    assert walk_msgs.foot_forces_from_msg(c, 5).tolist() == [120.5, 0.0]
+    np.testing.assert_array_equal(walk_msgs.positions_by_name(c, jn), np.arange(8.0))
+    with pytest.raises(MessageError, match="lacks foot contact"):
+        walk_msgs.foot_forces_from_msg(walk_msgs.joint_state_msg(jn, np.zeros(8), effort=np.zeros(8), s=5), 5)
     imu = walk_msgs.imu_msg([0.0, 0.0, 0.6, 0.8], [0.1, 0.2, 0.3], [0.0, 0.0, 9.81], 0)
     assert imu.header.frame_id == names.IMU_FRAME and imu.linear_acceleration.z == 9.81
     assert walk_msgs.imu_orientation_from_msg(imu).tolist() == [0.0, 0.0, 0.6, 0.8]

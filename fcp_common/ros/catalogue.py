@@ -64,8 +64,7 @@ def bridge_topics(S: int) -> List[Topic]:
          Topic(names.perception(1), PointCloud2, LOCKSTEP_QOS, B),
          Topic(names.perception(2), PointCloud2, LOCKSTEP_QOS, B)]
     for s in range(1, S + 1):
-        t += [Topic(names.joint_states(s), JointState, LOCKSTEP_QOS, B),
-              Topic(names.foot_contacts(s), JointState, LOCKSTEP_QOS, B)]
+        t += [Topic(names.joint_states(s), JointState, LOCKSTEP_QOS, B)]
     return t
 
 
@@ -74,7 +73,7 @@ def segment_topics(S: int) -> List[Topic]:
     G = "segment"
     return [Topic(n, typ, qos, G) for s in range(1, S + 1)
             for n, typ, qos in ((names.joint_commands(s), JointState, LOCKSTEP_QOS),
-                                (names.frames(s), PoseArray, LOCKSTEP_QOS),
+                                (names.frames(s), Float64MultiArray, LOCKSTEP_QOS),
                                 (names.gait(s), Int32MultiArray, LOCKSTEP_QOS),
                                 (names.checkpoint(s), Float64MultiArray, LATCHED_QOS))]
 

@@ -93,26 +93,59 @@ def checkpoint_from_msg(msg: Float64MultiArray):
 
 
 # --- /segN/frames ---------------------------------------------------------------------------------------------
-def frames_msg(frames: np.ndarray, s: int, t_ns: int) -> PoseArray:
-    """/segN/frames in Sigma_{B_N}: right foot, left foot, ^{B_N}T_{B_{N-1}}."""
-    msg = set_header(PoseArray(), t_ns, names.body_frame(s))
-    msg.poses = [pose_msg(T) for T in frames]
+_POSE_VALUES = 7              # x, y, z, qx, qy, qz, qw
+
+
+def frames_msg(frames: np.ndarray, gait: Sequence[int], tick: int) -> Float64MultiArray:
+    """/segN/frames: what a segment's neighbours need of its tick `tick`, in one flat message: the three poses in
+    Sigma_{B_N} (right foot, left foot, ^{B_N}T_{B_{N-1}}; 7 values each: position, quaternion x, y, z, w, exactly
+    the values a geometry_msgs/Pose of them would carry) and its gait [mode_R, cp_R, mode_L, cp_L] (as on
+    /segN/gait). layout.dim = [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3, stride 7), (GAIT_LABEL, 4)]."""
+    data = []
+    for T in frames:
+        p = pose_msg(T)
+        data += [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,
+                 p.orientation.w]
+    data += [float(int(v)) for v in gait]
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0),
+                      MultiArrayDimension(label=names.FRAMES_LABEL, size=3, stride=_POSE_VALUES),
+                      MultiArrayDimension(label=names.GAIT_LABEL, size=4, stride=1)]
+    msg.data = data
     return msg
 
 
-def pose_arrays_of(msg: PoseArray) -> Tuple[np.ndarray, np.ndarray]:
-    """(positions (N, 3), quaternions (N, 4) x, y, z, w) of a PoseArray, as they are on the wire."""
-    pos = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses], dtype=float).reshape(-1, 3)
-    quat = np.array([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w] for p in msg.poses],
-                    dtype=float).reshape(-1, 4)
-    return pos, quat
+def frames_arrays_of(msg: Float64MultiArray) -> Tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """(tick, positions (3, 3), quaternions (3, 4) x, y, z, w, gait (4,) float) of a /segN/frames message as they
+    are on the wire; MessageError for another layout."""
+    dims = msg.layout.dim
+    labels = [d.label for d in dims]
+    want = [names.GAIT_TICK_LABEL, names.FRAMES_LABEL, names.GAIT_LABEL]
+    if labels != want:
+        raise MessageError(f"expected layout dims {want}, got {labels}")
+    if int(dims[1].size) != 3 or int(dims[2].size) != 4:
+        raise MessageError(f"expected 3 poses and 4 gait values, got {int(dims[1].size)} and {int(dims[2].size)}")
+    data = np.asarray(msg.data, dtype=np.float64)
+    if data.size != 3 * _POSE_VALUES + 4:
+        raise MessageError(f"expected {3 * _POSE_VALUES + 4} values (3 poses of 7, gait 4), got {data.size}")
+    poses = data[:3 * _POSE_VALUES].reshape(3, _POSE_VALUES)
+    return int(dims[0].size), poses[:, :3].copy(), poses[:, 3:].copy(), data[3 * _POSE_VALUES:].copy()
 
 
-def frames_from_msg(msg: PoseArray) -> np.ndarray:
-    """(3, 4, 4) of a /segN/frames message; MessageError unless it has the three poses."""
-    if len(msg.poses) != 3:
-        raise MessageError(f"expected 3 poses (right foot, left foot, forward body), got {len(msg.poses)}")
-    return np.array([pose_msg_to_matrix(p) for p in msg.poses])
+def frames_from_arrays(positions: np.ndarray, quaternions: np.ndarray, gait: np.ndarray
+                       ) -> Tuple[np.ndarray, np.ndarray]:
+    """(frames (3, 4, 4), gait (4,) int) of frames_arrays_of's arrays: the transforms pose_msg_to_matrix makes of
+    the poses; MessageError for a gait value that is not an integer."""
+    if not (np.all(np.isfinite(gait)) and np.array_equal(gait, np.round(gait))):
+        raise MessageError(f"gait values {gait.tolist()} are not integers")
+    frames = np.array([pose_msg_to_matrix(pq_msg(p, q)) for p, q in zip(positions, quaternions)])
+    return frames, gait.astype(int)
+
+
+def frames_from_msg(msg: Float64MultiArray) -> Tuple[int, np.ndarray, np.ndarray]:
+    """(tick, frames (3, 4, 4), gait (4,) int) of a /segN/frames message."""
+    tick, pos, quat, g = frames_arrays_of(msg)
+    return (tick, *frames_from_arrays(pos, quat, g))
 
 
 # --- /segN/joint_states, /segN/joint_commands -----------------------------------------------------------------
@@ -141,18 +174,26 @@ def positions_by_name(msg: JointState, joint_names: Sequence[str]) -> np.ndarray
     return np.array([msg.position[order[n]] for n in joint_names])
 
 
-# --- /segN/foot_contacts --------------------------------------------------------------------------------------
-def foot_contacts_msg(s: int, forces: Sequence[float], t_ns: int) -> JointState:
-    """name = the feet (right, left), effort = the normal contact force [N] averaged over the tick."""
-    msg = set_header(JointState(), t_ns, names.body_frame(s))
-    msg.name = names.foot_names(s)
-    msg.effort = [float(f) for f in forces]
-    return msg
+# --- the foot contacts, on /segN/joint_states ------------------------------------------------------------------
+def sensor_joint_states_msg(s: int, joint_names: Sequence[str], position, velocity, effort, forces,
+                            t_ns: int) -> JointState:
+    """/segN/joint_states as the bridge sends it: the segment's joints (position, velocity, effort), then its two
+    feet (names.foot_names(s); position and velocity 0, effort = the normal contact force [N] averaged over the
+    tick): one message for all the segment's own sensors but the head's IMU and perception."""
+    return joint_state_msg(list(joint_names) + names.foot_names(s), list(position) + [0.0, 0.0],
+                           list(velocity) + [0.0, 0.0], list(effort) + [float(f) for f in forces], s=s, t_ns=t_ns)
 
 
-def foot_forces_from_msg(msg: JointState) -> np.ndarray:
-    """(2,) [right, left] normal forces [N]; zeros when the message carries none."""
-    return np.array([msg.effort[0], msg.effort[1]]) if len(msg.effort) >= 2 else np.zeros(2)
+def foot_forces_from_msg(msg: JointState, s: int) -> np.ndarray:
+    """(2,) [right, left] normal forces [N] of a /segN/joint_states message; MessageError when it lacks a foot."""
+    if len(msg.effort) != len(msg.name):
+        raise MessageError(f"{len(msg.name)} names but {len(msg.effort)} efforts")
+    order = {n: i for i, n in enumerate(msg.name)}
+    feet = names.foot_names(s)
+    missing = [n for n in feet if n not in order]
+    if missing:
+        raise MessageError(f"lacks foot contact(s) {', '.join(missing)}")
+    return np.array([msg.effort[order[n]] for n in feet])
 
 
 # --- /seg1/imu ------------------------------------------------------------------------------------------------
