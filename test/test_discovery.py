@@ -90,8 +90,8 @@ def test_discovery_env_modes_and_errors():
 
 
 def test_the_walk_s_transport_reaches_the_environment(tmp_path):
-    """fcp-walk --transport: udp -> UDPv4 only, shm (the default) -> Fast DDS's default, whatever the caller's
-    environment said."""
+    """fcp-walk --transport: udp -> UDPv4 only, shm -> Fast DDS's default, whatever the caller's environment said;
+    not given -> as the environment says."""
     from fcp_bringup.launch.environment import with_discovery
     from fcp_bringup.launch.options import parse_args
     base = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "PATH": "/bin"}
@@ -100,8 +100,9 @@ def test_the_walk_s_transport_reaches_the_environment(tmp_path):
     e = with_discovery({}, 7, "server", server="127.0.0.1:11888", transport="udp")
     assert e["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4" and e["ROS_DISCOVERY_SERVER"] == "127.0.0.1:11888"
     argv = ["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)]
-    assert parse_args(argv).transport == "shm"
-    assert parse_args(argv + ["--discovery", "localhost"]).transport == "shm"
+    assert with_discovery(base, 7, "subnet")["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4"
+    assert "FASTDDS_BUILTIN_TRANSPORTS" not in with_discovery({}, 7, "subnet")
+    assert parse_args(argv).transport is None
     assert parse_args(argv + ["--transport", "udp"]).transport == "udp"
 
 

@@ -81,6 +81,8 @@ def test_segments_in_other_namespaces_walk_exactly_as_on_one_host(namespaces, ro
     # the segments really ran in the other two namespaces
     placed = sorted(tuple(line.split()) for line in log.read_text().splitlines())
     assert placed == [("1", "fcpns3"), ("2", "fcpns2"), ("3", "fcpns3")]
+    # every process of the multi-host run on UDPv4 (the caller's FASTDDS_BUILTIN_TRANSPORTS), not shared memory
+    assert BagReader(str(tmp_path / "multi")).fcp_meta()["transport"] == "UDPv4"
     for run in ("one", "multi"):        # measured figures for the README (pytest -s shows them)
         t = BagReader(str(tmp_path / run)).fcp_meta()["launcher_timings"]
         print(f"\ntest_netns: {run} host(s): first tick {t['start_up_s']:.1f} s after fcp-walk started")

@@ -3,7 +3,8 @@
     fcp-walk --segments N --scenario NAME --out DIR [--intersegment active|passive] [--realtime]
              [--duration SECONDS] [--no-record] [--no-video] [--video-speedup X] [--view [PORT]]
              [--model per_segment|single] [--no-restart] [--passive-stiffness NM_PER_RAD]
-             [--passive-damping NMS_PER_RAD] [--discovery server|localhost|subnet] [--namespace NS]
+             [--passive-damping NMS_PER_RAD] [--discovery server|localhost|subnet] [--transport shm|udp]
+             [--namespace NS]
              [--params-file FILE] [--external-segments] [--domain ID] [--overwrite] [--strict-graph]
              [--inprocess] [--segments-per-process K]
 
@@ -257,6 +258,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
+            "transport": env.get("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT"),
             "namespace": args.namespace, "params_file": args.params_file,
             "external_segments": bool(args.external_segments),
             "passive_stiffness_nm_per_rad": args.passive_stiffness, "passive_damping_nms_per_rad": args.passive_damping,

@@ -1,7 +1,7 @@
 """The ROS environment of a walk: its domain (given, or reserved with fcp_bringup.launch.domains) and the
 variables every child process and fcp-walk itself run with."""
 import os
-from typing import Dict
+from typing import Dict, Optional
 
 from . import discovery, domains
 from .options import UsageError
@@ -36,10 +36,10 @@ def ros_environment(env: Dict[str, str]):
 
 
 def with_discovery(env: Dict[str, str], domain: int, mode: str, server=None, super_client: bool = False,
-                   transport: str = "shm"):
+                   transport: Optional[str] = None):
     """`env` with the discovery set-up `mode` (fcp_bringup.launch.discovery): for "server" the run's server, and
     super_client for a process that must see the whole graph (fcp-walk's monitor and recorder); transport "udp"
-    (UDPv4 only) or "shm" (Fast DDS's default: shared memory + UDPv4)."""
+    (UDPv4 only), "shm" (Fast DDS's default: shared memory + UDPv4) or None (as `env` says)."""
     out = discovery.discovery_env(mode, env, domain, server=server if mode == "server" else None,
                                   super_client=super_client and mode == "server", udp_only=transport == "udp")
     if transport == "shm":

@@ -73,10 +73,10 @@ def _parser():
                         "RANGE=LOCALHOST: loses participants beyond about 32), subnet (multicast on the network: "
                         "for segments on other hosts)")
     p.add_argument("--transport", choices=TRANSPORTS, default=None,
-                   help="how DDS carries the data between the processes: shm (default: Fast DDS's own, shared "
-                        "memory + UDPv4) or udp (FASTDDS_BUILTIN_TRANSPORTS=UDPv4 only: for processes on one "
-                        "kernel but in different network namespaces or containers). --discovery localhost takes "
-                        "shm only (rmw_fastrtps then sets its transports itself)")
+                   help="how DDS carries the data between the processes: shm (Fast DDS's own: shared memory + "
+                        "UDPv4) or udp (FASTDDS_BUILTIN_TRANSPORTS=UDPv4 only: for processes on one kernel but in "
+                        "different network namespaces or containers). Default: as $FASTDDS_BUILTIN_TRANSPORTS "
+                        "says, else shm. --discovery localhost takes shm only (rmw_fastrtps sets its own)")
     p.add_argument("--namespace", default="", metavar="NS",
                    help="the robot's ROS namespace: every node (planner, bridge, segments, recorder, monitor) in "
                         "/NS, every topic under it (/NS/seg3/frames, /NS/clock); the recording keeps the canonical "
@@ -173,9 +173,7 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError(f"--discovery-address {args.discovery_address!r} is not an IPv4 address") from None
     if args.discovery_address != "127.0.0.1" and args.discovery != "server":
         raise UsageError("--discovery-address goes with --discovery server")
-    if args.transport is None:
-        args.transport = "shm"
-    elif args.transport == "udp" and args.discovery == "localhost":
+    if args.transport == "udp" and args.discovery == "localhost":
         raise UsageError("--transport udp does not go with --discovery localhost (rmw_fastrtps then configures "
                          "shared memory + UDP itself): allowed --transport shm, or --discovery server|subnet")
     if args.domain is not None and not 0 <= args.domain <= 232:
