@@ -14,9 +14,15 @@ def stamp_ns(header) -> int:
     return header.stamp.sec * 10 ** 9 + header.stamp.nanosec
 
 
+def pose_values(T: np.ndarray) -> list:
+    """[x, y, z, qx, qy, qz, qw] of a (4, 4) transform: the floats a geometry_msgs/Pose of it carries."""
+    return [float(v) for v in T[:3, 3]] + [float(v) for v in matrix_to_quat_xyzw(T)]
+
+
 def pose_msg(T: np.ndarray) -> Pose:
     """geometry_msgs/Pose of a (4, 4) transform."""
-    return pq_msg(T[:3, 3].tolist(), matrix_to_quat_xyzw(T))
+    v = pose_values(T)
+    return pq_msg(v[:3], v[3:])
 
 
 def pq_msg(pos, quat) -> Pose:
@@ -30,7 +36,14 @@ def pq_msg(pos, quat) -> Pose:
 
 def pose_msg_to_matrix(p: Pose) -> np.ndarray:
     """(4, 4) transform of a geometry_msgs/Pose."""
-    q = (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+    return pq_to_matrix((p.position.x, p.position.y, p.position.z),
+                        (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
+
+
+def pq_to_matrix(pos, quat) -> np.ndarray:
+    """(4, 4) transform of a position (3,) and quaternion (x, y, z, w) as a Pose carries them (floats); the all-zero
+    quaternion of a default-constructed Pose is the identity."""
+    q = tuple(float(v) for v in quat)
     if not any(q):
         q = (0.0, 0.0, 0.0, 1.0)
-    return pose_to_matrix((p.position.x, p.position.y, p.position.z), q)
+    return pose_to_matrix(tuple(float(v) for v in pos), q)

@@ -13,7 +13,7 @@ from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
 from .. import names
-from .messages import pose_msg, pose_msg_to_matrix, pq_msg, stamp, stamp_ns
+from .messages import pose_values, pq_msg, pq_to_matrix, stamp, stamp_ns
 
 
 class MessageError(ValueError):
@@ -101,12 +101,7 @@ def frames_msg(frames: np.ndarray, gait: Sequence[int], tick: int) -> Float64Mul
     Sigma_{B_N} (right foot, left foot, ^{B_N}T_{B_{N-1}}; 7 values each: position, quaternion x, y, z, w, exactly
     the values a geometry_msgs/Pose of them would carry) and its gait [mode_R, cp_R, mode_L, cp_L] (as on
     /segN/gait). layout.dim = [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3, stride 7), (GAIT_LABEL, 4)]."""
-    data = []
-    for T in frames:
-        p = pose_msg(T)
-        data += [p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y, p.orientation.z,
-                 p.orientation.w]
-    data += [float(int(v)) for v in gait]
+    data = [v for T in frames for v in pose_values(T)] + [float(int(v)) for v in gait]
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0),
                       MultiArrayDimension(label=names.FRAMES_LABEL, size=3, stride=_POSE_VALUES),
@@ -134,11 +129,11 @@ def frames_arrays_of(msg: Float64MultiArray) -> Tuple[int, np.ndarray, np.ndarra
 
 def frames_from_arrays(positions: np.ndarray, quaternions: np.ndarray, gait: np.ndarray
                        ) -> Tuple[np.ndarray, np.ndarray]:
-    """(frames (3, 4, 4), gait (4,) int) of frames_arrays_of's arrays: the transforms pose_msg_to_matrix makes of
-    the poses; MessageError for a gait value that is not an integer."""
+    """(frames (3, 4, 4), gait (4,) int) of frames_arrays_of's arrays: the transforms a Pose of each would give
+    (messages.pq_to_matrix); MessageError for a gait value that is not an integer."""
     if not (np.all(np.isfinite(gait)) and np.array_equal(gait, np.round(gait))):
         raise MessageError(f"gait values {gait.tolist()} are not integers")
-    frames = np.array([pose_msg_to_matrix(pq_msg(p, q)) for p, q in zip(positions, quaternions)])
+    frames = np.array([pq_to_matrix(p, q) for p, q in zip(positions, quaternions)])
     return frames, gait.astype(int)
 
 
