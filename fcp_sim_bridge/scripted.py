@@ -71,7 +71,6 @@ class ScriptedSegments(Node):
         lg["position"].append([msg.position[i] for i in idx])
         lg["velocity"].append([msg.velocity[i] for i in idx])
         lg["effort"].append([msg.effort[i] for i in idx])
-        lg.setdefault("foot_force", []).append(walk_msgs.foot_forces_from_msg(msg, s).tolist())
         t = t_ns * 1e-9
         cmd = JointState()
         cmd.header.stamp = msg.header.stamp
