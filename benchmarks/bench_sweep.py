@@ -6,11 +6,8 @@
 Each case is a scenario (a shipped one, or one this script writes into OUT/scenarios/ from the flat_curve pattern),
 a number of segments S, and optionally a delta_u and a perception noise sigma. The runner:
 
-- `inprocess` (default): fcp_bringup.inprocess.InProcessWalk (the same controllers and physics in one process, the
-  lockstep messages of the distributed run; the README says where it differs from the distributed walk), run until
-  fcp-walk's own end conditions (the tail's nearest-point u reaches u_end; head or tail more than 2 segment
-  pitches from f: failed; the plan's max sim time: failed). Its ground truth is turned into the same WalkSeries
-  the recorder makes, and metrics.json is computed by the same code (fcp_bringup.analysis.metrics).
+- `inprocess` (default): `fcp-walk --inprocess`, the distributed run's exact twin in one process (the same
+  ground truth bit for bit, test/test_inprocess.py), with fcp-walk's own end conditions and metrics.
 - `walk`: fcp-walk (S + 2 processes, lockstep, recorded), as benchmarks/bench_walk.py.
 
 Writes OUT/CASE/metrics.json per case and OUT/bench_sweep.json (every case's summary against the floors, which
@@ -26,17 +23,14 @@ import sys
 import time
 import warnings
 
-import numpy as np
 import yaml
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from fcp_common import names  # noqa: E402
 from fcp_common.robot import load_robot  # noqa: E402
 
 FLOORS = {"position_error_mean_frac": 0.05, "position_error_max_frac": 0.15, "orientation_error_mean_deg": 5.0,
           "head_tilt_max_deg": 3.0, "cp_landing_error_mean_m": 0.02}
-LOST_PITCHES = 2.0
 
 
 def bend_scenario(radius: float, name: str) -> dict:
@@ -87,115 +81,36 @@ def scenario_file(spec, du, out: str, case: str) -> str:
     return p
 
 
-# --- the in-process runner -----------------------------------------------------------------------------------
-def run_inprocess(scenario: str, S: int, sigma: float, out_dir: str, duration: float = None) -> dict:
-    """One walk in one process; metrics.json written into out_dir; returns the metrics."""
-    from fcp_bringup.analysis.metrics import compute_metrics, metrics_json
-    from fcp_bringup.analysis.series import SeriesBuilder
-    from fcp_bringup.inprocess import InProcessWalk
-    from fcp_common.ros import plan_msgs
+# --- the runners ------------------------------------------------------------------------------------------------
+def planned_du(scenario: str, S: int):
+    """(delta_u [m/s] the planner walks, [its FCP-wave warnings]) for the scenario at S segments."""
     from fcp_common.scenario import load_scenario
-    from fcp_common.trajectory import body_rotation
-    from fcp_common.transforms import matrix_to_quat
     from fcp_planner.plan import make_plan
-
-    robot = load_robot(segments=S)
-    scn = load_scenario(scenario)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        plan = make_plan(robot, scn)
-    capped = [str(w.message) for w in caught if "FCP wave" in str(w.message)]
-    walk = InProcessWalk(robot, plan, perception_noise=sigma, perception_seed=0)
-    w = walk.world
-    dt = w.control_dt
-    traj = plan.trajectory
-    b = SeriesBuilder()
-    b.add(names.PLAN_TRAJECTORY, plan_msgs.trajectory_msg(traj.positions, [body_rotation(t) for t in traj.tangents]))
-    b.add(names.PLAN_CONTACT_POINTS, plan_msgs.contact_points_msg(plan.cp_frames))
-    b.add(names.PLAN_TERRAIN, plan_msgs.terrain_msg(plan.scenario.terrain))
-    b.add(names.PLAN_INITIAL_U, plan_msgs.initial_u_msg(plan.u0))
-    b.add(names.PLAN_SCHEDULE, plan_msgs.schedule_msg(plan.scenario.du, plan.scenario.u_end))
-    series = b.build()
-    body_t, body_pos, body_quat, feet_t, feet_pos = [], [], [], [], []
-    gait = {s: ([], []) for s in range(1, S + 1)}
-
-    def sample(t):
-        P = w.body_poses()
-        body_t.append(t)
-        body_pos.append(P[:, :3, 3].copy())
-        body_quat.append(np.array([matrix_to_quat(T[:3, :3]) for T in P]))
-        feet_t.append(t)
-        feet_pos.append(np.array([w.foot_position(s, side) for s in range(1, S + 1) for side in names.LEGS]))
-
-    lost = LOST_PITCHES * robot.segment_pitch
-    u_head = u_tail = None
-    touching, falls = set(), 0
-    reason, completed = "", False
-    t_max = plan.max_sim_time()
-    wall0 = time.monotonic()
-    sample(0.0)
-    while True:
-        k = w.tick
-        outs = walk.tick()
-        for s, o in outs.items():
-            gait[s][0].append(k)
-            gait[s][1].append(np.asarray(o.gait, dtype=np.int64))
-        t = w.tick * dt
-        sample(t)
-        now = set(w.body_ground_contacts())
-        falls += len(now - touching)
-        touching = now
-        P = body_pos[-1]
-        h = traj.nearest(P[0], u_guess=u_head, window=0.5) if u_head is not None else traj.nearest(P[0])
-        tl = traj.nearest(P[-1], u_guess=u_tail, window=0.5) if u_tail is not None else traj.nearest(P[-1])
-        u_head, u_tail = h[0], tl[0]
-        if max(h[3], tl[3]) > lost:
-            reason = (f"the robot left f: head or tail {max(h[3], tl[3]):.2f} m from it (> {LOST_PITCHES:g} segment "
-                      f"pitches) at sim time {t:.1f} s")
-            break
-        if u_tail >= plan.scenario.u_end:
-            reason, completed = "completed", True
-            break
-        if duration is not None and t >= duration:
-            reason = "duration"
-            break
-        if t >= t_max:
-            reason = f"timeout: the tail at u = {u_tail:.3f} of {plan.scenario.u_end} after {t:.0f} s"
-            break
-        if w.tick % 480 == 0:
-            print(f"  t {t:6.1f} s  u_tail {u_tail:6.3f} / {plan.scenario.u_end}  falls {falls}  "
-                  f"RTF {t / (time.monotonic() - wall0):.2f}", file=sys.stderr, flush=True)
-    wall = time.monotonic() - wall0
-    series.body_t, series.body_pos, series.body_quat = np.array(body_t), np.array(body_pos), np.array(body_quat)
-    series.feet_t, series.feet_pos = np.array(feet_t), np.array(feet_pos)
-    series.gait = {s: (np.array(v[0], dtype=np.int64), np.array(v[1]).reshape(-1, 4)) for s, v in gait.items()}
-    series.falls = falls
-    meta = {"scenario": plan.scenario.name, "segments": S, "intersegment": "active", "mode": "lockstep (in process)",
-            "completed": completed, "reason": reason, "u_end": float(plan.scenario.u_end), "sim_time_s": t,
-            "wall_time_s": wall, "real_time_factor": t / wall if wall else None,
-            "segment_pitch_m": robot.segment_pitch, "control_dt": dt}
-    m = compute_metrics(series, meta)
-    m["runner"] = "inprocess"
-    m["du"] = float(plan.scenario.du)
-    m["du_capped"] = capped
-    os.makedirs(out_dir, exist_ok=True)
-    with open(os.path.join(out_dir, "metrics.json"), "w") as f:
-        f.write(metrics_json(m))
-    return m
+        plan = make_plan(load_robot(segments=S), load_scenario(scenario))
+    return float(plan.scenario.du), [str(w.message) for w in caught if "FCP wave" in str(w.message)]
 
 
-def run_walk(scenario: str, S: int, sigma: float, out_dir: str) -> dict:
-    """One fcp-walk run (distributed, lockstep); returns its metrics (runner 'walk')."""
+def run_case(runner: str, scenario: str, S: int, sigma: float, out_dir: str, duration: float = None) -> dict:
+    """One fcp-walk run: `inprocess` is `fcp-walk --inprocess` (the distributed run's exact twin in one process),
+    `walk` the distributed graph (S + 2 processes, lockstep, recorded). Returns its metrics.json with the runner
+    and the planned delta_u added, or {"error": ...}."""
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
-    p = subprocess.run([walk, "--segments", str(S), "--scenario", scenario, "--out", out_dir, "--no-video",
-                        "--perception-noise", str(sigma)], capture_output=True, text=True)
+    cmd = [walk, "--segments", str(S), "--scenario", scenario, "--out", out_dir, "--overwrite", "--no-video",
+           "--perception-noise", str(sigma)]
+    if runner == "inprocess":
+        cmd.append("--inprocess")
+    if duration is not None:
+        cmd += ["--duration", str(duration)]
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     path = os.path.join(out_dir, "metrics.json")
     if not os.path.isfile(path):
         return {"error": f"fcp-walk exit {p.returncode}: {p.stderr[-400:]}"}
     with open(path) as f:
         m = json.load(f)
-    m["runner"] = "walk"
-    m["du_capped"] = [ln for ln in p.stderr.splitlines() if "FCP wave" in ln]
+    m["runner"] = runner
+    m["du"], m["du_capped"] = planned_du(scenario, S)
     return m
 
 
@@ -259,7 +174,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runner", choices=("inprocess", "walk"), default="inprocess")
     ap.add_argument("--cases", nargs="*", help="case names (default: all; --list shows them)")
     ap.add_argument("--list", action="store_true", help="list the cases and exit")
-    ap.add_argument("--duration", type=float, help="in-process runner: stop after this much sim time (a smoke test)")
+    ap.add_argument("--duration", type=float, help="stop each walk after this much sim time (a smoke test)")
     ap.add_argument("--from-existing", action="store_true", help="only collect OUT/CASE/metrics.json")
     a = ap.parse_args(argv)
     L = load_robot().segment_pitch
@@ -292,7 +207,7 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             print(f"{name}: {a.runner} ...", file=sys.stderr, flush=True)
             f = scenario_file(scn, du, a.out, name)
-            m = run_inprocess(f, S, sig, d, a.duration) if a.runner == "inprocess" else run_walk(f, S, sig, d)
+            m = run_case(a.runner, f, S, sig, d, a.duration)
             print(f"{name}: {time.monotonic() - t0:.0f} s wall", file=sys.stderr, flush=True)
         if "error" in m:
             report["cases"][name] = {"error": m["error"]}

@@ -105,3 +105,46 @@ def test_the_rule_checker_catches_a_violation(tmp_path):
     assert "fcp_sim_bridge" not in ALLOWED["fcp_segment"] and "rclpy" in ROS_OR_SIM
     assert pure("fcp_segment", "controller.py") and not pure("fcp_segment", "node.py")
     assert pure("fcp_common", "trajectory.py") and not pure("fcp_common", os.path.join("ros", "params.py"))
+
+
+def project_imports(path: str):
+    """(module, name, line) of every `from fcp_X... import name` in the file, function bodies included."""
+    for node in ast.walk(ast.parse(open(path).read(), path)):
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module.split(".")[0] in PACKAGES:
+            for a in node.names:
+                yield node.module, a.name, node.lineno
+
+
+def _resolves(module: str, name: str) -> bool:
+    import importlib
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        return False
+    if hasattr(mod, name):
+        return True
+    try:
+        importlib.import_module(f"{module}.{name}")
+        return True
+    except ImportError:
+        return False
+
+
+@pytest.mark.parametrize("folder", ["benchmarks", os.path.join("test", "fixtures")])
+def test_every_project_name_the_tools_import_exists(folder):
+    """The benchmarks and test tools import lazily (inside functions) and no test runs all of them: a name moved or
+    removed in the packages must not leave a tool that fails only when a user runs it."""
+    bad = []
+    for f in sorted(os.listdir(os.path.join(ROOT, folder))):
+        if f.endswith(".py"):
+            path = os.path.join(ROOT, folder, f)
+            bad += [f"{folder}/{f}:{line}: from {m} import {n}" for m, n, line in project_imports(path)
+                    if not _resolves(m, n)]
+    assert bad == []
+
+
+def test_the_import_checker_catches_a_missing_name(tmp_path):
+    f = tmp_path / "tool.py"
+    f.write_text("def run():\n    from fcp_common.trajectory import NoSuchThing, Trajectory\n")
+    found = [(m, n, _resolves(m, n)) for m, n, _ in project_imports(str(f))]
+    assert found == [("fcp_common.trajectory", "NoSuchThing", False), ("fcp_common.trajectory", "Trajectory", True)]
