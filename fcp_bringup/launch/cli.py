@@ -19,8 +19,9 @@ What it does, in order:
    the run). Children get that id and the discovery set-up of --discovery (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS
    removed).
 3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
-   monitor node (the bridge's status on /diagnostics, /ground_truth/bodies, /plan/initial_u). With --view, the
-   live view (fcp_bringup.viewer.live) on the recorder's messages.
+   monitor node (the bridge's status on /diagnostics, /ground_truth/bodies, the checkpoints, /plan/initial_u; all
+   but the last from the recorder's messages, unless --no-record). With --view, the live view
+   (fcp_bringup.viewer.live) on the recorder's messages.
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
    subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
@@ -90,6 +91,17 @@ from .videos import render_videos
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def tee(taps):
+    """One recorder tap that hands each message to every tap in `taps` (a single one is returned as it is)."""
+    if len(taps) == 1:
+        return taps[0]
+
+    def tap(topic, data, log_time_ns):
+        for t in taps:
+            t(topic, data, log_time_ns)
+    return tap
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -225,8 +237,12 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
                          message_definition("std_msgs/msg/String"), latched=True)
             print(f"fcp-walk: live view on ws://localhost:{view.port} (Foxglove: open connection, "
                   "then import config/foxglove_layout.json)", file=sys.stderr, flush=True)
+        # the recorder subscribes to the status, the ground truth and the checkpoints anyway: the monitor takes
+        # them from its tap instead of a second subscription each (one delivery per message into this process)
+        taps = [monitor.feed] + ([view.feed] if view is not None else [])
+        monitor.listen(own=args.no_record)
         sink = (CollectorSink(args.out, args.namespace) if args.no_record
-                else RecorderSink(args.out, args.namespace, tap=view.feed if view is not None else None)).start()
+                else RecorderSink(args.out, args.namespace, tap=tee(taps))).start()
         for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
             signal.signal(sg, walk.on_signal)
         stop = walk.run(sink, monitor)

@@ -21,39 +21,69 @@ _CHECKPOINT_TYPE = catalogue.topic(names.checkpoint(1)).type
 
 class Monitor:
     """The launcher's own node: the bridge status, the latest ground-truth body positions, /plan/initial_u; and the
-    idle 'announce' publishers of step 5."""
+    idle 'announce' publishers of step 5. Call listen() once the run's sink is known."""
 
     def __init__(self, context=None, namespace: str = "/"):
         self.node = rclpy.create_node("fcp_walk", namespace=namespace, context=context,
                                       start_parameter_services=False)
         self.executor = make_executor("events", context=context)
         self.executor.add_node(self.node)
-        self.status: Optional[dict] = None
         self.final_status: Optional[dict] = None
         self.first_running_wall: Optional[float] = None
+        self._status_raw: Optional[tuple] = None    # (bytes, time.monotonic() at arrival) of the latest status
+        self._status_parsed = (None, None)           # (the raw tuple parsed last, its dict)
         self._bodies_raw: Optional[bytes] = None     # the latest /ground_truth/bodies, deserialized on demand
         self.initial_u: Optional[List[float]] = None
         self._announce = []
         self._gate = None
+        self._own = True                             # subscribes itself (listen); False: fed by a tap
+        self._ck_topics: Dict[str, int] = {}         # segS/checkpoint -> s, once watch_checkpoints was called
         self.checkpoints: Dict[int, bytes] = {}      # s -> the latest /segS/checkpoint (serialized)
         self._ck_parsed: Dict[int, tuple] = {}      # s -> (bytes, tick) of the last one parsed
-        latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(_STATUS.type, _STATUS.name, self._on_status, _STATUS.qos)
-        self.node.create_subscription(_BODIES.type, _BODIES.name, self._on_bodies, latest, raw=True)
         self.node.create_subscription(_INITIAL_U.type, _INITIAL_U.name, self._on_initial_u, _INITIAL_U.qos)
 
-    def _on_status(self, msg) -> None:
-        d = walk_msgs.bridge_status(msg)
-        if not isinstance(d, dict):
-            return
-        self.status = d
-        if d.get("state") == "running" and self.first_running_wall is None:
-            self.first_running_wall = time.monotonic()
-        if d.get("state") in ("done", "stopped", "error"):
-            self.final_status = d
+    def listen(self, own: bool = True) -> None:
+        """Where the status, the ground truth and the checkpoints come from: with own, subscriptions of this node;
+        without, :meth:`feed` (the recorder's tap: the recorder subscribes to all of them anyway, and a second
+        subscription in this process would cost a second delivery of every message)."""
+        self._own = own
+        if own:
+            latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+            for t, qos in ((_STATUS, _STATUS.qos), (_BODIES, latest)):
+                self.node.create_subscription(t.type, t.name, lambda data, n=t.name: self.feed(n, data), qos,
+                                              raw=True)
 
-    def _on_bodies(self, data: bytes) -> None:
-        self._bodies_raw = data
+    def feed(self, topic: str, data, log_time_ns: int = 0) -> None:
+        """One message (CDR bytes) of the run, by its relative or canonical name; keeps the latest of the status,
+        the ground-truth bodies and each watched checkpoint (cheap: the parsing happens when they are read)."""
+        topic = names.relative(topic)
+        if topic == _STATUS.name:
+            self._status_raw = (bytes(data), time.monotonic())
+        elif topic == _BODIES.name:
+            self._bodies_raw = bytes(data)
+        else:
+            s = self._ck_topics.get(topic)
+            if s is not None:
+                self.checkpoints[s] = bytes(data)
+
+    @property
+    def status(self) -> Optional[dict]:
+        """The bridge's latest status (walk_msgs.bridge_status of /diagnostics), or None before the first."""
+        raw = self._status_raw
+        if raw is None:
+            return None
+        if self._status_parsed[0] is raw:
+            return self._status_parsed[1]
+        d = walk_msgs.bridge_status(deserialize_message(raw[0], _STATUS.type))
+        if not isinstance(d, dict):
+            d = self._status_parsed[1]              # not a status of ours: keep the last good one
+        else:
+            if d.get("state") == "running" and self.first_running_wall is None:
+                self.first_running_wall = raw[1]
+            if d.get("state") in ("done", "stopped", "error"):
+                self.final_status = d
+        self._status_parsed = (raw, d)
+        return d
 
     @property
     def bodies(self):
@@ -65,11 +95,14 @@ class Monitor:
         return t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]).reshape(-1, 3)
 
     def watch_checkpoints(self, S: int) -> None:
-        """Keep the latest /segS/checkpoint of every segment s = 1 .. S (the callback only stores the bytes)."""
+        """Keep the latest /segS/checkpoint of every segment s = 1 .. S (only the bytes; subscribed here unless a
+        tap feeds them)."""
         for s in range(1, S + 1):
             t = catalogue.topic(names.checkpoint(s), S)
-            self.node.create_subscription(t.type, t.name, lambda data, s=s: self.checkpoints.__setitem__(s, data),
-                                          t.qos, raw=True)
+            self._ck_topics[names.relative(t.name)] = s
+            if self._own:
+                self.node.create_subscription(t.type, t.name, lambda data, n=t.name: self.feed(n, data), t.qos,
+                                              raw=True)
 
     def checkpoint_tick(self, s: int) -> Optional[int]:
         """The tick of segment s's latest checkpoint (the last tick it answered), None before its first."""
@@ -95,9 +128,9 @@ class Monitor:
         self.initial_u = [float(v) for v in msg.data]
 
     def spin(self, duration: float = 0.05) -> None:
-        """Handle the node's events for `duration` s. (EventsExecutor.spin_once returns after each event; at S = 10
-        the status and ground truth arrive ~100 times a second, and the launcher shares its GIL with the recorder:
-        callbacks stay trivial and everything else runs once per slice.)"""
+        """Handle the node's events for `duration` s. (EventsExecutor.spin_once returns after each event; without a
+        tap the status and ground truth arrive ~100 times a second at S = 10, and the launcher shares its GIL with
+        the recorder: callbacks stay trivial and everything else runs once per slice.)"""
         end = time.monotonic() + duration
         while True:
             left = end - time.monotonic()

@@ -20,8 +20,9 @@ and the frames a viewer draws the robot with (fcp_bringup.viewer.frames): ``/tf`
 ground truth, body -> leg links from the joint states, at most TF_RATE a second of sim time), ``/tf_static``
 (feet, IMU) and one ``/joint_states`` with every joint per tick; their types and QoS are the catalogue's
 (fcp_common.ros.catalogue.recorder_topics). ``/robot_description`` is the bridge's, recorded as it came.
-A ``tap`` (callable(topic, data, log_time_ns)) sees every message as it is written: the live view
-(fcp_bringup.viewer.live) feeds on it, so it adds no subscription to the graph.
+A ``tap`` (callable(topic, data, log_time_ns)) sees every message the recorder receives, before it is written
+(and after a write error too): fcp-walk's monitor (the bridge's status, ground truth, checkpoints) and the live view
+(fcp_bringup.viewer.live) feed on it, so they add no subscription to the graph.
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
 the numbers missing up to the last message it got (also those sent before it was subscribed: ``missed_at_start``).
@@ -208,6 +209,11 @@ class Recorder:
         recv = int(info.get("received_timestamp") or 0) or time.time_ns()
         sent = int(info.get("source_timestamp") or 0) or recv
         seq = info.get("publication_sequence_number")
+        if self.tap is not None:
+            try:
+                self.tap(topic, data, recv)
+            except Exception:  # noqa: BLE001 - a viewer must never cost the recording
+                pass
         if self.failure is not None:
             return
         try:
@@ -228,11 +234,6 @@ class Recorder:
             self._bodies.append((recv, bytes(data)))
         elif self.frames and topic in _JOINT_STATE_TOPICS:
             self._joints.append((_JOINT_STATE_TOPICS[topic], bytes(data)))
-        if self.tap is not None:
-            try:
-                self.tap(topic, data, recv)
-            except Exception:  # noqa: BLE001 - a viewer must never cost the recording
-                pass
 
     def write_message(self, topic: str, type_name: str, qos, data: bytes, recv_ns: int, sent_ns: int,
                       seq: int) -> None:
