@@ -171,23 +171,32 @@ class Trajectory:
             off = rel - t[:, :, None] * d[None, :, :]
             d2 = np.where(empty, np.inf, np.einsum("bkj,bkj->bk", off, off))
             k[i0:i0 + step] = np.argmin(d2, axis=1)
-        # 2. candidates: the Hermite pieces k - 1, k, k + 1 (Newton from the chord's foot point, and both ends)
-        best_d2 = np.full(len(pts), np.inf)
-        best_u = np.zeros(len(pts))
-        best_t = np.tile(self.tangents[0], (len(pts), 1))
-        for j in (k - 1, k, k + 1):
-            j = np.clip(j, 0, nseg - 1)
-            ok = ~empty[j]
-            lo, hi = s_lo[j], s_hi[j]
-            s0 = np.clip(np.einsum("ij,ij->i", pts - a[j], d[j]) / len2[j], lo, hi)
-            s = self._newton(j, s0, lo, hi, pts)
-            for sc in (s, lo, hi):
-                c, c1, _ = self._hermite(j, sc)
-                r2 = np.einsum("ij,ij->i", c - pts, c - pts)
-                take = ok & (r2 < best_d2)
-                best_d2[take] = r2[take]
-                best_u[take] = self.u_grid[j[take]] + sc[take] * h
-                best_t[take] = c1[take] / np.linalg.norm(c1[take], axis=1, keepdims=True)
+        # 2. candidates: the Hermite pieces k - 1, k, k + 1 (Newton from the chord's foot point, and both ends),
+        #    all in one batch of 3 m rows (row by row the same operations as one piece at a time); the first
+        #    smallest distance in the order (k - 1, k, k + 1) x (Newton, lo, hi) wins
+        m = len(pts)
+        j = np.clip(np.concatenate([k - 1, k, k + 1]), 0, nseg - 1)
+        p3 = np.concatenate([pts, pts, pts])
+        lo, hi = s_lo[j], s_hi[j]
+        s0 = np.clip(np.einsum("ij,ij->i", p3 - a[j], d[j]) / len2[j], lo, hi)
+        s = self._newton(j, s0, lo, hi, p3)
+        jj = np.concatenate([j, j, j])
+        sc = np.concatenate([s, lo, hi])
+        c, c1, _ = self._hermite(jj, sc)
+        r2 = np.einsum("ij,ij->i", c - np.concatenate([p3, p3, p3]), c - np.concatenate([p3, p3, p3]))
+        r2 = np.where(np.concatenate([empty[j]] * 3), np.inf, r2)
+        # candidate order per point: piece-major, then (Newton, lo, hi): rows (q * 3 + piece) * m + i for
+        # q = which parameter -> reorder to (piece * 3 + q)
+        order = np.array([q * 3 + piece for piece in range(3) for q in range(3)])
+        r2c = r2.reshape(9, m)[order]
+        best = np.argmin(r2c, axis=0)
+        rows = order[best] * m + np.arange(m)
+        best_d2 = r2c[best, np.arange(m)]
+        best_u = self.u_grid[jj[rows]] + sc[rows] * h
+        best_t = c1[rows] / np.linalg.norm(c1[rows], axis=1, keepdims=True)
+        none = ~np.isfinite(best_d2)                  # every candidate interval outside [u_min, u_max]
+        best_t[none] = self.tangents[0]
+        best_u[none] = 0.0
         # 3. the straight extensions: position(u) = positions[0] + u deriv[0] (u < 0), positions[-1] + ...
         for end, u_a, u_b, base in ((0, u_min, min(u_max, 0.0), 0.0), (-1, max(u_min, self.u_end), u_max,
                                                                          self.u_end)):
