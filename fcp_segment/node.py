@@ -36,7 +36,7 @@ from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
-from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
+from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS
 from fcp_common.ros.rejections import RejectionReporter
 from fcp_common.trajectory import Trajectory
 
@@ -287,13 +287,13 @@ class SegmentNode(Node):
         ]
         if s == 1:
             self.subs.append(sub(Imu, names.imu(1), lambda m: self._store(self._imu, m, names.imu(1)),
-                                 LOCKSTEP_QOS))
+                                 LOCKSTEP_READER_QOS))
         if s <= 2:
             self.subs.append(sub(PointCloud2, names.perception(s),
                                  lambda m: self._store(self._perception, m, names.perception(s)),
-                                 LOCKSTEP_QOS))
+                                 LOCKSTEP_READER_QOS))
         self.sub_frames = {n: sub(Float64MultiArray, names.frames(n), lambda m, n=n: self._on_frames(n, m),
-                                  LOCKSTEP_QOS) for n in self.neighbours}
+                                  LOCKSTEP_READER_QOS) for n in self.neighbours}
         self.subs += list(self.sub_frames.values())
         self.pub_frames = self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
         self.pub_gait = self.create_publisher(Int32MultiArray, names.gait(s), LOCKSTEP_QOS)
@@ -316,7 +316,7 @@ class SegmentNode(Node):
             return False
         self.subs.append(self.create_subscription(JointState, names.joint_states(self.s),
                                                   lambda m: self._store(self._joints, m, names.joint_states(self.s)),
-                                                  LOCKSTEP_QOS))
+                                                  LOCKSTEP_READER_QOS))
         self.pub_cmd = self.create_publisher(JointState, names.joint_commands(self.s), LOCKSTEP_QOS)
         self.get_logger().info(f"neighbours {self.neighbours} connected; ready for the bridge")
         return True

@@ -50,7 +50,7 @@ from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
-from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
+from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS, SENSOR_QOS
 from fcp_common.ros.rejections import RejectionReporter
 
 from . import urdf
@@ -350,10 +350,10 @@ class SimBridge(Node):
                              **{names.perception(s): p for s, p in self.pub_perception.items()},
                              **{names.joint_states(s): p for s, p in self.pub_joints.items()}}
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
-                                                         lambda m, s=s: self._on_command(s, m), LOCKSTEP_QOS)
+                                                         lambda m, s=s: self._on_command(s, m), LOCKSTEP_READER_QOS)
                              for s in range(1, S + 1)}
         self.sub_gait = {s: self.create_subscription(Int32MultiArray, names.gait(s),
-                                                     lambda m, s=s: self._on_gait(s, m), LOCKSTEP_QOS)
+                                                     lambda m, s=s: self._on_gait(s, m), LOCKSTEP_READER_QOS)
                          for s in range(1, S + 1)}
         self._seg_names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
         self._seg_name_set = {s: set(v) for s, v in self._seg_names.items()}

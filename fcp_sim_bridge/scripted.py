@@ -6,12 +6,15 @@ that anchors nothing (both legs SWING_UP, no CP), as the lockstep bridge waits f
     q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
 where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
 at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
-(floats in repr form: bit-exact). It exits when the bridge's status (/diagnostics) reports a final state (done,
-error, stopped), when the bridge's status publisher disappears, or on SIGINT/SIGTERM.
+(floats in repr form: bit-exact). With --hold-until-file PATH it answers nothing until PATH exists (the joint
+states received meanwhile are answered then, in order): a test can make the lockstep bridge wait at tick 0 until
+something else is ready. It exits when the bridge's status (/diagnostics) reports a final state (done, error,
+stopped), when the bridge's status publisher disappears, or on SIGINT/SIGTERM.
 """
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from typing import Dict
@@ -33,8 +36,10 @@ FINAL_STATES = ("done", "error", "stopped")
 
 class ScriptedSegments(Node):
     def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0,
-                 control_dt: float = names.CONTROL_DT, no_gait_from: int = -1):
+                 control_dt: float = names.CONTROL_DT, no_gait_from: int = -1, hold_until_file: str = ""):
         super().__init__("scripted_segments")
+        self.hold_until_file = hold_until_file    # answer nothing until this file exists
+        self._held = []                           # (s, joint states) received while holding
         self.dt_ns = int(round(control_dt * 1e9))
         self.no_gait_from = no_gait_from          # >= 0: from this tick on, commands only (a test of the bridge)
         self.segments = list(segments)
@@ -60,7 +65,18 @@ class ScriptedSegments(Node):
         if d.get("state") in FINAL_STATES:
             self.final = d
 
+    def release(self) -> None:
+        """Stop holding once the hold file exists: answer what came meanwhile, in order."""
+        if self.hold_until_file and os.path.exists(self.hold_until_file):
+            self.hold_until_file = ""
+            held, self._held = self._held, []
+            for s, msg in held:
+                self._on_state(s, msg)
+
     def _on_state(self, s: int, msg: JointState) -> None:
+        if self.hold_until_file:
+            self._held.append((s, msg))
+            return
         t_ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
         jn = names.segment_joint_names(s)          # the joints (the message also names the feet, for contacts)
         idx = [list(msg.name).index(n) for n in jn]
@@ -101,12 +117,13 @@ def main(argv=None) -> int:
     ap.add_argument("--no-gait-from-tick", type=int, default=-1,
                     help="from this tick on send commands but no gait (tests the lockstep bridge's wait)")
     ap.add_argument("--log", default="", help="write the received joint states to this JSON file at exit")
+    ap.add_argument("--hold-until-file", default="", help="answer nothing until this file exists")
     args = ap.parse_args(remove_ros_args(args=argv)[1:])
     segs = [int(a) for a in args.segments.split(",") if a.strip()]
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period, args.control_dt,
-                            args.no_gait_from_tick)
+                            args.no_gait_from_tick, args.hold_until_file)
     from rclpy.experimental import EventsExecutor
     ex = EventsExecutor()
     for sg in (signal.SIGINT, signal.SIGTERM):
@@ -116,6 +133,7 @@ def main(argv=None) -> int:
     try:
         while not stop and node.final is None:
             ex.spin_once(timeout_sec=0.05)
+            node.release()
             # the bridge gone without a final status (killed): stop too
             alive = node.count_publishers(names.BRIDGE_STATUS) > 0
             if alive:

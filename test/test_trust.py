@@ -81,20 +81,30 @@ def test_rogue_nan_frames_and_commands_change_nothing_and_are_counted(ros_env, t
     assert 0 <= lat < 30.0
 
 
-def test_bridge_never_applies_out_of_range_or_misdated_commands(ros_env, spawn, tmp_path):
+@pytest.mark.parametrize("burst", [1, 40], ids=["rogue", "rogue_bursting"])
+def test_bridge_never_applies_out_of_range_or_misdated_commands(ros_env, spawn, tmp_path, burst):
     """The bridge alone with scripted segments (lockstep, a leg waving), twice: once clean, once with a rogue
     commanding +3 rad on every joint of segment 2 (beyond the limits) and well-formed commands for ticks 1 s ahead
-    and 1 s past. Every one is rejected (named in the bridge's log), and the joint trajectories of the two runs
-    are the same to the last bit."""
+    and 1 s past (bursting: the one for 1 s past 40 times a tick). Every one is rejected (named in the bridge's
+    log), and the joint trajectories of the two runs are the same to the last bit. The bursting rogue is how a
+    foreign writer once stalled the lockstep: the bridge's reader shares its history among the topic's writers,
+    and with the writers' depth of 10 the burst pushed segment 2's own unread command out of it."""
     from test_bridge import bridge_cmd, commander_cmd, finish
     logs, errs = [], []
     for run in range(2):
         log = tmp_path / f"run{run}.json"
         b = spawn(bridge_cmd(sys.executable, num_segments=3, duration=3.0, timeout=10.0), env=ros_env)
+        hold = {}
         if run == 1:
-            rogue = spawn([sys.executable, ROGUE, "--mode", "range", "--commands", "2"], env=ros_env)
+            # the scripted segments answer tick 0 only once the rogue's publisher is matched with the bridge's
+            # reader: else, on a loaded machine, the 3 s walk (under a second of wall time) can end before the
+            # bridge hears the rogue at all
+            matched = tmp_path / "rogue_matched"
+            rogue = spawn([sys.executable, ROGUE, "--mode", "range", "--commands", "2", "--matched", str(matched),
+                           "--burst", str(burst)], env=ros_env)
+            hold = {"hold_until_file": matched}
         c = spawn(commander_cmd(sys.executable, [1, 2, 3], log, wave_joint="seg2_R_femur", amplitude=0.4,
-                                period=1.0), env=ros_env)
+                                period=1.0, **hold), env=ros_env)
         rc, _, err = finish(b, timeout=180)
         assert rc == 0, err[-3000:]
         assert finish(c)[0] == 0

@@ -11,3 +11,10 @@ LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
 # process sent before it matched (issue 12; docs/DESIGN.md, restart protocol).
 LOCKSTEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# What the readers of those topics keep until taken. The writer's depth is the restart history; a reader's
+# history is shared by every writer of its topic (DDS keeps the last `depth` samples per instance, and these topics
+# have one), so with depth 10 a foreign writer sending a few messages a tick could push a segment's own unread
+# answer out of the bridge's reader under load, and the lockstep then waited for it for good (test_trust). Depth
+# does not take part in QoS matching.
+LOCKSTEP_READER_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
