@@ -176,15 +176,15 @@ class TwinWalk:
             nb_frames = {n: {k - 1: self._prev[n][0]} for n in self.neighbours[s]} if k > 0 else {}
             nb_gait = {n: {k - 1: self._prev[n][1]} for n in self.neighbours[s]} if k > 0 else {}
             nb = segment_node.lockstep_neighbours(k, dt_ns, nb_frames, nb_gait)
-            _, (gait, frames, cmd) = segment_node.answer_tick(
+            _, (frames, cmd) = segment_node.answer_tick(
                 self.ctrl[s], s, self.joint_names[s], dt_ns, k, got[names.joint_states(s)],
                 got.get(names.imu(1)), got.get(names.perception(s)), nb)
-            for topic, msg in ((names.gait(s), gait), (names.frames(s), frames), (names.joint_commands(s), cmd)):
+            for topic, msg in ((names.frames(s), frames), (names.joint_commands(s), cmd)):
                 self.publish(topic, msg)
             # what the neighbours decode (fcp_segment.node._on_frames: frames and gait in one message)
             prev[s] = walk_msgs.frames_from_msg(frames)[1:]
             # what the bridge decodes (fcp_sim_bridge.node._on_gait)
-            g_tick, g = walk_msgs.gait_from_msg(gait)
+            g_tick, g = walk_msgs.gait_from_frames_msg(frames)
             # and its commands (fcp_sim_bridge.node._on_command)
             pending[s], _ = walk_msgs.joint_targets(cmd, self.allowed[s])
             gaits.append((g_tick, s, list(g)))

@@ -83,7 +83,7 @@ def check_frames(positions, quaternions) -> None:
 
 
 def check_gait(gait, n_cps: Optional[int] = None) -> None:
-    """/segN/gait [mode_R, cp_R, mode_L, cp_L]: modes 1..4; CP -1 or 1..n_cps."""
+    """A gait (on /segN/frames) [mode_R, cp_R, mode_L, cp_L]: modes 1..4; CP -1 or 1..n_cps."""
     g = list(gait)
     check_size(len(g), 4, "gait values")
     for side, mode, cp in (("R", g[0], g[1]), ("L", g[2], g[3])):

@@ -98,10 +98,6 @@ def frames(s: int) -> str:
     return f"seg{s}/frames"
 
 
-def gait(s: int) -> str:
-    return f"seg{s}/gait"
-
-
 def checkpoint(s: int) -> str:
     """std_msgs/Float64MultiArray, latched: segment s's state after each tick it answered (fcp_common.ros.walk_msgs
     checkpoint_msg); a restarted segment process resumes from it."""
@@ -147,21 +143,19 @@ def segment_joint_names(s: int) -> list:
 def foot_names(s: int) -> list:
     return [f"seg{s}_R_foot", f"seg{s}_L_foot"]
 
-# /segN/frames: Float64MultiArray, flat (fcp_common.ros.walk_msgs.frames_msg): three poses in Sigma_{B_N} of
-# 7 values (x, y, z, qx, qy, qz, qw), in this order, then the gait of /segN/gait (4 values); layout.dim =
-# [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3), (GAIT_LABEL, 4)]: the neighbours need one message a tick.
+# /segN/frames: Float64MultiArray, flat (fcp_common.ros.walk_msgs.frames_msg), a segment's whole answer to its
+# neighbours, the bridge and the recording besides its joint commands: three poses in Sigma_{B_N} of 7 values
+# (x, y, z, qx, qy, qz, qw), in this order, then its gait [mode_R, cp_R, mode_L, cp_L] (cp = -1 when not in
+# stance); layout.dim = [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3), (GAIT_LABEL, 4)]: dim[0] carries the
+# tick the message answers, so that a lockstep receiver knows it holds the previous tick's state.
+GAIT_TICK_LABEL = "tick"
 FRAMES_LABEL = "frames"
 GAIT_LABEL = "gait"
 FRAME_RIGHT_FOOT = 0
 FRAME_LEFT_FOOT = 1
 FRAME_FORWARD_BODY = 2    # ^{B_N}T_{B_{N-1}} from the segment's own joint angles; identity for the head
 
-# /segN/gait: Int32MultiArray, data = [mode_R, cp_R, mode_L, cp_L], cp = -1 when not in stance.
-# layout.dim[0] = MultiArrayDimension(label=GAIT_TICK_LABEL, size=tick, stride=0) carries the tick the message
-# answers, so that a lockstep receiver knows it holds the previous tick's state (Int32MultiArray has no header).
-GAIT_TICK_LABEL = "tick"
-
-# The FCP control modes of Fig. 4 as /segN/gait carries them (fcp_segment.gait runs the automaton).
+# The FCP control modes of Fig. 4 as /segN/frames carries them (fcp_segment.gait runs the automaton).
 SWING_UP, WAIT, DESCEND, STANCE = 1, 2, 3, 4
 MODES = (SWING_UP, WAIT, DESCEND, STANCE)
 

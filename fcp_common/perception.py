@@ -43,7 +43,7 @@ class PerceptionSensor:
         self.rng = np.random.default_rng(int(seed))
 
     def head_gait(self, gait: Sequence[int]) -> None:
-        """The head's /seg1/gait [mode_R, cp_R, mode_L, cp_L]: a leg in stance holds its CP from now on."""
+        """The head's gait [mode_R, cp_R, mode_L, cp_L]: a leg in stance holds its CP from now on."""
         for col, side in enumerate(names.LEGS):
             if int(gait[2 * col]) == names.STANCE and int(gait[2 * col + 1]) >= 1:
                 self.held[side] = int(gait[2 * col + 1])

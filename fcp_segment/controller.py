@@ -54,7 +54,7 @@ STATE_FIELDS = (("version", 1), ("segment", 1),
                    ("has_cp_pos", 1), ("cp_pos", 3))],
                 ("has_joint", 1), ("joint", 2), ("missing_cp_lookups", 1))
 STATE_SIZE = sum(n for _, n in STATE_FIELDS)
-GAIT_COL = {"R": (0, 1), "L": (2, 3)}    # (mode, cp) columns of /segN/gait
+GAIT_COL = {"R": (0, 1), "L": (2, 3)}    # (mode, cp) columns of the gait (on /segN/frames)
 FRAME_ROW = {"R": names.FRAME_RIGHT_FOOT, "L": names.FRAME_LEFT_FOOT}
 
 
@@ -134,7 +134,7 @@ class Diagnostics:
 class SegmentOutputs:
     q_target: np.ndarray                       # joint targets, names.segment_joint_names order
     frames: np.ndarray                         # (3, 4, 4) for /segN/frames
-    gait: np.ndarray                           # (4,) int for /segN/gait
+    gait: np.ndarray                           # (4,) int, the gait of /segN/frames
     diagnostics: Diagnostics
 
 
@@ -407,7 +407,7 @@ class SegmentController:
         return (float(np.clip(b, -r.pitch_limit, r.pitch_limit)), float(np.clip(g, -r.yaw_limit, r.yaw_limit)))
 
     def _outputs(self, x: Sensed, q_legs, joint, diag: Diagnostics) -> SegmentOutputs:
-        """Joint targets, /segN/frames (feet and ^{B_s}T_{B_{s-1}}) and /segN/gait of this tick."""
+        """Joint targets, /segN/frames (feet and ^{B_s}T_{B_{s-1}}) with the gait, of this tick."""
         if joint is not None:
             b_t, g_t = joint
             q_t = np.concatenate([[g_t, b_t], q_legs["R"], q_legs["L"]])

@@ -43,7 +43,7 @@ class LegState:
         return self.mode == STANCE
 
     def published_cp(self) -> int:
-        """CP index for /segN/gait: the held CP in stance, -1 otherwise."""
+        """CP index for the gait of /segN/frames: the held CP in stance, -1 otherwise."""
         return self.cp if self.mode == STANCE else -1
 
 

@@ -3,7 +3,7 @@
 Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_states (with the foot contacts), the
 head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
 the neighbours' /segM/frames (their frames and gait in one message) for M in s-2 .. s+1. Publications:
-/segN/joint_commands (stamp = the tick it answers), /segN/frames, /segN/gait (for the bridge and the recording),
+/segN/joint_commands (stamp = the tick it answers), /segN/frames (for the neighbours, the bridge and the recording),
 and /segN/checkpoint (latched: the controller's state and the answer of the last tick, after every tick).
 
 Restart (`restore:=FILE`, a /segN/checkpoint message that fcp-walk kept when the previous process of this segment
@@ -29,7 +29,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState, PointCloud2
-from std_msgs.msg import Float64MultiArray, Int32MultiArray
+from std_msgs.msg import Float64MultiArray
 
 from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
@@ -117,7 +117,7 @@ def lockstep_neighbours(k: int, dt_ns: int, frames: Dict[int, Dict[int, np.ndarr
 
 def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, imu, perception,
                 neighbours: Dict[int, NeighbourMsg], warn=None):
-    """One control step of segment s from its messages of tick k: (ControllerOutputs, (gait, frames,
+    """One control step of segment s from its messages of tick k: (ControllerOutputs, (frames,
     joint_commands) messages, published in that order). ConfigError for joint states without its joints or feet."""
     try:
         q = walk_msgs.positions_by_name(joints, joint_names)
@@ -135,7 +135,7 @@ def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, imu, perc
                         neighbours=neighbours)
     out = ctrl.step(inp)
     t_ns = k * dt_ns
-    return out, (walk_msgs.gait_msg(out.gait, k), walk_msgs.frames_msg(out.frames, out.gait, k),
+    return out, (walk_msgs.frames_msg(out.frames, out.gait, k),
                  walk_msgs.joint_state_msg(joint_names, out.q_target, s=s, t_ns=t_ns))
 
 
@@ -296,7 +296,6 @@ class SegmentNode(Node):
                                   LOCKSTEP_READER_QOS) for n in self.neighbours}
         self.subs += list(self.sub_frames.values())
         self.pub_frames = self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
-        self.pub_gait = self.create_publisher(Int32MultiArray, names.gait(s), LOCKSTEP_QOS)
         self.pub_checkpoint = self.create_publisher(Float64MultiArray, names.checkpoint(s), LATCHED_QOS)
         self.joint_names = names.segment_joint_names(s)
         # the segments that listen to this one: those that have s among their neighbours s-2 .. s+1
@@ -421,17 +420,17 @@ class SegmentNode(Node):
         self.get_logger().info(text)
 
     def _resume(self) -> bool:
-        """After a restart: once every reader of the commands, gait and frames (the bridge, the neighbours, a
+        """After a restart: once every reader of the commands and frames (the bridge, the neighbours, a
         recorder: as many as the previous process had, and any other the graph lists) is matched - at least the
         bridge, and at most RESUME_MATCH_WAIT s for the others -
-        publish the checkpoint's answer again (its gait, frames and command: a receiver that got them from the
-        previous process takes them as the same message again, one that did not gets them now). True once done."""
+        publish the checkpoint's answer again (its frames with the gait, and its command: a receiver that got them
+        from the previous process takes them as the same message again, one that did not gets them now). True once
+        done."""
         if self._resumed:
             return True
         if self._resume_wait is None:
             self._resume_wait = time.monotonic() + RESUME_MATCH_WAIT
-        pubs = ((self.pub_cmd, names.joint_commands(self.s)), (self.pub_gait, names.gait(self.s)),
-                (self.pub_frames, names.frames(self.s)))
+        pubs = ((self.pub_cmd, names.joint_commands(self.s)), (self.pub_frames, names.frames(self.s)))
         had = self._restore[6]
         unmatched = [t for (p, t), n in zip(pubs, had)
                      if p.get_subscription_count() < max(int(n), len(self.get_subscriptions_info_by_topic(t)))]
@@ -442,7 +441,6 @@ class SegmentNode(Node):
                                       f"{RESUME_MATCH_WAIT} s")
         k, _, q, frames, gait = self._restore[:5]
         t_ns = k * self.dt_ns
-        self.pub_gait.publish(walk_msgs.gait_msg(gait, k))
         self.pub_frames.publish(walk_msgs.frames_msg(frames, gait, k))
         self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, q, s=self.s, t_ns=t_ns))
         self._resumed = True
@@ -501,15 +499,14 @@ class SegmentNode(Node):
     def _answer(self, k: int) -> None:
         def warn(text):
             self.get_logger().warning(text)
-        out, (gait, frames, cmd) = answer_tick(
+        out, (frames, cmd) = answer_tick(
             self.ctrl, self.s, self.joint_names, self.dt_ns, k, self._joints[k],
             self._imu.get(k), self._perception.get(k), self._neighbour_inputs(k), warn)
         for side, old, new, cp in out.diagnostics.transitions:
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
-        self.pub_gait.publish(gait)
         self.pub_frames.publish(frames)
         self.pub_cmd.publish(cmd)
-        readers = [p.get_subscription_count() for p in (self.pub_cmd, self.pub_gait, self.pub_frames)]
+        readers = [p.get_subscription_count() for p in (self.pub_cmd, self.pub_frames)]
         self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait,
                                                              self._pid, readers))
         self.ticks_done += 1

@@ -15,8 +15,9 @@ Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fc
                                sim_time, falls, error ...) as KeyValues of one DiagnosticStatus "fcp_sim_bridge"
 Subscribes:
   /segN/joint_commands         sensor_msgs/JointState: target positions by name; stamp = the tick it answers
-  /segN/gait                   std_msgs/Int32MultiArray [mode_R, cp_R, mode_L, cp_L], tick in layout.dim[0].size:
-                               used only to anchor the virtual springs (Sec. 4.1) and to log where C_i was taken.
+  /segN/frames                 std_msgs/Float64MultiArray: of it the gait [mode_R, cp_R, mode_L, cp_L] and its tick
+                               (layout.dim[0].size), used only to anchor the virtual springs (Sec. 4.1) and to log where
+                               C_i was taken.
 
 Within a tick the sensors are published in this order: /clock, ground truth, IMU, perception, joint states with
 the foot contacts (last: a segment that waits for joint_states of tick k has been sent everything else of tick k).
@@ -42,7 +43,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
-from std_msgs.msg import Empty, Int32MultiArray, String
+from std_msgs.msg import Empty, Float64MultiArray, String
 
 from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
@@ -352,7 +353,7 @@ class SimBridge(Node):
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
                                                          lambda m, s=s: self._on_command(s, m), LOCKSTEP_READER_QOS)
                              for s in range(1, S + 1)}
-        self.sub_gait = {s: self.create_subscription(Int32MultiArray, names.gait(s),
+        self.sub_gait = {s: self.create_subscription(Float64MultiArray, names.frames(s),
                                                      lambda m, s=s: self._on_gait(s, m), LOCKSTEP_READER_QOS)
                          for s in range(1, S + 1)}
         self._seg_names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
@@ -418,11 +419,12 @@ class SimBridge(Node):
         held = self._applied[s].get(tick, self._pending[s].get(tick))
         return held is not None and targets == held
 
-    def _on_gait(self, s: int, msg: Int32MultiArray) -> None:
+    def _on_gait(self, s: int, msg: Float64MultiArray) -> None:
+        """The gait of segment s's /segN/frames (the frames themselves are for its neighbours)."""
         if self.world is None:
             return
         try:
-            tick, gait = walk_msgs.gait_from_msg(msg)
+            tick, gait = walk_msgs.gait_from_frames_msg(msg)
             gait = tuple(int(v) for v in gait)
             if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == gait:
                 return                                       # the same message again
@@ -434,7 +436,7 @@ class SimBridge(Node):
                 inputs.check_tick(tick, self._latest_gait.get(s, -1) + 1, k + inputs.MAX_TICKS_AHEAD)
             inputs.check_gait(gait, len(self.cp_frames) if self.params["plan"] else None)
         except ValueError as e:
-            self.rejections.reject(names.gait(s), str(e))
+            self.rejections.reject(names.frames(s), str(e))
             return
         self._latest_gait[s] = tick
         seen = self._gait_ticks[s]
@@ -539,7 +541,7 @@ class SimBridge(Node):
                 limit = self.timeout if s in self._last_heard else max(self.timeout, self.params["startup_timeout"])
                 if now - heard > limit:
                     what = (f"command for tick {k}" if k not in self._pending[s] else
-                            f"gait for tick {k - 1} ({self._fq(names.gait(s))})")
+                            f"frames (gait) for tick {k - 1} ({self._fq(names.frames(s))})")
                     raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no {what} "
                                          f"within {'timeout' if limit == self.timeout else 'startup_timeout'} = "
                                          f"{limit} s")

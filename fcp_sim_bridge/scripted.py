@@ -1,8 +1,8 @@
 """`python -m fcp_sim_bridge.scripted`: a scripted stand-in for segment nodes, for tests and benchmarks.
 
 One process answers the bridge for the segments it is given: for every /segN/joint_states of tick k it publishes
-/segN/joint_commands stamped k (the same stamp) with the joint targets of the script, and a /segN/gait of tick k
-that anchors nothing (both legs SWING_UP, no CP), as the lockstep bridge waits for both:
+/segN/joint_commands stamped k (the same stamp) with the joint targets of the script, and a /segN/frames of tick k
+whose gait anchors nothing (both legs SWING_UP, no CP; identity frames), as the lockstep bridge waits for both:
     q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
 where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
 at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
@@ -19,12 +19,13 @@ import signal
 import sys
 from typing import Dict
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Int32MultiArray
+from std_msgs.msg import Float64MultiArray
 
 from fcp_common import names
 from fcp_common.ros import walk_msgs
@@ -48,10 +49,10 @@ class ScriptedSegments(Node):
         self.log: Dict[int, dict] = {s: {"stamp_ns": [], "position": [], "velocity": [], "effort": []}
                                      for s in self.segments}
         self.final = None
-        # the answer of a tick, as a segment node sends it (the catalogue's QoS): the command, and a gait that
+        # the answer of a tick, as a segment node sends it (the catalogue's QoS): the command, and frames whose gait
         # anchors nothing (both legs in mode SWING_UP, no CP) - the lockstep bridge steps once both are in
         self.pub = {s: self.create_publisher(JointState, names.joint_commands(s), LOCKSTEP_QOS) for s in self.segments}
-        self.pub_gait = {s: self.create_publisher(Int32MultiArray, names.gait(s), LOCKSTEP_QOS)
+        self.pub_frames = {s: self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
                          for s in self.segments}
         self.subs = [self.create_subscription(JointState, names.joint_states(s),
                                               lambda m, s=s: self._on_state(s, m), SENSOR_QOS) for s in self.segments]
@@ -101,7 +102,8 @@ class ScriptedSegments(Node):
         cmd.position = q
         tick = walk_msgs.tick_of(msg.header, self.dt_ns)
         if self.no_gait_from < 0 or tick < self.no_gait_from:
-            self.pub_gait[s].publish(walk_msgs.gait_msg([names.SWING_UP, -1, names.SWING_UP, -1], tick))
+            self.pub_frames[s].publish(walk_msgs.frames_msg(np.array([np.eye(4)] * 3),
+                                                          [names.SWING_UP, -1, names.SWING_UP, -1], tick))
         self.pub[s].publish(cmd)
 
 

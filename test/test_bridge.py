@@ -235,8 +235,8 @@ def test_lockstep_waits_for_the_gait_of_the_previous_tick(ros_env, spawn, python
     k = spawn(commander_cmd(python, [2], no_gait_from_tick=30), env=ros_env)
     rc, _, err = finish(b, timeout=180.0)
     assert rc == 3, err
-    assert re.search(r"segment 2 \(/seg2/joint_commands\) sent no gait for tick 30 \(/seg2/gait\) within "
-                     r"timeout = 10.0 s", err), err
+    assert re.search(r"segment 2 \(/seg2/joint_commands\) sent no frames \(gait\) for tick 30 "
+                     r"\(/seg2/frames\) within timeout = 10.0 s", err), err
     for p in (a, k):
         assert finish(p)[0] == 0
     final = json.loads(log.read_text())["final"]

@@ -18,12 +18,12 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
         S = 3
         table = catalogue.walk_topics(S)
         made = {}
-        for pub in [seg.pub_frames, seg.pub_gait, seg.pub_checkpoint]:
+        for pub in [seg.pub_frames, seg.pub_checkpoint]:
             made[names.relative(pub.topic_name)] = (pub.msg_type, pub.qos_profile)
         for sub in seg.subs:
             made[names.relative(sub.topic_name)] = (sub.msg_type, sub.qos_profile)
         assert names.frames(1) in made and names.frames(3) in made and names.PLAN_CONTACT_POINTS in made
-        assert names.gait(2) in made and names.gait(3) not in made     # a neighbour's gait rides on its frames
+        assert names.frames(2) in made and not any(t.endswith("/gait") for t in made)   # the gait rides on frames
         for topic, (typ, qos) in made.items():
             if topic in table:
                 assert typ is table[topic].type, topic

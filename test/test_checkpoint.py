@@ -117,9 +117,9 @@ def test_checkpoint_message_round_trip(plan3):
     frames = np.stack([np.eye(4)] * 3)
     frames[2, :3, 3] = [-0.2, 1e-17, 0.3]
     gait = np.array([4, 7, 1, -1])
-    msg = walk_msgs.checkpoint_msg(41, state, q, frames, gait, pid=4242, readers=(2, 3, 3))
+    msg = walk_msgs.checkpoint_msg(41, state, q, frames, gait, pid=4242, readers=(2, 3))
     k, st2, q2, fr2, g2, pid, readers = walk_msgs.checkpoint_from_msg(msg)
-    assert k == 41 and pid == 4242 and list(readers) == [2, 3, 3]
+    assert k == 41 and pid == 4242 and list(readers) == [2, 3]
     assert np.array_equal(st2, state) and np.array_equal(q2, q)
     assert np.array_equal(fr2, frames)
     assert np.array_equal(g2, gait) and g2.dtype.kind == "i"

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from fixtures import synthetic
 from geometry_msgs.msg import Pose, PoseArray
-from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 from test_metrics import META, build, synthetic_messages
 
 from fcp_bringup.analysis.feet import foot_events, steps_on_faces
@@ -111,10 +110,7 @@ def test_steps_on_faces_by_hand():
     k = 0
     for i, (x, z) in enumerate(places, start=1):
         for mode in (3, 4, 4, 1):
-            g = Int32MultiArray()
-            g.layout.dim = [MultiArrayDimension(label="tick", size=k)]
-            g.data = [mode, i if mode == 4 else -1, 4, 1]
-            b.add(names.gait(1), g)
+            b.add(names.frames(1), synthetic.gait_frames_msg(k, [mode, i if mode == 4 else -1, 4, 1]))
             feet = PoseArray()
             feet.header.stamp.nanosec = k * 10_000_000
             for xx, zz in ((x, z if mode == 4 else z + 0.05), (0.0, R)):

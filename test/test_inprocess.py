@@ -59,7 +59,7 @@ def compare(a, b, S):
         assert len(x) == len(y) and len(x) > 0, (topic, len(x), len(y))
         for i, (p, q) in enumerate(zip(x, y)):
             assert pose_bits(p) == pose_bits(q), f"{topic}: message {i} differs"
-    per_seg = ["joint_states", "joint_commands", "frames", "gait"]
+    per_seg = ["joint_states", "joint_commands", "frames"]
     topics = [f"seg{s}/{t}" for s in range(1, S + 1) for t in per_seg] + [names.imu(1), names.perception(1),
                                                                           names.perception(2), names.CLOCK]
     for topic in topics:

@@ -221,7 +221,7 @@ def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path
     reader = BagReader(str(out))
     counts = {t: i.count for t, i in reader.topics.items()}
     for s in range(1, 4):      # tick 0 .. 95 of every process: nothing missed at the start
-        for t in (names.joint_states(s), names.joint_commands(s), names.gait(s), names.frames(s)):
+        for t in (names.joint_states(s), names.joint_commands(s), names.frames(s)):
             assert counts.get(t) == ticks, (t, counts.get(t))
     for t in (names.CLOCK, names.GROUND_TRUTH_BODIES, names.GROUND_TRUTH_FEET, names.imu(1)):
         assert counts.get(t) == ticks, (t, counts.get(t))

@@ -8,7 +8,6 @@ from fixtures import synthetic
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt
 from fcp_bringup.analysis.geometry import pose_errors, rotations
@@ -125,12 +124,10 @@ def synthetic_messages(ticks):
                 feet.poses.append(p)
         out += [(names.GROUND_TRUTH_BODIES, bodies), (names.GROUND_TRUTH_FEET, feet)]
         for s in range(1, synthetic.S + 1):
-            g = Int32MultiArray()
-            g.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=k)]
             mr, ml = synthetic.leg_mode("R", k), synthetic.leg_mode("L", k)
-            g.data = [mr, synthetic.leg_cp(s, "R", k) if mr == 4 else -1, ml,
-                      synthetic.leg_cp(s, "L", k) if ml == 4 else -1]
-            out.append((names.gait(s), g))
+            out.append((names.frames(s), synthetic.gait_frames_msg(k, [mr, synthetic.leg_cp(s, "R", k) if mr == 4
+                                                                       else -1, ml, synthetic.leg_cp(s, "L", k)
+                                                                       if ml == 4 else -1])))
         if k % synthetic.STATUS_EVERY == 0:
             out.append((names.BRIDGE_STATUS, walk_msgs.bridge_status_msg(
                 {"tick": k, "sim_time": k * synthetic.DT, "falls": 1 if k >= synthetic.FALL_TICK else 0},
@@ -238,10 +235,8 @@ def test_foot_events_by_hand():
     modes = [4, 1, 2, 3, 3, 4, 4, 4]
     feet_x = [0.0, 0.2, 0.5, 0.9, 1.0, 1.03, 1.035, 1.04]
     for k, (mode, x) in enumerate(zip(modes, feet_x)):
-        g = Int32MultiArray()
-        g.layout.dim = [MultiArrayDimension(label="tick", size=k)]
-        g.data = [mode, 2 if mode == 4 and k >= 5 else (1 if mode == 4 else -1), 4, 1]
-        b.add(names.gait(1), g)
+        b.add(names.frames(1), synthetic.gait_frames_msg(k, [mode, 2 if mode == 4 and k >= 5 else
+                                                             (1 if mode == 4 else -1), 4, 1]))
         feet = PoseArray()
         feet.header.stamp.nanosec = k * 10_000_000
         for xx in (x, 0.0):

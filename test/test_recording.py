@@ -39,7 +39,7 @@ EXPECTED_TYPES = {
     names.CLOCK: "rosgraph_msgs/msg/Clock", names.GROUND_TRUTH_BODIES: "geometry_msgs/msg/PoseArray",
     names.GROUND_TRUTH_FEET: "geometry_msgs/msg/PoseArray", names.BRIDGE_STATUS: "diagnostic_msgs/msg/DiagnosticArray",
     names.imu(1): "sensor_msgs/msg/Imu", synthetic.LATE_TOPIC: "std_msgs/msg/String",
-    **{names.gait(s): "std_msgs/msg/Int32MultiArray" for s in range(1, synthetic.S + 1)}}
+    **{names.frames(s): "std_msgs/msg/Float64MultiArray" for s in range(1, synthetic.S + 1)}}
 META = {"scenario": "synthetic", "segments": synthetic.S, "intersegment": "active", "mode": "lockstep",
         "completed": True, "reason": "completed", "u_end": synthetic.U_END, "sim_time_s": (TICKS - 1) * synthetic.DT,
         "wall_time_s": TICKS / RATE, "segment_pitch_m": synthetic.PITCH}

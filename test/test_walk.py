@@ -56,11 +56,11 @@ def test_straight_walk_completes_within_the_bounds(ros_env, tmp_path, segments):
 
 def check_perception(out) -> None:
     """Assumption 5 in a recorded walk: every /seg1|2/perception message carries 2 .. 6 CPs, each labelled with its
-    CP index, none behind the CP that the head's leg on its side holds or last held (from /seg1/gait; C_i with odd
-    i on the left), and nothing is a pose of the robot."""
+    CP index, none behind the CP that the head's leg on its side holds or last held (from the gait on /seg1/frames;
+    C_i with odd i on the left), and nothing is a pose of the robot."""
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import PointCloud2
-    from std_msgs.msg import Int32MultiArray
+    from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
     from fcp_bringup.recording.bag import BagReader
     from fcp_common.ros import plan_msgs, walk_msgs
@@ -71,9 +71,9 @@ def check_perception(out) -> None:
     side_of = {int(r0) % 2: "R", int(l0) % 2: "L"}
     dt_ns = round(names.CONTROL_DT * 1e9)
     seen = 0
-    for m in reader.messages([names.gait(1), names.perception(1), names.perception(2)]):
-        if m.topic == names.gait(1):
-            _, g = walk_msgs.gait_from_msg(deserialize_message(m.data, Int32MultiArray))
+    for m in reader.messages([names.frames(1), names.perception(1), names.perception(2)]):
+        if m.topic == names.frames(1):
+            _, g = walk_msgs.gait_from_frames_msg(deserialize_message(m.data, Float64MultiArray))
             for col, side in enumerate(names.LEGS):
                 if g[2 * col] == names.STANCE:
                     held[side] = int(g[2 * col + 1])

@@ -3,7 +3,7 @@ layouts are those fcp_common.names documents (checked field by field, not throug
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from std_msgs.msg import Header, Int32MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 
 from fcp_common import names
 from fcp_common.ros import walk_msgs
@@ -21,17 +21,16 @@ def test_stamps_and_ticks():
     assert walk_msgs.tick_of(js.header, DT_NS) == 100 and js.header.frame_id == "seg4_body"
 
 
-def test_gait_round_trip_and_layout():
-    msg = walk_msgs.gait_msg([4, 17, 1, -1], 42)
-    assert list(msg.data) == [4, 17, 1, -1]
+def test_the_gait_rides_on_the_frames():
+    """/segN/frames' last 4 values are the gait [mode_R, cp_R, mode_L, cp_L], its tick in layout.dim[0]; what the
+    bridge and the metrics read of it (gait_from_frames_msg)."""
+    msg = walk_msgs.frames_msg(np.array([np.eye(4)] * 3), [4, 17, 1, -1], 42)
+    assert list(msg.data)[-4:] == [4, 17, 1, -1]
     assert msg.layout.dim[0].label == names.GAIT_TICK_LABEL and msg.layout.dim[0].size == 42
-    tick, g = walk_msgs.gait_from_msg(msg)
-    assert tick == 42 and g.tolist() == [4, 17, 1, -1]
-    with pytest.raises(MessageError, match="tick"):
-        walk_msgs.gait_from_msg(Int32MultiArray(data=[4, 17, 1, -1]))
-    bad = walk_msgs.gait_msg([4, 17, 1], 3)
-    with pytest.raises(MessageError, match="4 values"):
-        walk_msgs.gait_from_msg(bad)
+    tick, g = walk_msgs.gait_from_frames_msg(msg)
+    assert tick == 42 and g.tolist() == [4, 17, 1, -1] and g.dtype.kind == "i"
+    with pytest.raises(MessageError, match="layout dims"):
+        walk_msgs.gait_from_frames_msg(Float64MultiArray(data=[4.0, 17.0, 1.0, -1.0]))
 
 
 def test_frames_round_trip():

@@ -1,8 +1,8 @@
 """The feet of a walk from its gait messages and ground truth: touch-downs with their CP landing errors, and the
 slip of every stance phase.
 
-- a *step* is a mode 3 -> 4 transition of a leg in /segN/gait; its *landing error* is the distance between the
-  ground-truth foot at the touch-down tick (stamp = tick * control_dt) and its planned CP;
+- a *step* is a mode 3 -> 4 transition of a leg in the gait of /segN/frames; its *landing error* is the distance
+  between the ground-truth foot at the touch-down tick (stamp = tick * control_dt) and its planned CP;
 - *stance slip* is the largest displacement of a foot from where its stance phase began (touch-down, or the first
   sample for a leg that starts in stance), over every stance phase;
 - a *step on a face*: a touch-down whose ground-truth foot sphere touches an inclined face of the terrain (its

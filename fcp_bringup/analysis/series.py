@@ -5,8 +5,8 @@ message content (header stamps, gait ticks), never on arrival times.
 
 - ``/ground_truth/bodies`` PoseArray: poses[s-1] = body s in world (sim-time header stamp);
 - ``/ground_truth/feet`` PoseArray: poses[2(s-1)] right foot of s, poses[2(s-1)+1] left foot;
-- ``/segN/gait`` Int32MultiArray: data = [mode_R, cp_R, mode_L, cp_L] (modes 1..4, cp 1-based or -1),
-  layout.dim[0].size = the tick it answers;
+- ``/segN/frames`` Float64MultiArray: its gait [mode_R, cp_R, mode_L, cp_L] (modes 1..4, cp 1-based or -1,
+  walk_msgs.gait_from_frames_msg), layout.dim[0].size = the tick it answers;
 - ``/plan/contact_points`` PoseArray: poses[i-1] = C_i; ``/plan/trajectory`` Path: f(u) sampled uniformly in u
   from 0 to u_end, the x axis of each pose along the tangent;
 - ``/diagnostics`` DiagnosticArray (the bridge's status, walk_msgs.bridge_status):
@@ -159,12 +159,11 @@ class SeriesBuilder:
             s = gait_segment(topic)
             if s is None:
                 return
-            dims = msg.layout.dim
-            tick = int(dims[0].size) if len(dims) else -1
-            data = list(msg.data)[:4]
-            if len(data) < 4:
-                data += [0] * (4 - len(data))
-            self._gait.setdefault(s, []).append((tick, [int(v) for v in data]))
+            try:
+                tick, gait = walk_msgs.gait_from_frames_msg(msg)
+            except walk_msgs.MessageError:
+                return                       # not a /segN/frames layout: no gait in it
+            self._gait.setdefault(s, []).append((tick, [int(v) for v in gait]))
         self.count += 1
 
     def _add_status(self, d: Optional[dict]) -> None:

@@ -1,6 +1,7 @@
 """The topics a WalkSeries is built from, with their message types from the catalogue (fcp_common.ros.catalogue).
 
-Gait topics are those of any segment s (names.gait(s)); the others are fixed names.
+Gait topics are the /segN/frames of any segment s (names.frames(s): the gait rides on them); the others are fixed
+names.
 """
 import re
 from typing import Optional
@@ -13,14 +14,14 @@ METRIC_TOPICS = (names.GROUND_TRUTH_BODIES, names.GROUND_TRUTH_FEET, names.PLAN_
                  names.PLAN_TRAJECTORY, names.BRIDGE_STATUS, names.CLOCK, names.REJECTED_MESSAGES,
                  names.PLAN_TERRAIN, names.PLAN_INITIAL_U, names.PLAN_SCHEDULE)
 
-_GAIT_PREFIX, _GAIT_SUFFIX = names.gait(123456789).split("123456789")
+_GAIT_PREFIX, _GAIT_SUFFIX = names.frames(123456789).split("123456789")
 _GAIT_RE = re.compile("^" + re.escape(_GAIT_PREFIX) + r"(\d+)" + re.escape(_GAIT_SUFFIX) + "$")
 _TYPES = {t: catalogue.topic(t).type_name for t in METRIC_TOPICS}
-_GAIT_TYPE = catalogue.topic(names.gait(1)).type_name
+_GAIT_TYPE = catalogue.topic(names.frames(1)).type_name
 
 
 def gait_segment(topic: str) -> Optional[int]:
-    """s if `topic` is names.gait(s), else None."""
+    """s if `topic` is names.frames(s) (which carries segment s's gait), else None."""
     m = _GAIT_RE.match(topic)
     return int(m.group(1)) if m else None
 

@@ -9,7 +9,7 @@ fcp_common.names):
   fcp_common.kinematics through fcp_bringup.viewer.frames), each foot's target as a green sphere (the leg FK of
   the angles commanded on /segN/joint_commands, i.e. the controller's x* of eq. 3);
 - ``VIEW_PLAN`` (foxglove.SceneUpdate): the CPs C_i coloured by state - planned (orange), in stance (a foot holds
-  it now, from /segN/gait: green), done (held before, released since: grey) - and f as a line strip;
+  it now, from the gait of /segN/frames: green), done (held before, released since: grey) - and f as a line strip;
 - ``VIEW_TF`` (foxglove.FrameTransforms): the frames of /tf (a 3D panel can draw /robot_description with them);
 - ``metrics_errors(s)`` and ``METRICS_TAIL_ERRORS`` (JSON in the layout of the recording's sensor_msgs/JointState:
   ``header.stamp`` = the sample's sim time, ``name`` = names.METRICS_ERRORS_FIELDS, ``position`` = u, position
@@ -35,6 +35,7 @@ import numpy as np
 
 from fcp_common import names
 from fcp_common.kinematics import leg_fk
+from fcp_common.ros import walk_msgs
 from fcp_common.transforms import matrix_to_quat, quat_to_matrix
 
 from .frames import body_transforms, joint_transforms, leg_points, static_transforms
@@ -58,7 +59,7 @@ F_WIDTH = 0.01                   # [m]
 
 _SEG = {names.joint_states(s): ("js", s) for s in range(1, names.MAX_SEGMENTS + 1)}
 _SEG.update({names.joint_commands(s): ("cmd", s) for s in range(1, names.MAX_SEGMENTS + 1)})
-_SEG.update({names.gait(s): ("gait", s) for s in range(1, names.MAX_SEGMENTS + 1)})
+_SEG.update({names.frames(s): ("gait", s) for s in range(1, names.MAX_SEGMENTS + 1)})   # the gait rides on them
 _PLAN = (names.PLAN_TRAJECTORY, names.PLAN_CONTACT_POINTS, names.PLAN_SCHEDULE)
 
 
@@ -223,7 +224,10 @@ class LiveView:
                 continue
             kind, s = kind_s
             if kind == "gait":
-                g = deserialize(data, "std_msgs/msg/Int32MultiArray").data
+                try:
+                    _, g = walk_msgs.gait_from_frames_msg(deserialize(data, "std_msgs/msg/Float64MultiArray"))
+                except walk_msgs.MessageError:
+                    continue
                 stance.update(int(c) for c in (g[1], g[3]) if int(c) > 0)
             else:
                 m = deserialize(data, "sensor_msgs/msg/JointState")

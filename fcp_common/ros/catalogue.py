@@ -74,7 +74,6 @@ def segment_topics(S: int) -> List[Topic]:
     return [Topic(n, typ, qos, G) for s in range(1, S + 1)
             for n, typ, qos in ((names.joint_commands(s), JointState, LOCKSTEP_QOS),
                                 (names.frames(s), Float64MultiArray, LOCKSTEP_QOS),
-                                (names.gait(s), Int32MultiArray, LOCKSTEP_QOS),
                                 (names.checkpoint(s), Float64MultiArray, LATCHED_QOS))]
 
 
@@ -98,7 +97,7 @@ def single_publisher_topics(S: int) -> Dict[str, str]:
     out.update({t: BRIDGE_NODE for t in (names.BRIDGE_STATUS, names.GROUND_TRUTH_BODIES, names.GROUND_TRUTH_FEET,
                                          names.GROUND_TRUTH_CONTACTS, names.CLOCK)})
     for s in range(1, S + 1):
-        for t in (names.joint_commands(s), names.frames(s), names.gait(s)):
+        for t in (names.joint_commands(s), names.frames(s)):
             out[t] = names.node_name(s)
     return out
 

@@ -10,7 +10,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
-from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from .. import names
 from .messages import pose_values, pq_msg, pq_to_matrix, stamp, stamp_ns
@@ -32,40 +32,21 @@ def tick_of(header, dt_ns: int) -> int:
     return int(round(stamp_ns(header) / dt_ns))
 
 
-# --- /segN/gait -----------------------------------------------------------------------------------------------
-def gait_msg(gait: Sequence[int], tick: int) -> Int32MultiArray:
-    """[mode_R, cp_R, mode_L, cp_L] of a tick; the tick rides in layout.dim[0] (Int32MultiArray has no header)."""
-    msg = Int32MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0)]
-    msg.data = [int(v) for v in gait]
-    return msg
-
-
-def gait_from_msg(msg: Int32MultiArray) -> Tuple[int, np.ndarray]:
-    """(tick, gait (4,) int) of a /segN/gait message; MessageError without the tick or with another length."""
-    dims = msg.layout.dim
-    if not (len(dims) and dims[0].label == names.GAIT_TICK_LABEL):
-        raise MessageError("expected [mode_R, cp_R, mode_L, cp_L] with the tick in layout.dim[0]")
-    if len(msg.data) != 4:
-        raise MessageError(f"expected 4 values [mode_R, cp_R, mode_L, cp_L], got {len(msg.data)}")
-    return int(dims[0].size), np.array(msg.data, dtype=int)
-
-
 # --- /segN/checkpoint -----------------------------------------------------------------------------------------
 CHECKPOINT_PARTS = ("state", "q_target", "frames", "gait", "pid", "readers")
 
 
-def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0, readers=(0, 0, 0)) -> Float64MultiArray:
+def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0, readers=(0, 0)) -> Float64MultiArray:
     """A segment's checkpoint after answering `tick`: the controller's state() (fcp_segment.controller STATE_FIELDS)
     and that tick's answer (joint targets, the (3, 4, 4) frames as 48 row-major values, gait (4,)), and the
     publishing process's pid (so that a launcher tells a restarted process's checkpoints from late ones of the
-    process it replaced) and `readers`, the matched readers of its commands, gait and frames (a restarted process
+    process it replaced) and `readers`, the matched readers of its commands and frames (a restarted process
     waits for as many), concatenated in CHECKPOINT_PARTS order. layout.dim[0] = (label "tick", size = tick);
     dim[1..6] = (label = the part, size = its number of values). float64 carries every value exactly (the ints
     too), so a restore is bit-identical."""
     parts = [np.asarray(state, dtype=np.float64).reshape(-1), np.asarray(q_target, dtype=np.float64).reshape(-1),
              np.asarray(frames, dtype=np.float64).reshape(-1), np.asarray(gait, dtype=np.float64).reshape(-1),
-             np.array([float(pid)]), np.asarray(readers, dtype=np.float64).reshape(3)]
+             np.array([float(pid)]), np.asarray(readers, dtype=np.float64).reshape(2)]
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0)] + [
         MultiArrayDimension(label=lab, size=int(p.size), stride=int(p.size)) for lab, p in zip(CHECKPOINT_PARTS, parts)]
@@ -74,7 +55,7 @@ def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0, reade
 
 
 def checkpoint_from_msg(msg: Float64MultiArray):
-    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int, pid, readers (3,) int) of a /segN/checkpoint
+    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int, pid, readers (2,) int) of a /segN/checkpoint
     message; MessageError for another layout."""
     dims = msg.layout.dim
     labels = [d.label for d in dims]
@@ -82,8 +63,8 @@ def checkpoint_from_msg(msg: Float64MultiArray):
         raise MessageError(f"expected layout dims {[names.GAIT_TICK_LABEL, *CHECKPOINT_PARTS]}, got {labels}")
     sizes = [int(d.size) for d in dims[1:]]
     data = np.asarray(msg.data, dtype=np.float64)
-    if sum(sizes) != data.size or sizes[2:] != [48, 4, 1, 3]:
-        raise MessageError(f"{data.size} values for parts of sizes {sizes} (frames 48, gait 4, pid 1, readers 3)")
+    if sum(sizes) != data.size or sizes[2:] != [48, 4, 1, 2]:
+        raise MessageError(f"{data.size} values for parts of sizes {sizes} (frames 48, gait 4, pid 1, readers 2)")
     if not np.all(np.isfinite(data)):
         raise MessageError("non-finite values")
     cut = np.cumsum(sizes)[:-1]
@@ -97,10 +78,11 @@ _POSE_VALUES = 7              # x, y, z, qx, qy, qz, qw
 
 
 def frames_msg(frames: np.ndarray, gait: Sequence[int], tick: int) -> Float64MultiArray:
-    """/segN/frames: what a segment's neighbours need of its tick `tick`, in one flat message: the three poses in
-    Sigma_{B_N} (right foot, left foot, ^{B_N}T_{B_{N-1}}; 7 values each: position, quaternion x, y, z, w, exactly
-    the values a geometry_msgs/Pose of them would carry) and its gait [mode_R, cp_R, mode_L, cp_L] (as on
-    /segN/gait). layout.dim = [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3, stride 7), (GAIT_LABEL, 4)]."""
+    """/segN/frames: a segment's answer of tick `tick` for its neighbours, the bridge and the recording, in one
+    flat message: the three poses in Sigma_{B_N} (right foot, left foot, ^{B_N}T_{B_{N-1}}; 7 values each:
+    position, quaternion x, y, z, w, exactly the values a geometry_msgs/Pose of them would carry) and its gait
+    [mode_R, cp_R, mode_L, cp_L] (mode in names.MODES, cp = -1 when not in stance). layout.dim =
+    [(GAIT_TICK_LABEL, size = tick), (FRAMES_LABEL, 3, stride 7), (GAIT_LABEL, 4)]."""
     data = [v for T in frames for v in pose_values(T)] + [float(int(v)) for v in gait]
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=names.GAIT_TICK_LABEL, size=int(tick), stride=0),
@@ -131,10 +113,21 @@ def frames_from_arrays(positions: np.ndarray, quaternions: np.ndarray, gait: np.
                        ) -> Tuple[np.ndarray, np.ndarray]:
     """(frames (3, 4, 4), gait (4,) int) of frames_arrays_of's arrays: the transforms a Pose of each would give
     (messages.pq_to_matrix); MessageError for a gait value that is not an integer."""
+    frames = np.array([pq_to_matrix(p, q) for p, q in zip(positions, quaternions)])
+    return frames, _gait_ints(gait)
+
+
+def _gait_ints(gait: np.ndarray) -> np.ndarray:
     if not (np.all(np.isfinite(gait)) and np.array_equal(gait, np.round(gait))):
         raise MessageError(f"gait values {gait.tolist()} are not integers")
-    frames = np.array([pq_to_matrix(p, q) for p, q in zip(positions, quaternions)])
-    return frames, gait.astype(int)
+    return gait.astype(int)
+
+
+def gait_from_frames_msg(msg: Float64MultiArray) -> Tuple[int, np.ndarray]:
+    """(tick, gait (4,) int [mode_R, cp_R, mode_L, cp_L]) of a /segN/frames message (what the bridge and the
+    metrics read of it); MessageError for another layout."""
+    tick, _, _, g = frames_arrays_of(msg)
+    return tick, _gait_ints(g)
 
 
 def frames_from_msg(msg: Float64MultiArray) -> Tuple[int, np.ndarray, np.ndarray]:
