@@ -420,11 +420,14 @@ class SimBridge(Node):
         return held is not None and targets == held
 
     def _on_gait(self, s: int, msg: Float64MultiArray) -> None:
-        """The gait of segment s's /segN/frames (the frames themselves are for its neighbours)."""
+        """The gait of segment s's /segN/frames (the frames themselves are for its neighbours; a message whose poses
+        are not usable is rejected as a whole, as a neighbour rejects it)."""
         if self.world is None:
             return
         try:
-            tick, gait = walk_msgs.gait_from_frames_msg(msg)
+            tick, pos, quat, g = walk_msgs.frames_arrays_of(msg)
+            inputs.check_frames(pos, quat)
+            _, gait = walk_msgs.frames_from_arrays(pos, quat, g)
             gait = tuple(int(v) for v in gait)
             if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == gait:
                 return                                       # the same message again

@@ -20,7 +20,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from fcp_common import names
+from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
 from fcp_common.ros import plan_msgs, walk_msgs
 from fcp_common.terrain import Terrain
@@ -159,10 +159,13 @@ class SeriesBuilder:
             s = gait_segment(topic)
             if s is None:
                 return
-            try:
-                tick, gait = walk_msgs.gait_from_frames_msg(msg)
-            except walk_msgs.MessageError:
-                return                       # not a /segN/frames layout: no gait in it
+            try:                             # what the bridge and the neighbours accept, and nothing else: a
+                tick, pos, quat, g = walk_msgs.frames_arrays_of(msg)       # foreign node's junk on the topic is
+                inputs.check_frames(pos, quat)                             # no gait row
+                _, gait = walk_msgs.frames_from_arrays(pos, quat, g)
+                inputs.check_gait(gait)
+            except ValueError:               # walk_msgs.MessageError, inputs.Rejected
+                return
             self._gait.setdefault(s, []).append((tick, [int(v) for v in gait]))
         self.count += 1
 
