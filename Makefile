@@ -10,12 +10,15 @@ DEMO_OUT ?= runs/demo
 
 .PHONY: demo test venv clean bench
 
-$(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt requirements-test.txt setup.py setup.cfg package.xml scripts/build_tf2_msgs.py
 	@test -x "$(PYTHON311)" || { echo "make: Python 3.11 not found (set PYTHON311=/path/to/python3.11)" >&2; exit 1; }
 	@test -x $(VENV)/bin/python || "$(PYTHON311)" -m venv $(VENV)
 	$(PIP) install -q pip==26.3   # PEP 660 editable installs (the venv's own pip would run setup.py develop)
 	$(PIP) install -q --only-binary=pybullet -r requirements.txt -r requirements-test.txt
 	$(PIP) install -q --no-deps --no-build-isolation -e .
+	@# tf2_msgs/msg/TFMessage for rclpy (no wheel exists): fcp-replay republishes /tf and /tf_static with it
+	@if command -v gcc >/dev/null && command -v g++ >/dev/null; then $(VENV)/bin/python scripts/build_tf2_msgs.py; \
+	else echo "make: no gcc/g++: tf2_msgs not built, fcp-replay will not republish /tf and /tf_static" >&2; fi
 	@touch $(STAMP)
 
 venv: $(STAMP)

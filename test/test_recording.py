@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import rclpy
 import yaml
-from fixtures import synthetic
+from fixtures import synthetic, tf2
 
 from fcp_bringup.analysis.metrics import compute_metrics, metrics_json
 from fcp_bringup.analysis.series import WalkSeries
@@ -308,11 +308,12 @@ def test_replay_delivers_every_message_in_order(walk, tmp_path):
         release_domain(lock)
     recorded = collections.defaultdict(list)
     reader = BagReader(str(walk["bag"]))
-    no_wheel = {t for t, i in reader.topics.items() if i.type == "tf2_msgs/msg/TFMessage"}
-    assert no_wheel == {names.TF, names.TF_STATIC}
-    assert "not republished into ROS" in play_err and names.TF in play_err     # and it says so
+    tf_topics = {t for t, i in reader.topics.items() if i.type == "tf2_msgs/msg/TFMessage"}
+    assert tf_topics == {names.TF, names.TF_STATIC}
+    tf2.replay_note_expected(play_err, names.TF)
+    no_wheel = set() if tf2.tf2_msgs_built() else tf_topics      # make builds tf2_msgs (scripts/build_tf2_msgs.py)
     for m in reader.messages():
-        if m.topic not in no_wheel:                     # /tf, /tf_static: no tf2_msgs package for rclpy here
+        if m.topic not in no_wheel:
             recorded[m.topic].append((m.log_time, hashlib.sha1(m.data).hexdigest()))
     got = collections.defaultdict(list)
     for line in probe_out.read_text().splitlines():

@@ -8,13 +8,15 @@ So bytes are compared exactly for a message whose strings leave no padding (ALIG
 padding (PADDED) after canonicalising rclpy's bytes through rosbags (deserialise, serialise) and checking that the
 length and every byte rosbags does not treat as padding agree.
 
-Skipped (with the reason printed) when the build is absent from the venv; build it with
-`<venv>/bin/python scripts/build_tf2_msgs.py`."""
+`make` builds it into the venv wherever gcc and g++ are found; the tests fail when they are and the build is absent,
+and are skipped (with the reason printed) where there is no compiler to build it with
+(`<venv>/bin/python scripts/build_tf2_msgs.py`)."""
 import json
 import subprocess
 import sys
 
 import pytest
+from fixtures import tf2
 
 TYPENAME = "tf2_msgs/msg/TFMessage"
 
@@ -127,8 +129,11 @@ def tf2_built():
     if res.returncode != 0:
         reason = ("tf2_msgs is not built in this venv (run `%s scripts/build_tf2_msgs.py`): %s"
                   % (sys.executable, (res.stderr.strip().splitlines() or ["?"])[-1]))
+        if tf2.compiler_available():                 # `make` builds it wherever it can: then its absence is a failure
+            pytest.fail(reason + " although gcc and g++ are here (make builds it)")
         print(reason)
-        pytest.skip(reason)
+        pytest.skip(reason + "; no gcc/g++ here to build it")
+
 
 
 def test_serialisation_equals_rosbags(tf2_built, python, ros_env):

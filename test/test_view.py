@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fixtures import tf2
 
 from fcp_bringup.analysis.mp4 import frame_samples
 from fcp_bringup.launch.domains import isolated_env, release_domain, reserve_domain
@@ -121,7 +122,7 @@ def test_replay_view_serves_the_recording_tf_included(walk):
             _, err = rp.communicate()
         assert client.returncode == 0, client.stderr
         assert rp.returncode == 0, err
-        assert "not republished into ROS" in err and names.TF in err
+        tf2.replay_note_expected(err, names.TF)
         c = json.loads(out.read_text())
         tf, bodies = names.canonical(names.TF), names.canonical(names.GROUND_TRUTH_BODIES)
         assert c["channels"][tf] == {**c["channels"][tf], "encoding": "cdr", "schemaName": "tf2_msgs/msg/TFMessage"}

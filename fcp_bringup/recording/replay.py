@@ -8,10 +8,11 @@ included, so nodes with ``use_sim_time`` follow the recording. A progress bar go
 stops cleanly with exit status 0. Exit codes (fcp_bringup.exitcodes): 0 done, 2 bad option or unreadable file,
 3 the bag is truncated or corrupted (``--recover`` plays what is intact).
 
-Types without a Python message package here (tf2_msgs/msg/TFMessage of ``/tf`` and ``/tf_static``: no wheel) cannot
-get an rclpy publisher and are not republished into ROS (a note says which); ``--view [PORT]`` serves every
-recorded topic, those included, raw (cdr with its recorded ros2msg schema) over the Foxglove WebSocket protocol,
-with the scene of fcp_bringup.viewer.live, as the recording plays.
+``/tf`` and ``/tf_static`` (tf2_msgs/msg/TFMessage) are republished like the rest: no tf2_msgs wheel exists, and
+`make` builds the message package into the venv (scripts/build_tf2_msgs.py). A type without a Python message
+package here cannot get an rclpy publisher and is not republished into ROS (a note says which); ``--view [PORT]``
+serves every recorded topic, those included, raw (cdr with its recorded ros2msg schema) over the Foxglove WebSocket
+protocol, with the scene of fcp_bringup.viewer.live, as the recording plays.
 """
 import argparse
 import gc
