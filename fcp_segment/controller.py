@@ -470,8 +470,8 @@ class SegmentController:
         """(beta_s*, gamma_s*) of the own intersegment joint, or None to hold the previous target.
         s >= 3: eq. 27-28 on the stance leg with the foremost CP. s = 2: eq. 30-31, the head's desired forward
         direction (the tangent of f at u(1, t)) brought into Sigma_{B_2} through a CP frame of segment 2."""
-        if self.s == 1 or not stance:
-            return None
+        if self.s == 1 or not stance or self.intersegment == "passive":
+            return None          # passive: the joint has no motor (ref. [6]), the targets hold the measured angles
         st = stance[max(stance, key=lambda k: stance[k].cp)]
         if self.s >= 3:
             _, bt, gt = st.angles

@@ -82,3 +82,34 @@ def test_fcp_walk_refuses_bad_spring_options_with_exit_2(tmp_path, extra, msg):
     assert p.returncode == 2, p.stderr
     assert msg in p.stderr + p.stdout
     assert "Traceback" not in p.stderr
+
+
+def test_the_passive_baseline_walks_its_first_second():
+    """--intersegment passive (pure FCP, ref. [6]) runs: segment 2's joint command needed the levelled vertical that
+    the pure-FCP posture does not compute, and every passive walk crashed at tick 0 (found re-running the baseline).
+    The joints have no motor, so the segments command the angles they measure; the robot stays on its feet."""
+    from fcp_bringup.inprocess import TwinWalk
+    from fcp_common import names
+    from fcp_planner.node import load_plan
+
+    class Sink:
+        def __init__(self):
+            self.last = {}
+
+        def publish(self, topic, msg):
+            self.last[topic] = msg
+
+    sink = Sink()
+    tw = TwinWalk(load_plan("straight", 3), intersegment="passive", sink=sink)
+    tw.start()
+    try:
+        for _ in range(48):
+            tw.tick()
+            for s in (2, 3):
+                cmd = sink.last[names.joint_commands(s)]
+                js = sink.last[names.joint_states(s)]
+                for j in (f"seg{s}_yaw", f"seg{s}_pitch"):
+                    assert cmd.position[list(cmd.name).index(j)] == js.position[list(js.name).index(j)], (s, j)
+        assert tw.world.tick == 48 and tw.falls == 0
+    finally:
+        tw.close()
