@@ -19,8 +19,8 @@ What it does, in order:
    the run). Children get that id and the discovery set-up of --discovery (ROS_LOCALHOST_ONLY and ROS_STATIC_PEERS
    removed).
 3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
-   monitor node (the bridge's status on /diagnostics, /ground_truth/bodies, the checkpoints, /plan/initial_u; all
-   but the last from the recorder's messages, unless --no-record). With --view, the live view
+   monitor node (the bridge's status on /diagnostics and /ground_truth/bodies from the recorder's messages unless
+   --no-record, the checkpoints, /plan/initial_u). With --view, the live view
    (fcp_bringup.viewer.live) on the recorder's messages.
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
@@ -237,8 +237,8 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
                          message_definition("std_msgs/msg/String"), latched=True)
             print(f"fcp-walk: live view on ws://localhost:{view.port} (Foxglove: open connection, "
                   "then import config/foxglove_layout.json)", file=sys.stderr, flush=True)
-        # the recorder subscribes to the status, the ground truth and the checkpoints anyway: the monitor takes
-        # them from its tap instead of a second subscription each (one delivery per message into this process)
+        # the recorder subscribes to the status and the ground truth anyway: the monitor takes them from its tap
+        # instead of a second subscription each (one delivery per message into this process)
         taps = [monitor.feed] + ([view.feed] if view is not None else [])
         monitor.listen(own=args.no_record)
         sink = (CollectorSink(args.out, args.namespace) if args.no_record

@@ -36,17 +36,14 @@ class Monitor:
         self.initial_u: Optional[List[float]] = None
         self._announce = []
         self._gate = None
-        self._own = True                             # subscribes itself (listen); False: fed by a tap
-        self._ck_topics: Dict[str, int] = {}         # segS/checkpoint -> s, once watch_checkpoints was called
         self.checkpoints: Dict[int, bytes] = {}      # s -> the latest /segS/checkpoint (serialized)
         self._ck_parsed: Dict[int, tuple] = {}      # s -> (bytes, tick) of the last one parsed
         self.node.create_subscription(_INITIAL_U.type, _INITIAL_U.name, self._on_initial_u, _INITIAL_U.qos)
 
     def listen(self, own: bool = True) -> None:
-        """Where the status, the ground truth and the checkpoints come from: with own, subscriptions of this node;
-        without, :meth:`feed` (the recorder's tap: the recorder subscribes to all of them anyway, and a second
-        subscription in this process would cost a second delivery of every message)."""
-        self._own = own
+        """Where the status and the ground truth come from: with own, subscriptions of this node; without,
+        :meth:`feed` (the recorder's tap: the recorder subscribes to them anyway, and a second subscription in this
+        process would cost a second delivery of every message). The checkpoints: watch_checkpoints."""
         if own:
             latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
             for t, qos in ((_STATUS, _STATUS.qos), (_BODIES, latest)):
@@ -54,17 +51,13 @@ class Monitor:
                                               raw=True)
 
     def feed(self, topic: str, data, log_time_ns: int = 0) -> None:
-        """One message (CDR bytes) of the run, by its relative or canonical name; keeps the latest of the status,
-        the ground-truth bodies and each watched checkpoint (cheap: the parsing happens when they are read)."""
+        """One message (CDR bytes) of the run, by its relative or canonical name; keeps the latest of the status
+        and the ground-truth bodies (cheap: the parsing happens when they are read)."""
         topic = names.relative(topic)
         if topic == _STATUS.name:
             self._status_raw = (bytes(data), time.monotonic())
         elif topic == _BODIES.name:
             self._bodies_raw = bytes(data)
-        else:
-            s = self._ck_topics.get(topic)
-            if s is not None:
-                self.checkpoints[s] = bytes(data)
 
     @property
     def status(self) -> Optional[dict]:
@@ -95,14 +88,14 @@ class Monitor:
         return t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]).reshape(-1, 3)
 
     def watch_checkpoints(self, S: int) -> None:
-        """Keep the latest /segS/checkpoint of every segment s = 1 .. S (only the bytes; subscribed here unless a
-        tap feeds them)."""
+        """Keep the latest /segS/checkpoint of every segment s = 1 .. S (only the bytes). Always a subscription of
+        this node, never the recorder's tap: a restart starts from the newest checkpoint and replays the ticks after
+        it from the writers' history (10 ticks), and the recorder, with every topic to write, can lag further
+        than that on a loaded machine (from its tap a restart once came 2 ticks behind the segment)."""
         for s in range(1, S + 1):
             t = catalogue.topic(names.checkpoint(s), S)
-            self._ck_topics[names.relative(t.name)] = s
-            if self._own:
-                self.node.create_subscription(t.type, t.name, lambda data, n=t.name: self.feed(n, data), t.qos,
-                                              raw=True)
+            self.node.create_subscription(t.type, t.name, lambda data, s=s: self.checkpoints.__setitem__(s, data),
+                                          t.qos, raw=True)
 
     def checkpoint_tick(self, s: int) -> Optional[int]:
         """The tick of segment s's latest checkpoint (the last tick it answered), None before its first."""

@@ -21,7 +21,7 @@ ground truth, body -> leg links from the joint states, at most TF_RATE a second 
 (feet, IMU) and one ``/joint_states`` with every joint per tick; their types and QoS are the catalogue's
 (fcp_common.ros.catalogue.recorder_topics). ``/robot_description`` is the bridge's, recorded as it came.
 A ``tap`` (callable(topic, data, log_time_ns)) sees every message the recorder receives, before it is written
-(and after a write error too): fcp-walk's monitor (the bridge's status, ground truth, checkpoints) and the live view
+(and after a write error too): fcp-walk's monitor (the bridge's status, ground truth) and the live view
 (fcp_bringup.viewer.live) feed on it, so they add no subscription to the graph.
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
