@@ -93,7 +93,8 @@ def _cpu(p):
 
 def distributed(S, scenario, seconds, record, out, extra=()):
     args = [sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", str(S), "--scenario", scenario,
-            "--duration", str(seconds), "--out", out, "--no-video"] + (["--no-record"] if not record else []) \
+            "--duration", str(seconds), "--out", out, "--overwrite", "--no-video"] \
+        + (["--no-record"] if not record else []) \
         + list(extra)
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(args, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env, cwd=ROOT)
