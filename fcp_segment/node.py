@@ -330,7 +330,7 @@ class SegmentNode(Node):
     # -- inputs: checked before they reach a buffer (fcp_common.inputs; the first message of a tick wins) -----
     def _is_history(self, tick: int, lowest: int) -> bool:
         """A restored process: a message of a tick up to its checkpoint's and below the input window is the
-        writers' history of the ticks before the restart (LOCKSTEP_QOS keeps 10), expected, ignored unreported."""
+        writers' history of the ticks before the restart (LOCKSTEP_QOS keeps 100), expected, ignored unreported."""
         return self.lockstep and self._restore is not None and tick < lowest and tick <= self._restore[0]
 
     def _own_window(self, buf: dict, tick: int) -> None:

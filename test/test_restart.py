@@ -30,7 +30,7 @@ INJECTOR = HERE / "fixtures" / "fault_injector.py"
 DURATION = "8"                     # [s sim] 384 ticks of S = 3 straight
 ARGS = ["--segments", "3", "--scenario", "straight", "--no-video", "--duration", DURATION,
         "--discovery", "localhost"]          # localhost: the fault injector joins the run's domain
-# what describes the run rather than the walk: a restarted segment receives up to 10 ticks of the writers' history
+# what describes the run rather than the walk: a restarted segment receives up to 100 ticks of the writers' history
 # and drops the ones it has answered (rejected_messages), and the fault injector is a foreign publisher (intruders)
 WALL_KEYS = {"wall_time_s", "real_time_factor", "recorder", "restarts", "restart", "rejected_messages", "intruders"}
 TIMEOUT = 600

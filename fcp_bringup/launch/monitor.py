@@ -90,7 +90,7 @@ class Monitor:
     def watch_checkpoints(self, S: int) -> None:
         """Keep the latest /segS/checkpoint of every segment s = 1 .. S (only the bytes). Always a subscription of
         this node, never the recorder's tap: a restart starts from the newest checkpoint and replays the ticks after
-        it from the writers' history (10 ticks), and the recorder, with every topic to write, can lag further
+        it from the writers' history (100 ticks), and the recorder, with every topic to write, can lag further
         than that on a loaded machine (from its tap a restart once came 2 ticks behind the segment)."""
         for s in range(1, S + 1):
             t = catalogue.topic(names.checkpoint(s), S)

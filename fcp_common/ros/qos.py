@@ -5,11 +5,13 @@ SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
                         durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# The lockstep topics a segment reads or writes each tick (sensors, commands, frames, gait): like SENSOR_QOS, but
-# the writer keeps its last `depth` messages for a reader that joins late: a segment restarted mid-walk gets the
-# sensors and its neighbours' frames and gait of the ticks it must still answer, and the bridge the answers the new
-# process sent before it matched (issue 12; docs/DESIGN.md, restart protocol).
-LOCKSTEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+# The lockstep topics a segment reads or writes each tick (sensors, commands, frames): like SENSOR_QOS, but the
+# writer keeps its last `depth` messages for a reader that joins late: a segment restarted mid-walk gets the
+# sensors and its neighbours' frames of the ticks it must still answer, the bridge the answers the new process sent
+# before it matched (issue 12; docs/DESIGN.md, restart protocol), and the recorder the first ticks of a writer that
+# learnt of it late (the two ends of a match are discovered separately; the start gate sees the reader's end only):
+# with 10, a loaded machine once let a writer match the recorder after tick 11, and the recording lacked ticks 0-1.
+LOCKSTEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # What the readers of those topics keep until taken. The writer's depth is the restart history; a reader's
 # history is shared by every writer of its topic (DDS keeps the last `depth` samples per instance, and these topics
