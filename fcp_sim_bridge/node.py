@@ -425,9 +425,7 @@ class SimBridge(Node):
         if self.world is None:
             return
         try:
-            tick, pos, quat, g = walk_msgs.frames_arrays_of(msg)
-            inputs.check_frames(pos, quat)
-            _, gait = walk_msgs.frames_from_arrays(pos, quat, g)
+            tick, gait = walk_msgs.gait_from_frames_msg(msg)
             gait = tuple(int(v) for v in gait)
             if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == gait:
                 return                                       # the same message again

@@ -31,6 +31,10 @@ def test_the_gait_rides_on_the_frames():
     assert tick == 42 and g.tolist() == [4, 17, 1, -1] and g.dtype.kind == "i"
     with pytest.raises(MessageError, match="layout dims"):
         walk_msgs.gait_from_frames_msg(Float64MultiArray(data=[4.0, 17.0, 1.0, -1.0]))
+    bad = np.array([np.eye(4)] * 3)
+    bad[0, 0, 3] = np.nan                            # a neighbour rejects these frames: their gait does not count
+    with pytest.raises(ValueError, match="non-finite frame position"):
+        walk_msgs.gait_from_frames_msg(walk_msgs.frames_msg(bad, [4, 17, 1, -1], 42))
 
 
 def test_frames_round_trip():

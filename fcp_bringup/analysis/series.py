@@ -160,10 +160,8 @@ class SeriesBuilder:
             if s is None:
                 return
             try:                             # what the bridge and the neighbours accept, and nothing else: a
-                tick, pos, quat, g = walk_msgs.frames_arrays_of(msg)       # foreign node's junk on the topic is
-                inputs.check_frames(pos, quat)                             # no gait row
-                _, gait = walk_msgs.frames_from_arrays(pos, quat, g)
-                inputs.check_gait(gait)
+                tick, gait = walk_msgs.gait_from_frames_msg(msg)           # foreign node's junk on the topic is
+                inputs.check_gait(gait)                                    # no gait row
             except ValueError:               # walk_msgs.MessageError, inputs.Rejected
                 return
             self._gait.setdefault(s, []).append((tick, [int(v) for v in gait]))

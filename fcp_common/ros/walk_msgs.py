@@ -12,7 +12,7 @@ from geometry_msgs.msg import PoseArray
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from .. import names
+from .. import inputs, names
 from .messages import pose_values, pq_msg, pq_to_matrix, stamp, stamp_ns
 
 
@@ -124,9 +124,12 @@ def _gait_ints(gait: np.ndarray) -> np.ndarray:
 
 
 def gait_from_frames_msg(msg: Float64MultiArray) -> Tuple[int, np.ndarray]:
-    """(tick, gait (4,) int [mode_R, cp_R, mode_L, cp_L]) of a /segN/frames message (what the bridge and the
-    metrics read of it); MessageError for another layout."""
-    tick, _, _, g = frames_arrays_of(msg)
+    """(tick, gait (4,) int [mode_R, cp_R, mode_L, cp_L]) of a /segN/frames message as its receivers take it (the
+    bridge, the metrics, the live view, the in-process twin): MessageError for another layout, inputs.Rejected
+    when its poses are unusable (a neighbour rejects the whole message then, so the gait in it does not count
+    either)."""
+    tick, pos, quat, g = frames_arrays_of(msg)
+    inputs.check_frames(pos, quat)
     return tick, _gait_ints(g)
 
 
