@@ -183,8 +183,8 @@ class Trajectory:
         jj = np.concatenate([j, j, j])
         sc = np.concatenate([s, lo, hi])
         c, c1, _ = self._hermite(jj, sc)
-        r2 = np.einsum("ij,ij->i", c - np.concatenate([p3, p3, p3]), c - np.concatenate([p3, p3, p3]))
-        r2 = np.where(np.concatenate([empty[j]] * 3), np.inf, r2)
+        r = c - np.concatenate([p3, p3, p3])
+        r2 = np.where(np.concatenate([empty[j]] * 3), np.inf, np.einsum("ij,ij->i", r, r))
         # candidate order per point: piece-major, then (Newton, lo, hi): rows (q * 3 + piece) * m + i for
         # q = which parameter -> reorder to (piece * 3 + q)
         order = np.array([q * 3 + piece for piece in range(3) for q in range(3)])
