@@ -48,9 +48,10 @@ servo:
   position_gain: 1.0    # Table 1 "Proportional 1.0"
   velocity_gain: 0.0    # Table 1 "Derivative 0"
   max_velocity: 8.0     # rad/s, joint speed cap of the servo
-foot_pad:               # compliant foot sole (rubber pad): contact stiffness/damping of the foot sphere. Rigid
-  stiffness: 30000.0    # contacts under stiff position servos are statically indeterminate: mm errors decide
-  damping: 1500.0       # which feet carry the body (ODE's soft contacts did this for the paper's V-REP run)
+foot_pad:               # compliant foot sole (rubber pad) along the contact normal, a spring and a damper. Rigid
+  stiffness: 300000.0   # contacts under stiff position servos are statically indeterminate: mm errors decide
+  damping: 4500.0       # which feet carry the body (rigid: a fifth of the stance ticks carried nothing). 1 mm at
+                        # 300 N; damping about critical for a foot's share of the robot (~15 kg). README "Stance slip"
 friction:
   foot: 2.0             # Table 1
   ground: 1.0           # pybullet multiplies the two coefficients

@@ -20,6 +20,16 @@ here: feet slip 35 mm in 2 s at S = 3, joints vibrate at ~0.7 rad/s); the MLCP s
 law (a block with mu = 2 holds at 62 deg and slides at 66 deg with either solver). It is the default
 (constraint_solver='mlcp_pgs'); 'si' and 'dantzig' are there for comparison.
 
+Foot pad: the feet sit on a compliant pad, a spring k = foot_pad.stiffness and damper d = foot_pad.damping along
+the contact normal (robot.yaml). pybullet's per-contact stiffness/damping (changeDynamics contactStiffness /
+contactDamping) acts under the 'si' solver only: the MLCP solvers read the global CFM and nothing of a contact's
+own (measured: a 30 kg body on one 3 mm foot sphere, k = 3e4 N/m, sank 9.85 mm = m g / k with 'si', 0.01 mm with
+'mlcp_pgs' and 'dantzig', whatever k). With an MLCP solver the pad is therefore set globally, as the contact
+ERP and the global CFM Bullet derives from k and d (pad_erp_cfm: the same 9.85 mm); the global CFM also softens
+the non-contact constraints (the per_segment glue welds; with the k = 3e4 pad 1.6 mm at S = 5 standing with the
+default ERP 0.2), so the global ERP of those is 1 (0.32 mm; with robot.yaml's pad 0.09 mm). The servos still
+reach a commanded angle within 1 mrad (test_robot_model.py).
+
 Virtual spring (Sec. 4.1, the anti-slip countermeasure): see spring_force().
 """
 import contextlib
@@ -162,6 +172,13 @@ def standing_configuration(robot: Robot, S: int = None, terrain: Terrain = None,
     return poses, joints
 
 
+def pad_erp_cfm(k: float, d: float, dt: float) -> Tuple[float, float]:
+    """(ERP, CFM) of a contact that acts as a spring k [N/m] and damper d [N s/m] over a step dt (Bullet's own
+    mapping for a contact's stiffness/damping: erp = dt k / (dt k + d), cfm = 1 / (dt k + d))."""
+    den = dt * k + d
+    return dt * k / den, 1.0 / den
+
+
 def spring_force_xyz(k: float, d_max: float, f_max: float, r_foot: float, foot, anchor) -> Tuple[float, float]:
     """spring_force in plain floats (the physics loop calls it for every anchored leg at every physics step):
     (F_x, F_y) [N] (F_z = 0) for stiffness k, distance d_max, force cap f_max and foot radius r_foot; foot and
@@ -247,6 +264,10 @@ class World:
             p.setPhysicsEngineParameter(fixedTimeStep=self.physics_dt, numSolverIterations=self.solver_iterations,
                                         numSubSteps=0, deterministicOverlappingPairs=1,
                                         constraintSolverType=CONSTRAINT_SOLVERS[constraint_solver])
+            if constraint_solver != "si" and robot.foot_pad_stiffness > 0:
+                # the MLCP solvers ignore a contact's own stiffness/damping (module docstring, "Foot pad")
+                erp, cfm = pad_erp_cfm(robot.foot_pad_stiffness, robot.foot_pad_damping, self.physics_dt)
+                p.setPhysicsEngineParameter(globalCFM=cfm, contactERP=erp, erp=1.0)
         self.ground_ids = self._build_terrain()
         self._load_robot()
         self._anchors: Dict[Tuple[int, str], np.ndarray] = {}

@@ -175,10 +175,12 @@ def _stand(S, model="per_segment", seconds=5.0, **kw):
                 worst_tilt = max(worst_tilt, max(tilt_deg(T) for T in w.body_poses()))
                 min_force = min(min_force, min(min(w.foot_contact_forces(s)) for s in range(1, S + 1)))
         F = w.foot_poses()[:, :, :3, 3]
-        total = sum(sum(w.foot_contact_forces(s)) for s in range(1, S + 1))
+        forces = np.array([w.foot_contact_forces(s) for s in range(1, S + 1)])       # (S, 2)
+        total = float(forces.sum())
         pe, ae = w.constraint_errors()
         return dict(tilt=worst_tilt, min_force=min_force, touching=touching,
-                    slip=float(np.linalg.norm(F - F0, axis=2).max()), total=total, weight=S * 30.5 * G,
+                    slip=float(np.linalg.norm((F - F0)[:, :, :2], axis=2).max()), total=total, weight=S * 30.5 * G,
+                    sink=F0[:, :, 2] - F[:, :, 2], forces=forces,
                     cerr=(float(pe.max()), float(np.degrees(ae.max()))))
 
 
@@ -190,9 +192,12 @@ def test_robot_stands_5s(S, model):
     assert r["tilt"] < 0.5
     assert r["min_force"] > 50.0                 # every foot carries load at every sampled tick (~147 N each)
     assert r["total"] == pytest.approx(r["weight"], rel=1e-3)
-    assert r["slip"] < 1e-3                      # measured 0.01 mm
+    assert r["slip"] < 1e-3                      # horizontal; measured 0.011-0.013 mm
+    # the compliant foot pad carries each foot's load: it is pressed in by F / k (the feet start touching);
+    # measured within 0.012 mm of F / k (0.5 mm) at S = 3, 10, 40. Rigid contacts (the pad ignored) sink 0.01 mm
+    assert r["sink"] == pytest.approx(r["forces"] / ROBOT.foot_pad_stiffness, rel=0.05, abs=5e-5)
     if model == "per_segment":
-        assert r["cerr"][0] < 0.5e-3 and r["cerr"][1] < 0.1     # measured ~0.001 mm / 0.001 deg
+        assert r["cerr"][0] < 0.5e-3 and r["cerr"][1] < 0.1     # measured 0.09 mm / 0.001 deg (the pad's CFM)
 
 
 def test_commanded_joint_angle_reached():
@@ -342,7 +347,11 @@ def test_spring_acts_on_anchored_foot_only_when_enabled():
             w.step_control_tick()
             f = w.spring_forces().get((2, "R"))
             if enabled:
-                assert f[0] == pytest.approx(150.0, rel=0.05) and f[1] == pytest.approx(0.0, abs=5.0)
+                # F = k d with d the anchor's offset from the foot at the last step (the foot, on its compliant
+                # pad, gives a little towards the anchor in the tick): k d = 30000 N/m * ~5 mm
+                d = foot[0] + 0.005 - w.foot_position(2, "R")[0]
+                assert f[0] == pytest.approx(30000.0 * d, rel=0.02) and 0.004 < d <= 0.005
+                assert f[1] == pytest.approx(0.0, abs=5.0)
             else:
                 assert f is None
             w.set_spring_anchor(2, "R", None)
@@ -385,5 +394,8 @@ def test_plan_initial_configuration_stands_on_its_cps(scenario):
         for s in range(1, 6):
             for col, side in enumerate(names.LEGS):
                 cp = plan.cps[plan.initial_cp[s - 1, col] - 1]
-                assert np.linalg.norm(w.foot_position(s, side) - cp) < 2e-3
-                assert w.foot_contact_forces(s)[col] > 20.0
+                foot, force = w.foot_position(s, side), w.foot_contact_forces(s)[col]
+                assert np.linalg.norm(foot[:2] - cp[:2]) < 2e-3
+                # the compliant pad pressed in by its load F / k
+                assert foot[2] == pytest.approx(cp[2] - force / ROBOT.foot_pad_stiffness, abs=2e-3)
+                assert force > 20.0
