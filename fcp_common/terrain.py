@@ -118,6 +118,28 @@ class Terrain:
                 best_d, best = d, (ang if (0.0 < t < 1.0 and ang > 1.0) else None)
         return best if best_d <= r + tol else None
 
+    def contact_normal(self, x, z) -> np.ndarray:
+        """(3,) unit normal of the contact of a foot sphere centred at (x, ., z) with the surface nearest to it:
+        e_z on flat ground and treads, perpendicular to an inclined face on it, from an edge to the centre near an
+        edge (a sphere's contact normal points from the touched surface point to its centre)."""
+        if self.kind == "flat" or self.rise <= 0:
+            return np.array([0.0, 0.0, 1.0])
+        prof = stairs_profile(self)
+        c = np.array([float(x), float(z)])
+        best_d, best = np.inf, None
+        for a, b in zip(prof[:-1], prof[1:]):
+            ab = b - a
+            t = min(max(float(np.dot(c - a, ab) / np.dot(ab, ab)), 0.0), 1.0)
+            q = a + t * ab
+            d = float(np.linalg.norm(c - q))
+            if d < best_d - 1e-12:
+                n = np.array([-ab[1], ab[0]]) / np.linalg.norm(ab)      # the profile runs in +x: up is to its left
+                if 0.0 < t < 1.0 or d < 1e-9 or np.dot(c - q, n) <= 0.0:
+                    best_d, best = d, n
+                else:                                                      # at a corner, outside the surface
+                    best_d, best = d, (c - q) / d
+        return np.array([best[0], 0.0, best[1]])
+
 
 def terrain_from_dict(d: dict) -> Terrain:
     """Terrain from the `terrain:` block of a scenario file; names the bad key in its error."""

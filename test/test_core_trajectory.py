@@ -280,3 +280,24 @@ def test_trajectory_rejects_inconsistent_samples():
     tr = Trajectory(1.0, [[0, 0, 0], [1, 0, 0]], [[3, 0, 0], [2, 0, 0]])
     assert np.allclose(tr.tangents, [[1, 0, 0], [1, 0, 0]])
     assert np.allclose(tr.position(0.5), [0.5, 0, 0])
+
+
+def test_contact_normal_of_the_terrain():
+    """Terrain.contact_normal against the slope of Terrain.height (finite differences, not its own profile): e_z
+    on flat ground and on a tread, perpendicular to a pi/3 face on it, and from an edge to a sphere beside it."""
+    from fcp_common.terrain import Terrain
+    assert Terrain().contact_normal(0.3, 0.003) == pytest.approx([0.0, 0.0, 1.0])
+    t = Terrain(kind="stairs", start_x=1.0, rise=0.08, tread=0.3, steps_up=1, plateau=0.5, steps_down=1)
+    x = 1.0 + 0.5 * t.face_run
+    h = 1e-5
+    slope = (float(t.height(x + h)) - float(t.height(x - h))) / (2 * h)
+    n_fd = np.array([-slope, 0.0, 1.0]) / np.hypot(slope, 1.0)
+    c = np.array([x, 0.0, float(t.height(x))]) + 0.003 * n_fd
+    assert t.contact_normal(c[0], c[2]) == pytest.approx(n_fd, abs=1e-6)
+    assert np.degrees(np.arccos(n_fd[2])) == pytest.approx(60.0, abs=1e-3)
+    xt = 1.0 + t.face_run + 0.1                                   # on the tread
+    assert t.contact_normal(xt, float(t.height(xt)) + 0.003) == pytest.approx([0.0, 0.0, 1.0])
+    xe = 1.0 + t.face_run               # the top edge of the face; a sphere beside it, in the wedge between the
+    d = np.array([-0.5, np.sqrt(0.75)])  # face's normal (60 deg from e_z) and the tread's (e_z), 30 deg from e_z
+    c = np.array([xe, float(t.height(xe))]) + 0.002 * d
+    assert t.contact_normal(c[0], c[1]) == pytest.approx([d[0], 0.0, d[1]], abs=1e-6)

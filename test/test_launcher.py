@@ -32,8 +32,10 @@ METRICS_KEYS = {"scenario", "segments", "intersegment", "mode", "completed", "re
                 "rejected_messages", "intruders"}
 SEGMENT_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
                 "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m", "steps",
-                "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}
-FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m", "steps_on_faces"}
+                "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m",
+                "stance_normal_max_m"}
+FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m", "stance_normal_max_m",
+             "steps_on_faces"}
 SHORT_STRAIGHT = ("name: short_straight\ndescription: a short straight walk for the launcher test\n"
                   "terrain: {type: flat}\npath:\n  - straight: 0.4\nu_end: 0.4\ndu: 0.04\nhead_u0: 0.0\n")
 

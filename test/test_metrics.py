@@ -16,7 +16,8 @@ from fcp_bringup.analysis.outputs import write_outputs
 from fcp_bringup.analysis.series import SeriesBuilder
 from fcp_bringup.recording.markers import plan_markers
 from fcp_common import names
-from fcp_common.ros import walk_msgs
+from fcp_common.ros import plan_msgs, walk_msgs
+from fcp_common.terrain import Terrain
 from fcp_common.trajectory import Trajectory
 
 CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
@@ -24,9 +25,11 @@ CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "r
                  "rejected_messages", "intruders"]
 BODY_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
              "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m"}
-SEGMENT_FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}
+SEGMENT_FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m",
+                     "stance_normal_max_m"}
 SEGMENT_KEYS = BODY_KEYS | SEGMENT_FEET_KEYS
-FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m", "steps_on_faces"}
+FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m", "stance_normal_max_m",
+             "steps_on_faces"}
 
 
 def q_yaw_roll(yaw_deg, roll_deg):
@@ -254,7 +257,8 @@ def test_foot_events_by_hand():
     assert slips[("L", 0)] == pytest.approx(0.0)
     m = compute_metrics(s, {"control_dt": 0.01, "segments": 1})
     assert m["feet"] == {"steps": 1, "cp_landing_error_mean_m": 0.03, "cp_landing_error_max_m": 0.03,
-                         "stance_slip_max_m": 0.01, "steps_on_faces": None}     # no /plan/terrain
+                         "stance_slip_max_m": 0.01, "stance_normal_max_m": 0.0,
+                         "steps_on_faces": None}     # no /plan/terrain
 
 
 def test_falls_and_recorder_from_status_and_meta():
@@ -369,3 +373,48 @@ def test_bringup_modules_import_each_other_without_a_circle():
         visit(m, [])
     plots = deps["fcp_bringup.analysis.plots"]
     assert "fcp_bringup.analysis.geometry" in plots and "fcp_bringup.analysis.metrics" not in plots
+
+
+def _one_stance_series(feet_xyz, terrain=None):
+    """One leg in stance for len(feet_xyz) ticks (after a touch-down on C_1 from mode 3), its foot at feet_xyz."""
+    b = SeriesBuilder()
+    cps = PoseArray()
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = feet_xyz[0]
+    cps.poses.append(p)
+    b.add(names.PLAN_CONTACT_POINTS, cps)
+    if terrain is not None:
+        b.add(names.PLAN_TERRAIN, plan_msgs.terrain_msg(terrain))
+    modes = [3] + [4] * len(feet_xyz) + [1]
+    xyz = [feet_xyz[0]] + list(feet_xyz) + [feet_xyz[-1]]
+    for k, (mode, f) in enumerate(zip(modes, xyz)):
+        b.add(names.frames(1), synthetic.gait_frames_msg(k, [mode, 1 if mode in (3, 4) else -1, 4, 1]))
+        feet = PoseArray()
+        feet.header.stamp.nanosec = k * 10_000_000
+        for q in (f, (0.0, 0.0, 0.0)):
+            pp = Pose()
+            pp.position.x, pp.position.y, pp.position.z = q
+            feet.poses.append(pp)
+        b.add(names.GROUND_TRUTH_FEET, feet)
+    return b.build()
+
+
+def test_stance_slip_is_the_sliding_in_the_ground_plane_and_the_pad_is_apart():
+    """Stance slip counts the foot sliding on the ground, not the pad pressed in: a foot that sinks 5 mm (the
+    compliant pad taking load) and slides 2 mm along x slipped 2 mm, with 5 mm normal to the ground; on a pi/3
+    face the same split holds along the face's normal (the sinking into the face, 4 mm, is not slip; sliding
+    3 mm down the face is)."""
+    s = _one_stance_series([(1.0, 0.2, 0.003), (1.001, 0.2, 0.0), (1.002, 0.2, -0.002)])
+    m = compute_metrics(s, {"control_dt": 0.01, "segments": 1})
+    assert m["feet"]["stance_slip_max_m"] == pytest.approx(0.002, abs=1e-9)
+    assert m["feet"]["stance_normal_max_m"] == pytest.approx(0.005, abs=1e-9)
+    t = Terrain(kind="stairs", start_x=1.0, rise=0.08, tread=0.3, steps_up=1, plateau=0.5, steps_down=1)
+    a = np.radians(60.0)
+    x0 = 1.0 + 0.5 * t.face_run
+    n = np.array([-np.sin(a), 0.0, np.cos(a)])              # outward normal of a face rising in +x at 60 deg
+    down = -np.array([np.cos(a), 0.0, np.sin(a)])           # down the face
+    c0 = np.array([x0, 0.2, float(t.height(x0))]) + 0.003 * n
+    feet = [tuple(c0), tuple(c0 - 0.004 * n + 0.003 * down)]
+    m = compute_metrics(_one_stance_series(feet, t), {"control_dt": 0.01, "segments": 1})
+    assert m["feet"]["stance_slip_max_m"] == pytest.approx(0.003, abs=1e-9)
+    assert m["feet"]["stance_normal_max_m"] == pytest.approx(0.004, abs=1e-9)

@@ -4,7 +4,10 @@ slip of every stance phase.
 - a *step* is a mode 3 -> 4 transition of a leg in the gait of /segN/frames; its *landing error* is the distance
   between the ground-truth foot at the touch-down tick (stamp = tick * control_dt) and its planned CP;
 - *stance slip* is the largest displacement of a foot from where its stance phase began (touch-down, or the first
-  sample for a leg that starts in stance), over every stance phase;
+  sample for a leg that starts in stance) in the plane of the contact, i.e. with its component along the contact
+  normal at the start (fcp_common.terrain.Terrain.contact_normal: e_z on flat ground and treads) taken out: the
+  foot sliding on the ground. That normal component (the compliant pad pressed in as the foot takes load, or
+  the foot lifting) is reported on its own, as *stance normal*, the largest |displacement . normal|;
 - a *step on a face*: a touch-down whose ground-truth foot sphere touches an inclined face of the terrain (its
   nearest surface point inside a face of the x-z profile, not on an edge, within the foot radius + FACE_TOL:
   fcp_common.terrain.Terrain.inclined_contact).
@@ -92,13 +95,18 @@ def foot_events(series: WalkSeries, control_dt: Optional[float]) -> FootEvents:
 
 def _stance(series, s, side, foot, start, end_tick, control_dt) -> dict:
     tick0, fi0 = start
-    out = {"segment": s, "side": side, "tick": tick0, "end_tick": end_tick, "slip_m": None}
+    out = {"segment": s, "side": side, "tick": tick0, "end_tick": end_tick, "slip_m": None, "normal_m": None}
     if fi0 is None or control_dt is None or foot >= series.feet_pos.shape[1]:
         return out
     t_end = end_tick * control_dt - 0.5 * control_dt
     j1 = int(np.searchsorted(series.feet_t, t_end, side="left"))
     seg = series.feet_pos[fi0:max(j1, fi0 + 1), foot]
-    out["slip_m"] = float(np.max(np.linalg.norm(seg - series.feet_pos[fi0, foot], axis=1)))
+    p0 = series.feet_pos[fi0, foot]
+    n = series.terrain.contact_normal(p0[0], p0[2]) if series.terrain is not None else np.array([0.0, 0.0, 1.0])
+    d = seg - p0
+    along = d @ n
+    out["slip_m"] = float(np.max(np.linalg.norm(d - along[:, None] * n, axis=1)))
+    out["normal_m"] = float(np.max(np.abs(along)))
     return out
 
 
@@ -131,14 +139,16 @@ def _nearest_feet_sample(series: WalkSeries, t: float, control_dt: float) -> Opt
 
 
 def per_segment_feet(events: FootEvents, S: int) -> dict:
-    """{s: {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m"}} per segment
-    (unrounded floats; None where a segment has no value)."""
+    """{s: {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m",
+    "stance_normal_max_m"}} per segment (unrounded floats; None where a segment has no value)."""
     out = {}
     for s in range(1, S + 1):
         land = [e["error_m"] for e in events.touchdowns if e["segment"] == s and e["error_m"] is not None]
         slip = [e["slip_m"] for e in events.stances if e["segment"] == s and e["slip_m"] is not None]
+        normal = [e["normal_m"] for e in events.stances if e["segment"] == s and e["normal_m"] is not None]
         out[s] = {"steps": sum(1 for e in events.touchdowns if e["segment"] == s),
                   "cp_landing_error_mean_m": float(np.mean(land)) if land else None,
                   "cp_landing_error_max_m": float(np.max(land)) if land else None,
-                  "stance_slip_max_m": float(np.max(slip)) if slip else None}
+                  "stance_slip_max_m": float(np.max(slip)) if slip else None,
+                  "stance_normal_max_m": float(np.max(normal)) if normal else None}
     return out

@@ -3,10 +3,10 @@ metrics.json dict and its text.
 
 Per segment, the mean and max of the position error, orientation error and tilt, the mean and the largest
 magnitude of the lag (fcp_bringup.analysis.geometry) count only the samples where the segment is on f (null when
-it never was); per segment also its steps, CP landing error mean/max and stance slip max (fcp_bringup.analysis.
-feet, over the whole walk). u_reached head/tail is the nearest-point u of body 1 / body S at the last sample; the
-feet are fcp_bringup.analysis.feet's. SI units, angles in degrees, floats rounded to FLOAT_DIGITS decimals.
-worst_segments() picks the worst segment of each measure (the summary and the benchmarks).
+it never was); per segment also its steps, CP landing error mean/max, stance slip max and stance normal max
+(fcp_bringup.analysis.feet, over the whole walk). u_reached head/tail is the nearest-point u of body 1 / body S at
+the last sample; the feet are fcp_bringup.analysis.feet's. SI units, angles in degrees, floats rounded to
+FLOAT_DIGITS decimals. worst_segments() picks the worst segment of each measure (the summary and the benchmarks).
 """
 import json
 import math
@@ -101,6 +101,7 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
         per_segment[str(s)].update({k: (_r(v) if isinstance(v, float) else v) for k, v in f.items()})
     land = np.array([e["error_m"] for e in ev.touchdowns if e["error_m"] is not None])
     slip = np.array([e["slip_m"] for e in ev.stances if e["slip_m"] is not None])
+    normal = np.array([e["normal_m"] for e in ev.stances if e["normal_m"] is not None])
     lm, lx = _stats(land)
 
     sim_time = meta.get("sim_time_s")
@@ -131,6 +132,7 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
         "per_segment": per_segment,
         "feet": {"steps": len(ev.touchdowns), "cp_landing_error_mean_m": lm, "cp_landing_error_max_m": lx,
                  "stance_slip_max_m": _r(np.max(slip)) if len(slip) else None,
+                 "stance_normal_max_m": _r(np.max(normal)) if len(normal) else None,
                  "steps_on_faces": steps_on_faces(series, ev, _foot_radius(meta), dt)},
     }
     out["rejected_messages"] = merge_counts(series.rejected)
@@ -154,7 +156,7 @@ def _empty_segment() -> dict:
 #: the per-segment measures worst_segments() ranks (by magnitude: lag_mean_m and lag_max_m are signed)
 WORST_KEYS = ("position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
               "orientation_error_max_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m", "cp_landing_error_mean_m",
-              "cp_landing_error_max_m", "stance_slip_max_m")
+              "cp_landing_error_max_m", "stance_slip_max_m", "stance_normal_max_m")
 
 
 def worst_segments(m: dict) -> dict:

@@ -41,7 +41,8 @@ def summary(m: dict, out_dir: str, files: List[str], timings: Optional[dict] = N
     if f["cp_landing_error_mean_m"] is not None:
         lines.append(f"  feet: {f['steps']} steps{faces}, CP landing error mean "
                      f"{f['cp_landing_error_mean_m'] * 1000:.1f} mm, max {f['cp_landing_error_max_m'] * 1000:.1f} mm; "
-                     f"stance slip max {_fmt(f['stance_slip_max_m'], 1000, 'mm')}")
+                     f"stance slip max {_fmt(f['stance_slip_max_m'], 1000, 'mm')} (normal to the ground "
+                     f"{_fmt(f.get('stance_normal_max_m'), 1000, 'mm')})")
     else:
         lines.append(f"  feet: {f['steps']} steps{faces}")
     for r in m.get("restarts") or []:
