@@ -31,7 +31,10 @@ def test_pure_fcp_posture_pitches_with_the_slope_but_never_rolls():
 
 def _hanging_tail(k, c):
     """S = 3 standing, the tail's feet lifted 12 cm: the tail hangs from segment 2 through its passive pitch
-    joint for 2 s. (seg3_pitch after 0.2 s and 2 s, its std over the last second, bodies on the ground)."""
+    joint for 2 s. (seg3_pitch after 0.2 s and 2 s, its std over the last half second, bodies on the ground).
+    The last half second: the feet's compliant pad damps the robot as well, and the undamped tail's ringing decays
+    too (its std 1.36 mrad over the last second, 0.47 over the last half; the damped tail's 0.17 and 0.01: it is
+    still settling in the first half of that second)."""
     from fcp_sim_bridge.world import World
     r = load_robot(segments=3)
     with World(r, 3, intersegment="passive", passive_stiffness=k, passive_damping=c) as w:
@@ -43,7 +46,7 @@ def _hanging_tail(k, c):
         for _ in range(96):
             w.step_control_tick()
             q.append(w.joint_positions()["seg3_pitch"])
-        return q[10], q[-1], float(np.std(q[48:])), w.body_ground_contacts()
+        return q[10], q[-1], float(np.std(q[72:])), w.body_ground_contacts()
 
 
 def test_a_passive_spring_holds_the_hanging_tail_and_limp_joints_do_not():
