@@ -2,6 +2,10 @@
 with the metrics of each run and the issue's floors and goals, so the README's result table comes from one command:
 
     .venv/bin/python benchmarks/bench_walk.py --out runs/bench_walk [--segments 10] [--runs flat_curve:active ...]
+        [--inprocess]
+
+--inprocess runs each walk as `fcp-walk --inprocess`, the distributed run's exact twin in one process (same ground
+truth bit for bit, test/test_inprocess.py): one core instead of S + 2 processes.
 
 A run is SCENARIO:MODE or SCENARIO:passive:K:C (the passive joints' spring K [N m/rad] and damper C [N m s/rad],
 fcp-walk --passive-stiffness/--passive-damping). Each run leaves its own DIR (walk.mcap, metrics.json, errors.png,
@@ -25,7 +29,8 @@ GOALS = {"position_error_mean_frac": 0.03, "position_error_max_frac": 0.10, "ori
          "head_tilt_max_deg": 2.0, "cp_landing_error_mean_m": 0.01, "cp_landing_error_max_m": 0.025,
          "stance_slip_max_m": 0.005}
 DEFAULT_RUNS = ("flat_curve:active", "stairs:active", "stairs_faces:active", "flat_curve:passive", "stairs:passive",
-                "stairs_faces:passive", "flat_curve:passive:500:10", "stairs:passive:500:10")
+                "stairs_faces:passive", "stairs:passive:500:10", "stairs_faces:passive:500:10", "stairs:passive:200:10",
+                "stairs:passive:100:10")
 
 
 def summarise(m: dict) -> dict:
@@ -64,6 +69,7 @@ def main(argv=None) -> int:
     ap.add_argument("--remetric", action="store_true", help="with --from-existing: first recompute each run's "
                     "metrics.json from its walk.mcap with this code (fcp-metrics)")
     ap.add_argument("--video", action="store_true", help="also render each run's walk.gif")
+    ap.add_argument("--inprocess", action="store_true", help="fcp-walk --inprocess: the exact twin in one process")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
@@ -75,7 +81,8 @@ def main(argv=None) -> int:
         if not a.from_existing:
             t0 = time.monotonic()
             p = subprocess.run([walk, "--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode,
-                               "--out", d, "--overwrite"] + extra + ([] if a.video else ["--no-video"]))
+                               "--out", d, "--overwrite"] + extra + ([] if a.video else ["--no-video"])
+                               + (["--inprocess"] if a.inprocess else []))
             print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
         path = os.path.join(d, "metrics.json")
         if a.from_existing and a.remetric and os.path.isfile(os.path.join(d, "walk.mcap")):
