@@ -29,8 +29,8 @@ GOALS = {"position_error_mean_frac": 0.03, "position_error_max_frac": 0.10, "ori
          "head_tilt_max_deg": 2.0, "cp_landing_error_mean_m": 0.01, "cp_landing_error_max_m": 0.025,
          "stance_slip_max_m": 0.005}
 DEFAULT_RUNS = ("flat_curve:active", "stairs:active", "stairs_faces:active", "flat_curve:passive", "stairs:passive",
-                "stairs_faces:passive", "stairs:passive:500:10", "stairs_faces:passive:500:10", "stairs:passive:200:10",
-                "stairs:passive:100:10")
+                "stairs_faces:passive", "stairs:passive:500:10", "stairs_faces:passive:500:10",
+                "stairs_faces:passive:2000:20", "stairs:passive:200:10", "stairs:passive:100:10")
 
 
 def summarise(m: dict) -> dict:
