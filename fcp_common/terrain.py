@@ -99,24 +99,31 @@ class Terrain:
                 best = max(best, zc + np.sqrt(r * r - (x - xc) ** 2))
         return float(best)
 
+    def _nearest_piece(self, x, z):
+        """The straight piece of the stairs' x-z profile nearest to the point (x, z) (the first one on a tie):
+        (distance, t, ab, q) with ab the piece's vector, t the unclamped parameter of the point's projection on
+        it and q its nearest point (the projection clamped to the piece)."""
+        prof = stairs_profile(self)
+        c = np.array([float(x), float(z)])
+        best = (np.inf, None, None, None)
+        for a, b in zip(prof[:-1], prof[1:]):
+            ab = b - a
+            t = float(np.dot(c - a, ab) / np.dot(ab, ab))
+            q = a + min(max(t, 0.0), 1.0) * ab
+            d = float(np.linalg.norm(c - q))
+            if d < best[0] - 1e-12:
+                best = (d, t, ab, q)
+        return best
+
     def inclined_contact(self, x, z, r: float, tol: float = 0.002):
         """The inclination [deg] of the face a sphere of radius r centred at (x, ., z) touches (its nearest
         surface point inside an inclined piece of the profile, not on an edge, within r + tol of the centre), or
         None (flat terrain, a tread, an edge, or not touching)."""
         if self.kind == "flat" or self.rise <= 0:
             return None
-        prof = stairs_profile(self)
-        c = np.array([float(x), float(z)])
-        best_d, best = np.inf, None
-        for a, b in zip(prof[:-1], prof[1:]):
-            ab = b - a
-            t = float(np.dot(c - a, ab) / np.dot(ab, ab))
-            tc = min(max(t, 0.0), 1.0)
-            d = float(np.linalg.norm(c - (a + tc * ab)))
-            if d < best_d - 1e-12:
-                ang = float(np.degrees(np.arctan2(abs(ab[1]), ab[0])))
-                best_d, best = d, (ang if (0.0 < t < 1.0 and ang > 1.0) else None)
-        return best if best_d <= r + tol else None
+        d, t, ab, _ = self._nearest_piece(x, z)
+        ang = float(np.degrees(np.arctan2(abs(ab[1]), ab[0])))
+        return ang if (0.0 < t < 1.0 and ang > 1.0 and d <= r + tol) else None
 
     def contact_normal(self, x, z) -> np.ndarray:
         """(3,) unit normal of the contact of a foot sphere centred at (x, ., z) with the surface nearest to it:
@@ -124,21 +131,12 @@ class Terrain:
         edge (a sphere's contact normal points from the touched surface point to its centre)."""
         if self.kind == "flat" or self.rise <= 0:
             return np.array([0.0, 0.0, 1.0])
-        prof = stairs_profile(self)
-        c = np.array([float(x), float(z)])
-        best_d, best = np.inf, None
-        for a, b in zip(prof[:-1], prof[1:]):
-            ab = b - a
-            t = min(max(float(np.dot(c - a, ab) / np.dot(ab, ab)), 0.0), 1.0)
-            q = a + t * ab
-            d = float(np.linalg.norm(c - q))
-            if d < best_d - 1e-12:
-                n = np.array([-ab[1], ab[0]]) / np.linalg.norm(ab)      # the profile runs in +x: up is to its left
-                if 0.0 < t < 1.0 or d < 1e-9 or np.dot(c - q, n) <= 0.0:
-                    best_d, best = d, n
-                else:                                                      # at a corner, outside the surface
-                    best_d, best = d, (c - q) / d
-        return np.array([best[0], 0.0, best[1]])
+        d, t, ab, q = self._nearest_piece(x, z)
+        n = np.array([-ab[1], ab[0]]) / np.linalg.norm(ab)                # the profile runs in +x: up is to its left
+        v = np.array([float(x), float(z)]) - q
+        if not (0.0 < t < 1.0 or d < 1e-9 or np.dot(v, n) <= 0.0):        # at a corner, outside the surface
+            n = v / d
+        return np.array([n[0], 0.0, n[1]])
 
 
 def terrain_from_dict(d: dict) -> Terrain:
