@@ -4,12 +4,13 @@ twin) probed tick by tick. Only this probe reads ground truth; the controllers g
     PYTHONPATH=. .venv/bin/python benchmarks/stance_probe.py --scenario flat_curve --segments 5 --duration 60 \
         [--pad K D | --rigid] [--out FILE.json]
 
-Per stance phase (mode 3 -> 4 to lift-off; the initial stance is not counted): its slip, the largest horizontal
-displacement of the foot from its touch-down point (flat scenes), and the share of its ticks whose tick-mean normal
-force is below 1 N ("unloaded": the foot carries nothing, so its leg's target moves it freely). --pad K D replaces
-config/robot.yaml's foot pad (stiffness K [N/m], damping D [N s/m]) in the physics; --rigid removes it (the feet's
-contacts rigid, as the default solver had them before fcp_sim_bridge.world set the pad globally). Prints a summary
-and, with --out, writes it as JSON.
+Per stance phase that began with a touch-down (mode 3 -> 4; the initial stance is not counted) its slip, as
+metrics.json measures it (fcp_bringup.analysis.feet: the largest displacement of the foot from its touch-down point
+in the plane of the contact), and the share of the stance ticks whose tick-mean normal force is below 1 N
+("unloaded": the foot carries nothing, so its leg's target moves it freely). --pad K D replaces config/robot.yaml's
+foot pad (stiffness K [N/m], damping D [N s/m]) in the physics; --rigid removes it (the feet's contacts rigid, as
+the default solver had them before fcp_sim_bridge.world set the pad globally). Prints a summary and, with --out,
+writes it as JSON.
 """
 import argparse
 import dataclasses
@@ -22,9 +23,23 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import fcp_bringup.inprocess as inprocess  # noqa: E402
+from fcp_bringup.analysis.feet import foot_events  # noqa: E402
+from fcp_bringup.analysis.series import SeriesBuilder  # noqa: E402
+from fcp_bringup.analysis.topics import is_metric_topic  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 
 UNLOADED_N = 1.0
+
+
+class _Series:
+    """The walk's metric topics into a SeriesBuilder, as fcp-walk's collector takes them."""
+
+    def __init__(self):
+        self.builder = SeriesBuilder()
+
+    def publish(self, topic: str, msg) -> None:
+        if is_metric_topic(topic):
+            self.builder.add(topic, msg)
 
 
 def main(argv=None) -> int:
@@ -42,34 +57,20 @@ def main(argv=None) -> int:
         load = inprocess.load_robot
         inprocess.load_robot = lambda *x, **kw: dataclasses.replace(load(*x, **kw), foot_pad_stiffness=k,
                                                                     foot_pad_damping=d)
-    tw = inprocess.TwinWalk(load_plan(a.scenario, a.segments), duration=a.duration)
+    sink = _Series()
+    tw = inprocess.TwinWalk(load_plan(a.scenario, a.segments), duration=a.duration, sink=sink)
     w, S = tw.world, tw.S
     tw.start()
-    P, F, M = [], [], []
+    F, M = [], []
     while not tw.done():
         tw.tick()
-        fp, _ = w.foot_positions_quaternions()
-        P.append(fp)
         F.append([w.foot_contact_forces(s) for s in range(1, S + 1)])
         M.append([[tw.ctrl[s].legs[side].mode for side in ("R", "L")] for s in range(1, S + 1)])
     tw.close()
-    P, F, M = np.array(P), np.array(F), np.array(M)
-    stances = []
-    for s in range(S):
-        for leg in range(2):
-            m = M[:, s, leg]
-            k = 1
-            while k < len(m):
-                if m[k] == 4 and m[k - 1] == 3:
-                    k0 = k
-                    while k < len(m) and m[k] == 4:
-                        k += 1
-                    xy = P[k0:k, s, leg, :2]
-                    stances.append({"segment": s + 1, "side": "RL"[leg], "tick": k0,
-                                    "slip_m": float(np.max(np.linalg.norm(xy - xy[0], axis=1))),
-                                    "unloaded": float(np.mean(F[k0:k, s, leg] < UNLOADED_N))})
-                else:
-                    k += 1
+    F, M = np.array(F), np.array(M)
+    stances = [{k: e[k] for k in ("segment", "side", "tick", "end_tick", "slip_m")}
+               for e in foot_events(sink.builder.build(), tw.control_dt).stances
+               if e["tick"] > 0 and e["slip_m"] is not None]
     slip = np.array([e["slip_m"] for e in stances])
     st = M == 4
     def summary(sl):
