@@ -201,8 +201,6 @@ class SegmentNode(Node):
         super().__init__(names.node_name(max(1, s_hint)), **params.NODE_OPTIONS, **kwargs)
         self.peers: list = []                    # co-located segment nodes this one drives (segment_indices)
         pv = params.declare_all(self, PARAMS)
-        if not self.get_parameter("use_sim_time").value:
-            raise ConfigError("use_sim_time must be true: segments run on the bridge's /clock")
         self.S, self.s = pv["num_segments"], pv["segment_index"]
         if not (1 <= self.s <= self.S):
             raise ConfigError(f"parameter segment_index = {self.s} is out of range: allowed 1 .. {self.S} "
@@ -576,7 +574,8 @@ class SegmentNode(Node):
 
 
 USAGE = params.usage("fcp-segment", SUMMARY, PARAMS, [
-    "  use_sim_time       must be true (segments follow the bridge's /clock)",
+    "  use_sim_time       optional, default false: a segment's time is the tick of its inputs' stamps (true only",
+    "                     adds rclpy's /clock subscription, one more message a tick)",
     "Exit codes: 0 stopped, 2 bad parameter, 3 a neighbour or the plan timed out."])
 
 

@@ -20,7 +20,6 @@ def run(python, env, args, timeout=60):
     (["-p", "segment_index:=0"], "parameter segment_index = 0 is out of range: allowed 1 .. 40"),
     (["-p", "u0:=[0.0, 1.0]"], "parameter u0 has 2 values: it needs num_segments = 3"),
     (["-p", "du:=-1.0"], "parameter du = -1.0 is out of range: allowed 0.0 .. 0.2"),
-    (["-p", "use_sim_time:=false"], "use_sim_time must be true"),
     (["-p", "intersegment:=floppy"], "parameter intersegment = 'floppy' is not allowed: allowed active | passive"),
     (["-p", "segment_idx:=2"], "unknown parameter(s) segment_idx"),
 ])

@@ -92,7 +92,7 @@ def _allowed_subscriptions(s: int, S: int) -> set:
     s = 1, 2, the neighbours' frames (with their gait) s-2 .. s+1."""
     allowed = {names.joint_states(s), names.PLAN_CONTACT_POINTS, names.PLAN_TRAJECTORY,
                names.PLAN_INITIAL_U, names.PLAN_SCHEDULE, names.PLAN_INITIAL_CPS,     # u(s, 0), du, u_end, CPs
-               names.CLOCK, "/parameter_events"}
+               "/parameter_events"}          # no /clock: a segment's time is the tick of its inputs' stamps
     if s == 1:
         allowed.add(names.imu(1))
     if s <= 2:

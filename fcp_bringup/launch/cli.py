@@ -26,16 +26,16 @@ What it does, in order:
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is
    subscribed to all of them the idle publishers are removed (the recorder's subscriptions stay).
 5. Starts `fcp-sim-bridge` (plan from the planner's topics, num_segments, model, lockstep, intersegment and the
-   passive joints' passive_stiffness / passive_damping,
-   control_dt, duration = --duration or the plan's max_sim_time, wait_for_segments, start_gate) and waits for the
-   planner's latched /plan/initial_u and the bridge's publishers; then starts the N `fcp-segment` processes
-   (segment_index, num_segments, intersegment, control_dt, lockstep, use_sim_time: u(s, 0), du, u_end and the
-   initial CPs come from the planner's latched topics), or with --external-segments prints their command lines
-   and waits for them. Every child gets `-r __ns:=NS -r /clock:=NS/clock` with --namespace (the monitor and the
-   recorder run in NS too) and its copy of the params file. The bridge waits at its start gate
-   until it has discovered every segment (state "gated"); this process opens the gate (a latched message on
-   /bridge/start) once it, and so the recorder, sees every segment publisher too. Discovery between two
-   processes can take seconds here: the gate makes sure tick 0 is recorded from every process.
+   passive joints' passive_stiffness / passive_damping, control_dt, duration = --duration or the plan's max_sim_time,
+   wait_for_segments, start_gate) and waits for the planner's latched /plan/initial_u and the bridge's publishers;
+   then starts the N `fcp-segment` processes (segment_index, num_segments, intersegment, control_dt, lockstep; no
+   use_sim_time: a segment's time is the tick of its inputs; u(s, 0), du, u_end and the initial CPs come from the
+   planner's latched topics), or with --external-segments prints their command lines and waits for them. Every child
+   gets `-r __ns:=NS -r /clock:=NS/clock` with --namespace (the monitor and the recorder run in NS too) and its copy
+   of the params file. The bridge waits at its start gate until it has discovered every segment (state "gated"); this
+   process opens the gate (a latched message on /bridge/start) once it, and so the recorder, sees every segment
+   publisher too. Discovery between two processes can take seconds here: the gate makes sure tick 0 is recorded from
+   every process.
 6. Every child runs in its own session (process group) with PR_SET_PDEATHSIG = SIGTERM (it is stopped even when
    fcp-walk is killed), its output in DIR/logs/NAME.log.
 7. Runs with a progress bar on stderr (u of head and tail: nearest point of f to /ground_truth/bodies; sim time;

@@ -191,7 +191,7 @@ class Walk:
     def start_planner(self) -> None:
         """Start fcp-planner on the plan's scenario file."""
         ros = (self.common_ros_args("planner") + ros_param("scenario", self.plan.scenario.source)
-               + ros_param("num_segments", self.S) + ros_param("use_sim_time", True))
+               + ros_param("num_segments", self.S))
         self.planner = self._child("planner", "planner (fcp-planner)", node_argv("fcp-planner", ros))
         self.planner.start(self.env)
 
@@ -218,7 +218,7 @@ class Walk:
         a = self.args
         return (self.common_ros_args("segment") + ros_param("segment_index", s) + ros_param("num_segments", self.S)
                 + ros_param("intersegment", a.intersegment) + ros_param("control_dt", CONTROL_DT)
-                + ros_param("lockstep", not a.realtime) + ros_param("use_sim_time", True)
+                + ros_param("lockstep", not a.realtime)
                 + (ros_param("neighbour_timeout", RESTART_TIMEOUT) if self.restart else []))
 
     def external_commands(self) -> List[str]:
@@ -401,7 +401,8 @@ class Walk:
             seg_topics = segment_topics(self.S)
             monitor.announce(topics)
             self.start_planner()
-            wanted = [t for t in topics if sink.kind == "recorder" or is_metric_topic(t)]
+            checkpoints = {names.checkpoint(s) for s in range(1, self.S + 1)}       # not recorded (sinks.py)
+            wanted = [t for t in topics if (sink.kind == "recorder" and t not in checkpoints) or is_metric_topic(t)]
             self.wait_for("the recorder's subscriptions", lambda: sink.matched(wanted), RECORDER_TIMEOUT, monitor)
             monitor.withdraw()        # before the bridge: it would take /segN/joint_commands for the segments
             # 2. the bridge (it takes the plan from the planner's topics and waits at its start gate), then the
@@ -428,7 +429,7 @@ class Walk:
             # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
             # and the bridge has seen every segment (state 'gated'): tick 0 is then recorded from every process
             if not os.environ.get(SEGMENT_CMD_ENV, "").strip():
-                seg_topics += [names.checkpoint(s) for s in range(1, self.S + 1)]   # recorded from tick 0 too
+                seg_topics += sorted(checkpoints)        # published from tick 0 (a restart needs the first one)
             self.wait_for("the segments' publishers and the bridge at its start gate",
                           lambda: monitor.has_publishers(seg_topics)
                           and sink.matched([t for t in seg_topics if t in wanted])

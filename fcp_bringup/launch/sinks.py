@@ -12,13 +12,20 @@ from ..analysis.series import WalkSeries
 from ..recording.collector import LiveCollector
 from ..recording.recorder import Recorder
 
+#: what fcp-walk's recording leaves out: the segments' checkpoints (a restart's state, kept by fcp-walk itself and
+#: written to logs/segN.checkpoint when one is needed; no reader of a bag uses them, the in-process twin has none,
+#: and recording them was 10 deliveries a tick at S = 10)
+NOT_RECORDED = (r"seg\d+/checkpoint",)
+
 
 class RecorderSink:
-    """The Recorder into out_dir; the metrics from the closed recording (the same bytes fcp-metrics reads)."""
+    """The Recorder into out_dir (every topic of the walk but NOT_RECORDED); the metrics from the closed recording
+    (the same bytes fcp-metrics reads)."""
     kind = "recorder"
 
     def __init__(self, out_dir: str, namespace: str = "/", tap=None):
-        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace, tap=tap)
+        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace, tap=tap,
+                            exclude=NOT_RECORDED)
         self.outputs_dir = out_dir
         self._spinning = False
 
