@@ -66,11 +66,21 @@ def check_quaternion(q, what: str = "quaternion") -> np.ndarray:
     return a
 
 
+def _unit_quaternions(qs: np.ndarray) -> bool:
+    """Every row of qs (n, 4) finite and a unit quaternion, with a margin: True only where check_quaternion accepts
+    each row (a row within 1e-12 of the tolerance is left to it)."""
+    if not np.isfinite(qs).all():
+        return False
+    return bool((np.abs(np.sqrt(np.einsum("ij,ij->i", qs, qs)) - 1.0) <= QUAT_TOLERANCE - 1e-12).all())
+
+
 def check_poses(positions, quaternions, max_distance: float = MAX_FRAME_DISTANCE, what: str = "pose") -> None:
     """Poses in a body frame: finite, unit quaternions, translations within max_distance [m]."""
     p = check_finite(positions, f"{what} position").reshape(-1, 3)
-    for i, q in enumerate(np.asarray(quaternions, dtype=float).reshape(-1, 4)):
-        check_quaternion(q, f"{what} {i} orientation")
+    qs = np.asarray(quaternions, dtype=float).reshape(-1, 4)
+    if not _unit_quaternions(qs):                 # find the first bad one for the message
+        for i, q in enumerate(qs):
+            check_quaternion(q, f"{what} {i} orientation")
     d = np.linalg.norm(p, axis=1) if len(p) else np.zeros(0)
     if len(d) and float(d.max()) > max_distance:
         raise Rejected(f"{what} {int(d.argmax())} is {float(d.max()):.3g} m away (at most {max_distance:g} m)")

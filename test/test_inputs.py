@@ -39,6 +39,30 @@ def test_frames_finite_unit_quaternions_and_plausible_distances():
         inputs.check_frames(pos[:2], quat[:2])
 
 
+def test_frames_quaternion_check_at_once_decides_as_the_check_of_each_one():
+    """check_poses tests all quaternions at once and asks check_quaternion only when one fails: right at the
+    tolerance, on either side, and for a NaN, it must decide (and name the pose) as the check of each one does."""
+    pos = np.zeros((3, 3))
+    tol = inputs.QUAT_TOLERANCE
+    for norm in (1.0, 1.0 + 0.999 * tol, 1.0 - 0.999 * tol, 1.0 + tol, 1.0 - tol, 1.0 + 1.001 * tol,
+                 1.0 - 1.001 * tol, math.nan, math.inf):
+        for bad in range(3):
+            quat = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
+            quat[bad] = [0.0, 0.6 * norm, 0.0, 0.8 * norm]
+            try:
+                inputs.check_quaternion(quat[bad], "q")
+                one_ok = True
+            except Rejected:
+                one_ok = False
+            try:
+                inputs.check_frames(pos, quat)
+                all_ok = True
+            except Rejected as e:
+                all_ok = False
+                assert f"frame {bad} orientation" in str(e)
+            assert all_ok == one_ok, (norm, bad)
+
+
 def test_gait_modes_and_cp_indices():
     inputs.check_gait([4, 3, 1, -1], n_cps=10)
     for g, what in (([0, 3, 4, 5], "mode_R"), ([4, 11, 4, 5], "cp_R"), ([4, 3, 4, 0], "cp_L"),

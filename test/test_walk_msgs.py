@@ -118,3 +118,22 @@ def test_bridge_status_as_diagnostics_round_trips():
     other = walk_msgs.bridge_status_msg(d, 0)
     other.status[0].name = "someone_else"
     assert walk_msgs.bridge_status(other) is None                     # another node on /diagnostics
+
+
+def test_frames_of_a_message_are_the_transforms_each_pose_gives_to_the_bit():
+    """frames_from_arrays builds the three frames in one array (pqs_to_matrices): the same bytes as
+    messages.pq_to_matrix of each pose, also for unnormalised and all-zero quaternions (the identity)."""
+    from fcp_common.ros.messages import pq_to_matrix, pqs_to_matrices
+    rng = np.random.default_rng(7)
+    for n in (0, 1, 3, 5):
+        for _ in range(200):
+            pos, quat = rng.normal(size=(n, 3)), rng.normal(size=(n, 4)) * rng.uniform(1e-3, 10)
+            if n:
+                quat[rng.integers(n)] = 0.0
+            each = np.array([pq_to_matrix(p, q) for p, q in zip(pos, quat)])
+            got = pqs_to_matrices(pos, quat)
+            assert got.shape == each.shape and got.tobytes() == each.tobytes()
+    quat[1] = 0.0
+    frames, gait = walk_msgs.frames_from_arrays(pos[:3], quat[:3], np.array([1.0, 3.0, 4.0, -1.0]))
+    assert frames.shape == (3, 4, 4) and list(gait) == [1, 3, 4, -1]
+    assert np.array_equal(frames[1][:3, :3], np.eye(3)) and np.array_equal(frames[1][:3, 3], pos[1])

@@ -2,7 +2,7 @@
 import numpy as np
 from geometry_msgs.msg import Pose
 
-from ..transforms import matrix_to_quat_xyzw, pose_to_matrix
+from ..transforms import matrix_to_quat_xyzw, pose_to_matrix, quat_rows
 
 
 def stamp(t_ns: int):
@@ -47,3 +47,16 @@ def pq_to_matrix(pos, quat) -> np.ndarray:
     if not any(q):
         q = (0.0, 0.0, 0.0, 1.0)
     return pose_to_matrix(tuple(float(v) for v in pos), q)
+
+
+def pqs_to_matrices(positions, quats) -> np.ndarray:
+    """(n, 4, 4): pq_to_matrix of each row of positions (n, 3) and quats (n, 4), the same floats, built in one array
+    (a neighbour's frames: three a message, thirty messages a tick at S = 10)."""
+    ps = np.asarray(positions, dtype=float).reshape(-1, 3).tolist()
+    qs = np.asarray(quats, dtype=float).reshape(-1, 4).tolist()
+    out = []
+    for p, q in zip(ps, qs):
+        r = quat_rows(q if any(q) else (0.0, 0.0, 0.0, 1.0))
+        out.append([[r[0][0], r[0][1], r[0][2], p[0]], [r[1][0], r[1][1], r[1][2], p[1]],
+                    [r[2][0], r[2][1], r[2][2], p[2]], [0.0, 0.0, 0.0, 1.0]])
+    return np.array(out)

@@ -13,7 +13,7 @@ from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from .. import inputs, names
-from .messages import pose_values, pq_msg, pq_to_matrix, stamp, stamp_ns
+from .messages import pose_values, pq_msg, pqs_to_matrices, stamp, stamp_ns
 
 
 class MessageError(ValueError):
@@ -113,8 +113,7 @@ def frames_from_arrays(positions: np.ndarray, quaternions: np.ndarray, gait: np.
                        ) -> Tuple[np.ndarray, np.ndarray]:
     """(frames (3, 4, 4), gait (4,) int) of frames_arrays_of's arrays: the transforms a Pose of each would give
     (messages.pq_to_matrix); MessageError for a gait value that is not an integer."""
-    frames = np.array([pq_to_matrix(p, q) for p, q in zip(positions, quaternions)])
-    return frames, _gait_ints(gait)
+    return pqs_to_matrices(positions, quaternions), _gait_ints(gait)
 
 
 def _gait_ints(gait: np.ndarray) -> np.ndarray:
