@@ -10,8 +10,8 @@ For S = 10 (`flat_curve`) and S = 40 (`straight`), each over --seconds10 / --sec
 Real-time factors (RTF = sim time / wall time) for all; the CPU time of this process for the first two (RTF by
 CPU: what one free core would give); for the distributed runs the CPU time of every process over the walk (psutil,
 from the launcher's "running" line to the end), given as % of a core at real time (CPU s per sim s), the RSS of
-each segment process, and from the recording the lockstep tick latency: /clock of tick k published by the bridge
-(the first message of a tick) -> the last /segN/joint_commands of tick k received (by the recorder, in the
+each segment process, and from the recording the lockstep tick latency: /seg1/imu of tick k published by the
+bridge (the first message of a tick) -> the last /segN/joint_commands of tick k received (by the recorder, in the
 launcher) — p50 / p99 over the ticks measured. The machine may be shared: wall-time figures move with the load;
 CPU figures and ratios much less. Nothing here is asserted.
 """
@@ -143,7 +143,8 @@ def distributed(S, scenario, seconds, record, out, extra=()):
 
 
 def tick_latency(out, S):
-    """Per tick: /clock of tick k published -> last /segN/joint_commands of tick k received (ms)."""
+    """Per tick: /seg1/imu of tick k published (the bridge's first message of a tick) -> last /segN/joint_commands
+    of tick k received (ms)."""
     from fcp_bringup.recording.bag import BagReader
     from fcp_bringup.rosutil import deserialize
     from fcp_common import names
@@ -152,10 +153,11 @@ def tick_latency(out, S):
     pub, last, period = {}, {}, []
     cmd_topics = {names.joint_commands(s) for s in range(1, S + 1)}
     counts = {}
-    for m in r.messages(topics=[names.CLOCK] + sorted(cmd_topics)):
+    first = names.imu(1)
+    for m in r.messages(topics=[first] + sorted(cmd_topics)):
         msg = deserialize(m.data, r.topics[m.topic].type)
-        if m.topic == names.CLOCK:
-            k = int(round((msg.clock.sec * 10 ** 9 + msg.clock.nanosec) / dt_ns))
+        if m.topic == first:
+            k = int(round((msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec) / dt_ns))
             pub[k] = m.publish_time
         else:
             k = int(round((msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec) / dt_ns))

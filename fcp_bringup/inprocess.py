@@ -163,7 +163,7 @@ class TwinWalk:
         """One lockstep tick: sensors of tick k out, every segment's answer, commands and gait applied, physics."""
         w = self.world
         k = w.tick
-        sensors = bridge_node.sensor_messages(w, self.perception, self.S, self.control_dt_ns)
+        sensors = list(bridge_node.sensor_messages(w, self.perception, self.S, self.control_dt_ns))
         for topic, msg in sensors:
             self.publish(topic, msg)
         self.publish(names.BRIDGE_STATUS, self.status("running"))

@@ -19,8 +19,9 @@ Subscribes:
                                (layout.dim[0].size), used only to anchor the virtual springs (Sec. 4.1) and to log where
                                C_i was taken.
 
-Within a tick the sensors are published in this order: /clock, ground truth, IMU, perception, joint states with
-the foot contacts (last: a segment that waits for joint_states of tick k has been sent everything else of tick k).
+Within a tick the sensors are published in this order: IMU, perception, joint states with the foot contacts (a
+segment that has the joint_states of tick k has been sent everything else it needs of tick k), then /clock and
+ground truth (for the recorder and viewers: built and sent while the segments work).
 
 Lockstep (default): publish the sensors of tick k, wait until every segment's command stamped k has arrived,
 apply, step the physics `substeps` times, advance. A segment silent for `timeout` s of wall time stops the run
@@ -195,24 +196,26 @@ def world_from_plan(robot, S: int, pv: dict, m: Optional[dict], physics_dt: floa
 
 
 def sensor_messages(w: World, perception, S: int, control_dt_ns: int):
-    """[(topic, message)] of the world's current tick, in publishing order: /clock, ground truth, IMU, perception,
-    joint states (with the foot contacts) last."""
+    """(topic, message) of the world's current tick, one at a time in publishing order (a generator: each is sent
+    before the next is built): what the segments wait for first - IMU, perception, the joint states (with the foot
+    contacts) of segment 1 .. S - then /clock and ground truth, which only the recorder and viewers read, so that
+    building and sending them overlaps with the segments' work. Reading the world has no side effect: the order
+    changes no value."""
     t_ns = w.tick * control_dt_ns
-    clock = Clock()
-    clock.clock.sec, clock.clock.nanosec = messages.stamp(t_ns)
-    out = [(names.CLOCK, clock),
-           (names.GROUND_TRUTH_BODIES, walk_msgs.poses_msg(*w.body_positions_quaternions(), t_ns)),
-           (names.GROUND_TRUTH_FEET, walk_msgs.poses_msg(*w.foot_positions_quaternions(), t_ns))]
     q, omega = w.imu()
-    out.append((names.imu(1), walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns)))
+    yield names.imu(1), walk_msgs.imu_msg(q, omega, w.imu_linear_acceleration(), t_ns)
     for s in (1, 2):
         idx, pos = perception.observe(w.body_pose(s)) if perception is not None else ((), ())
-        out.append((names.perception(s), walk_msgs.perception_msg(s, idx, pos, t_ns)))
+        yield names.perception(s), walk_msgs.perception_msg(s, idx, pos, t_ns)
     for s in range(1, S + 1):
         jn, pos, vel, eff = w.read_joint_states(s)
-        out.append((names.joint_states(s), walk_msgs.sensor_joint_states_msg(s, jn, pos, vel, eff,
-                                                                             w.foot_contact_forces(s), t_ns)))
-    return out
+        yield names.joint_states(s), walk_msgs.sensor_joint_states_msg(s, jn, pos, vel, eff,
+                                                                       w.foot_contact_forces(s), t_ns)
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = messages.stamp(t_ns)
+    yield names.CLOCK, clock
+    yield names.GROUND_TRUTH_BODIES, walk_msgs.poses_msg(*w.body_positions_quaternions(), t_ns)
+    yield names.GROUND_TRUTH_FEET, walk_msgs.poses_msg(*w.foot_positions_quaternions(), t_ns)
 
 
 def taken_msg(anchors: GaitAnchors, t_ns: int) -> PoseArray:
@@ -455,7 +458,7 @@ class SimBridge(Node):
 
     # -- publishing ------------------------------------------------------------------------------------------
     def publish_sensors(self) -> None:
-        """Everything of the current tick, joint states last."""
+        """Everything of the current tick (sensor_messages' order), each message sent as soon as it is built."""
         pubs = self._sensor_pubs
         for topic, msg in sensor_messages(self.world, self.perception, self.S, self.control_dt_ns):
             pubs[topic].publish(msg)
