@@ -128,6 +128,11 @@ def test_replay_view_serves_the_recording_tf_included(walk):
         assert c["channels"][tf] == {**c["channels"][tf], "encoding": "cdr", "schemaName": "tf2_msgs/msg/TFMessage"}
         assert c["channels"][bodies]["encoding"] == "cdr"
         assert c["counts"].get(tf, 0) >= 1 and c["counts"][names.VIEW_SCENE] >= 5
+        # one channel per name: the recording's own metrics/segN/errors (cdr), no second JSON one of the view's
+        advertised = list(c["subscriptions"].values())
+        assert len(advertised) == len(set(advertised)), sorted(t for t in advertised if advertised.count(t) > 1)
+        for t in [names.metrics_errors(s) for s in range(1, S + 1)] + [names.METRICS_TAIL_ERRORS]:
+            assert c["channels"][names.canonical(t)]["encoding"] == "cdr", t
     finally:
         release_domain(lock)
 

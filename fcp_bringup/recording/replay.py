@@ -354,7 +354,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             return 2
         S = len([t for t in topics if re.fullmatch(r"/?seg\d+/joint_states", t)]) or None
         try:
-            view = LiveView(port=port, segments=S)
+            # the recording's own metrics/segN/errors are forwarded: no second, JSON channel of the same name
+            recorded_errors = any(re.fullmatch(r"/?metrics/(seg\d+|tail)/errors", t) for t in topics)
+            view = LiveView(port=port, segments=S, errors=not recorded_errors)
         except Exception as exc:  # noqa: BLE001 - e.g. the port is taken
             print(f"fcp-replay: --view {port}: cannot serve: {exc}", file=sys.stderr)
             return 1

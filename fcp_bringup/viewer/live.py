@@ -91,10 +91,12 @@ def _segment_pose(a: np.ndarray, b: np.ndarray):
 class LiveView:
     """The Foxglove WebSocket server of one walk. feed(topic, data, log_time_ns) with every message (CDR bytes);
     close() stops it. Parameters: port (0: any free port, see .port), host, rate [1/s], robot (fcp_common.robot
-    Robot; default config/robot.yaml with the number of bodies seen)."""
+    Robot; default config/robot.yaml with the number of bodies seen); errors (serve the JSON error channels
+    metrics_errors(s); False where the messages fed already hold them, as a recording played with fcp-replay does:
+    a client would otherwise see two channels of one name)."""
 
     def __init__(self, port: int = DEFAULT_PORT, host: str = "127.0.0.1", rate: float = DEFAULT_RATE, robot=None,
-                 name: str = "fcp_walker", segments: Optional[int] = None):
+                 name: str = "fcp_walker", segments: Optional[int] = None, errors: bool = True):
         import foxglove
         from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
         if not rate > 0:
@@ -110,7 +112,8 @@ class LiveView:
         self._plan_ch = SceneUpdateChannel(names.VIEW_PLAN, context=self.ctx)
         self._tf = FrameTransformsChannel(names.VIEW_TF, context=self.ctx)
         self._errors: Dict[int, object] = {}
-        if segments:                                   # before any client connects (see _error_channel)
+        self.errors = bool(errors)
+        if segments and self.errors:                   # before any client connects (see _error_channel)
             for s in range(0, segments + 1):
                 self._error_channel(s)
         self._lock = threading.Lock()
@@ -247,7 +250,8 @@ class LiveView:
                              rotation=M.Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
             for p, c, t, q in tfs]), log_time=stamp_ns)
         if self._plan_ready():
-            self._send_errors(pos, quat, S, stamp_ns)
+            if self.errors:
+                self._send_errors(pos, quat, S, stamp_ns)
             if now - self._last_plan > PLAN_PERIOD or stance != self._sent_stance:
                 self._last_plan = now
                 self._sent_stance = set(stance)
