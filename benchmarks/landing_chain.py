@@ -1,0 +1,110 @@
+"""Where a recorded walk's CP landing errors come from, along the chain of feet that follow each other:
+
+    .venv/bin/python benchmarks/landing_chain.py runs/bench_walk/stairs_faces_active
+
+For every touch-down of segment s >= 2 on C_i (metrics.json's steps, fcp_bringup.analysis.feet.foot_events) its
+forward foot - segment s - 1's foot of the same side, whose stance on C_i the FCP rule follows - is looked up at
+the last tick of that stance (its lift-off). The landing error against the planned CP, e = |touch-down - C_i|,
+then splits into
+  inherited  |forward foot at its lift-off - C_i|: where the forward foot left the CP (its own landing error and
+             its slip in stance);
+  follow     |touch-down - forward foot at its lift-off|: how closely the foot stepped where the forward foot
+             had been (also given horizontally).
+Also, per segment: the mean displacement of its stance feet from touch-down to lift-off, along f's tangent,
+across it and up (a foot creeping the same way in every stance is pushed, not jostled). Prints JSON (mm).
+"""
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from fcp_bringup.analysis.feet import foot_events, resolve_control_dt  # noqa: E402
+from fcp_bringup.analysis.geometry import resolve_u_end, trajectory  # noqa: E402
+from fcp_bringup.analysis.series import WalkSeries  # noqa: E402
+
+
+def stats(a):
+    a = [x for x in a if x is not None]
+    if not a:
+        return None
+    return {"n": len(a), "mean_mm": round(1000 * float(np.mean(a)), 1),
+            "p90_mm": round(1000 * float(np.percentile(a, 90)), 1), "max_mm": round(1000 * float(np.max(a)), 1)}
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print(__doc__, file=sys.stderr)
+        return 2
+    s = WalkSeries.from_bag(argv[0])
+    dt = resolve_control_dt(s, s.meta)
+    if dt is None or not len(s.feet_t):
+        print(f"landing_chain: {argv[0]} has no ground-truth feet or control period", file=sys.stderr)
+        return 2
+    ev = foot_events(s, dt)
+    f = trajectory(s, resolve_u_end(s, s.meta))
+
+    def sample(tick):
+        i = int(np.argmin(np.abs(s.feet_t - tick * dt)))
+        return i if abs(s.feet_t[i] - tick * dt) <= 0.5 * dt + 1e-9 else None
+
+    def foot(seg, side):
+        return 2 * (seg - 1) + (0 if side == "R" else 1)
+
+    end_of = {(x["segment"], x["side"], x["tick"]): x["end_tick"] for x in ev.stances}
+    stance_on = {(t["segment"], t["side"], t["cp"]): t["tick"] for t in ev.touchdowns}
+    e, inherited, follow, follow_xy = [], [], [], []
+    per_seg = {}
+    for t in ev.touchdowns:
+        seg, side, cp = t["segment"], t["side"], t["cp"]
+        if t["error_m"] is None:
+            continue
+        row = per_seg.setdefault(seg, {"e": [], "inherited": [], "follow_xy": []})
+        row["e"].append(t["error_m"])
+        if seg < 2:
+            continue
+        start = stance_on.get((seg - 1, side, cp))
+        end = end_of.get((seg - 1, side, start)) if start is not None else None
+        i, j = sample(t["tick"]), (sample(end - 1) if end is not None else None)
+        if i is None or j is None:
+            continue
+        p_td, p_fwd = s.feet_pos[i, foot(seg, side)], s.feet_pos[j, foot(seg - 1, side)]
+        e.append(t["error_m"])
+        inherited.append(float(np.linalg.norm(p_fwd - s.cp_pos[cp - 1])))
+        follow.append(float(np.linalg.norm(p_td - p_fwd)))
+        follow_xy.append(float(np.linalg.norm((p_td - p_fwd)[:2])))
+        row["inherited"].append(inherited[-1])
+        row["follow_xy"].append(follow_xy[-1])
+    creep = {}
+    for x in ev.stances:
+        i, j = sample(x["tick"]), sample(x["end_tick"] - 1)
+        if i is None or j is None or j <= i:
+            continue
+        k = foot(x["segment"], x["side"])
+        p0, p1 = s.feet_pos[i, k], s.feet_pos[j, k]
+        tang = f.nearest(p0)[2]
+        tx = np.array([tang[0], tang[1], 0.0])
+        tx /= np.linalg.norm(tx)
+        ty = np.array([-tx[1], tx[0], 0.0])
+        d = p1 - p0
+        creep.setdefault(x["segment"], []).append((float(d @ tx), float(d @ ty), float(d[2])))
+    out = {"landing_s>=2": stats(e), "inherited": stats(inherited), "follow": stats(follow),
+           "follow_horizontal": stats(follow_xy),
+           "per_segment": {str(k): {"landing_mean_mm": round(1000 * float(np.mean(v["e"])), 1),
+                                    "inherited_mean_mm": (round(1000 * float(np.mean(v["inherited"])), 1)
+                                                          if v["inherited"] else None),
+                                    "follow_horizontal_mean_mm": (round(1000 * float(np.mean(v["follow_xy"])), 1)
+                                                                  if v["follow_xy"] else None),
+                                    "stance_creep_mean_mm": dict(zip(("along_f", "across", "up"), (
+                                        round(1000 * float(c), 1) for c in np.mean(creep[k], axis=0))))
+                                    if k in creep else None}
+                           for k, v in sorted(per_seg.items())}}
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
