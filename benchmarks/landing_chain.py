@@ -21,17 +21,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from face_slip import stats  # noqa: E402  (this directory: count, mean, 90th percentile, max in mm)
+
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt  # noqa: E402
 from fcp_bringup.analysis.geometry import resolve_u_end, trajectory  # noqa: E402
 from fcp_bringup.analysis.series import WalkSeries  # noqa: E402
-
-
-def stats(a):
-    a = [x for x in a if x is not None]
-    if not a:
-        return None
-    return {"n": len(a), "mean_mm": round(1000 * float(np.mean(a)), 1),
-            "p90_mm": round(1000 * float(np.percentile(a, 90)), 1), "max_mm": round(1000 * float(np.max(a)), 1)}
 
 
 def main(argv=None) -> int:
