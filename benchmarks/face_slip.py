@@ -26,12 +26,21 @@ def stats(a):
             "p90_mm": round(1000 * float(np.percentile(a, 90)), 1), "max_mm": round(1000 * float(np.max(a)), 1)}
 
 
-def main(argv=None) -> int:
+def run_series(argv, usage: str):
+    """The WalkSeries of the one recording argv names (sys.argv without the script when None); None, with the
+    usage on stderr, for any other argv."""
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
-        print(__doc__, file=sys.stderr)
+        print(usage, file=sys.stderr)
+        return None
+    return WalkSeries.from_bag(argv[0])
+
+
+def main(argv=None) -> int:
+    s = run_series(argv, __doc__)
+    if s is None:
         return 2
-    s = WalkSeries.from_bag(argv[0])
+    argv = sys.argv[1:] if argv is None else argv
     if s.terrain is None:
         print(f"face_slip: {argv[0]} has no /plan/terrain", file=sys.stderr)
         return 2

@@ -21,19 +21,17 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from face_slip import stats  # noqa: E402  (this directory: count, mean, 90th percentile, max in mm)
+from face_slip import run_series, stats  # noqa: E402  (this directory; stats: count, mean, p90, max in mm)
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt  # noqa: E402
 from fcp_bringup.analysis.geometry import resolve_u_end, trajectory  # noqa: E402
-from fcp_bringup.analysis.series import WalkSeries  # noqa: E402
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print(__doc__, file=sys.stderr)
+    s = run_series(argv, __doc__)
+    if s is None:
         return 2
-    s = WalkSeries.from_bag(argv[0])
+    argv = sys.argv[1:] if argv is None else argv
     dt = resolve_control_dt(s, s.meta)
     if dt is None or not len(s.feet_t):
         print(f"landing_chain: {argv[0]} has no ground-truth feet or control period", file=sys.stderr)
