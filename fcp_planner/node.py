@@ -82,6 +82,7 @@ def load_plan(scenario: str, segments: int, robot_file: str = "") -> Plan:
 class PlannerNode(Node):
     """Declares the parameters, makes the plan and publishes it latched. Raises ConfigError / PlanError."""
 
+    @node_main.destroy_on_error
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **params.NODE_OPTIONS, **kwargs)
         self.params = params.declare_all(self, PARAMS)

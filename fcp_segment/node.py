@@ -197,6 +197,7 @@ def make_segment_nodes(argv) -> "SegmentNode":
 class SegmentNode(Node):
     """Node `segS`: one SegmentController between its topics. Raises ConfigError naming a bad parameter."""
 
+    @node_main.destroy_on_error
     def __init__(self, s_hint: int = 1, **kwargs):
         super().__init__(names.node_name(max(1, s_hint)), **params.NODE_OPTIONS, **kwargs)
         self.peers: list = []                    # co-located segment nodes this one drives (segment_indices)

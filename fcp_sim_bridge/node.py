@@ -239,6 +239,7 @@ class SimBridge(Node):
     """The bridge: owns a fcp_sim_bridge.world.World and the topics of docs/DESIGN.md section 3.
     Raises ConfigError (the message names the parameter) for a bad parameter or configuration."""
 
+    @node_main.destroy_on_error
     def __init__(self, **kwargs):
         super().__init__("sim_bridge", **params.NODE_OPTIONS, **kwargs)
         self._ppid = os.getppid()

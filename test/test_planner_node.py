@@ -201,3 +201,37 @@ def test_help_lists_the_parameters(python, ros_env):
     assert r.returncode == 0
     for word in ("scenario", "num_segments", "robot_file", "3 .. 40", names.PLAN_INITIAL_U):
         assert word in r.stdout
+
+
+@pytest.mark.parametrize("kind", ["planner", "bridge", "segment"])
+def test_a_node_whose_construction_fails_is_destroyed_at_once(ros_env, kind):
+    """A ConfigError after rclpy made the node (a bad scenario, a bad parameter) destroys the node before the
+    error goes on (node_main.destroy_on_error): nothing half-built is left in the graph for rclpy.shutdown(). The
+    probe looks right after the error, before any garbage collection could have taken the node."""
+    import gc
+
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from fcp_common.errors import ConfigError
+    if kind == "planner":
+        from fcp_planner.node import PlannerNode as cls
+        over, name = [Parameter("scenario", value="no_such_scenario"), Parameter("num_segments", value=3)], "planner"
+    elif kind == "bridge":
+        from fcp_sim_bridge.node import SimBridge as cls
+        over, name = [Parameter("use_sim_time", value=True)], "sim_bridge"
+    else:
+        from fcp_segment.node import SegmentNode as cls
+        over, name = [Parameter("num_segments", value=3), Parameter("segment_index", value=5)], "seg1"
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    gc.disable()
+    try:
+        with pytest.raises(ConfigError):
+            cls(context=ctx, parameter_overrides=over)
+        probe = rclpy.create_node("probe", context=ctx)
+        assert name not in probe.get_node_names(), probe.get_node_names()
+        probe.destroy_node()
+    finally:
+        gc.enable()
+        rclpy.shutdown(context=ctx)

@@ -6,10 +6,30 @@ moves the clock too, node_main adds `-r /clock:=/robot_a/clock` (clock_remap) wh
 and do not remap /clock themselves: a robot's nodes then follow its own bridge's clock, and two robots on one
 domain do not share one.
 """
+import functools
 import signal
 from typing import List, Optional
 
 from ..errors import ConfigError
+
+
+def destroy_on_error(init):
+    """Decorator of a Node subclass's __init__: when the construction fails once rclpy has made the node (a
+    ConfigError naming a parameter, a plan that cannot be made), the node is destroyed before the error goes on,
+    so that no half-built node - its handles in the DDS participant - outlives rclpy.shutdown(). (A clean-clone
+    run once saw fcp-planner log such an error and then not exit for 60 s, under the load of the whole suite;
+    node_main can only destroy the node make_node returned.)"""
+    @functools.wraps(init)
+    def wrapper(self, *args, **kwargs):
+        try:
+            init(self, *args, **kwargs)
+        except BaseException:
+            try:
+                self.destroy_node()
+            except Exception:  # noqa: BLE001 - rclpy never made it (the error came from Node.__init__ itself)
+                pass
+            raise
+    return wrapper
 
 
 def install_stop_handlers(callback) -> None:
