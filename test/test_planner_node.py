@@ -136,7 +136,13 @@ def test_planner_publishes_the_plan_latched(ros_env, spawn, python, monkeypatch,
                            lis.got[names.PLAN_INITIAL_U])
         check_initial_configuration(plan, lis.got)
         for topic in (t.name for t in catalogue.plan_topics()):
+            # the graph learns an endpoint and the name of its node from different discovery messages: the name
+            # can be _NODE_NAME_UNKNOWN_ for a moment after the data came (seen once under the suite's load)
+            end = time.monotonic() + 30.0
             infos = lis.node.get_publishers_info_by_topic(topic)
+            while any(i.node_name == "_NODE_NAME_UNKNOWN_" for i in infos) and time.monotonic() < end:
+                lis.ex.spin_once(timeout_sec=0.05)
+                infos = lis.node.get_publishers_info_by_topic(topic)
             assert [i.node_name for i in infos] == ["planner"]
             assert infos[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
             assert infos[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
