@@ -2,7 +2,7 @@
 import numpy as np
 from geometry_msgs.msg import Pose
 
-from ..transforms import matrix_to_quat_xyzw, pose_to_matrix, quat_rows
+from ..transforms import matrix_to_quat_xyzw, quat_rows
 
 
 def stamp(t_ns: int):
@@ -40,13 +40,18 @@ def pose_msg_to_matrix(p: Pose) -> np.ndarray:
                         (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
 
 
+def _pq_rows(p, q) -> list:
+    """The (4, 4) rows of a position p (3 floats) and quaternion q (x, y, z, w floats); the all-zero quaternion of a
+    default-constructed Pose is the identity."""
+    r = quat_rows(q if any(q) else (0.0, 0.0, 0.0, 1.0))
+    return [[r[0][0], r[0][1], r[0][2], p[0]], [r[1][0], r[1][1], r[1][2], p[1]],
+            [r[2][0], r[2][1], r[2][2], p[2]], [0.0, 0.0, 0.0, 1.0]]
+
+
 def pq_to_matrix(pos, quat) -> np.ndarray:
     """(4, 4) transform of a position (3,) and quaternion (x, y, z, w) as a Pose carries them (floats); the all-zero
     quaternion of a default-constructed Pose is the identity."""
-    q = tuple(float(v) for v in quat)
-    if not any(q):
-        q = (0.0, 0.0, 0.0, 1.0)
-    return pose_to_matrix(tuple(float(v) for v in pos), q)
+    return np.array(_pq_rows([float(v) for v in pos], [float(v) for v in quat]))
 
 
 def pqs_to_matrices(positions, quats) -> np.ndarray:
@@ -54,9 +59,4 @@ def pqs_to_matrices(positions, quats) -> np.ndarray:
     (a neighbour's frames: three a message, thirty messages a tick at S = 10)."""
     ps = np.asarray(positions, dtype=float).reshape(-1, 3).tolist()
     qs = np.asarray(quats, dtype=float).reshape(-1, 4).tolist()
-    out = []
-    for p, q in zip(ps, qs):
-        r = quat_rows(q if any(q) else (0.0, 0.0, 0.0, 1.0))
-        out.append([[r[0][0], r[0][1], r[0][2], p[0]], [r[1][0], r[1][1], r[1][2], p[1]],
-                    [r[2][0], r[2][1], r[2][2], p[2]], [0.0, 0.0, 0.0, 1.0]])
-    return np.array(out)
+    return np.array([_pq_rows(p, q) for p, q in zip(ps, qs)])
