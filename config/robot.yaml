@@ -77,6 +77,9 @@ gait:
   forward_reference: level     # eq. 27-31: the neighbour body is "held still" rolled level about its own x axis
                                # (not at its present roll): legs and joint targets describe one posture, levelled
                                # like the head's (README "Roll"); `present` is the paper's literal reading
+  head_perception: registered  # the head's stance CP frame (eq. 8-13) takes the perceived C_{i+1}, C_{i+2} shifted so
+                               # that the perceived C_i meets the loaded foot on it: the plan's shape anchored on the
+                               # foot (README "The head's frame"); `absolute`: the perceived CPs as seen
 virtual_spring:                # anti-slip countermeasure of Sec. 4.1 (bridge)
   distance: 0.03
   stiffness: 30000.0

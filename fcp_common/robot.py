@@ -42,6 +42,11 @@ class GaitParams:
     landing_zone: float
     landing_speed: float
     forward_reference: str = "level"   # eq. 27-31: the neighbour body held still rolled level / at its present posture
+    head_perception: str = "registered"   # the head's stance CP frames: perceived CPs registered to its foot / as seen
+
+
+# the gait parameters that take a word, and the words allowed
+GAIT_CHOICES = {"forward_reference": ("level", "present"), "head_perception": ("registered", "absolute")}
 
 
 @dataclass(frozen=True)
@@ -208,7 +213,7 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
             foot_lateral=_positive(y["stance"], "foot_lateral", "stance"),
             reach=Reach(**{k: float(v) for k, v in y["reach"].items()}),
             gait=GaitParams(p_up=tuple(float(a) for a in y["gait"]["p_up"]),
-                            **{k: (_choice(v, k, ("level", "present")) if k == "forward_reference" else float(v))
+                            **{k: (_choice(v, k, GAIT_CHOICES[k]) if k in GAIT_CHOICES else float(v))
                                for k, v in y["gait"].items() if k != "p_up"}),
             spring_distance=_positive(y["virtual_spring"], "distance", "virtual_spring"),
             spring_stiffness=_positive(y["virtual_spring"], "stiffness", "virtual_spring"),

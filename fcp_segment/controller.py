@@ -248,10 +248,20 @@ class SegmentController:
             T[self.s + 1] = self._moved(self.s, rear.t, t) @ invert(rear.frames[names.FRAME_FORWARD_BODY])
         return T
 
-    def _cp_position(self, j, feet, T_nb, inp: SegmentInputs):
+    def _loaded_stance_foot(self, j: int, feet, inp: SegmentInputs) -> Optional[np.ndarray]:
+        """The own foot standing on C_j and carrying at least touch_force (3,), else None."""
+        for side in SIDES:
+            leg = self.legs[side]
+            if leg.mode == STANCE and leg.cp == j and \
+                    float(inp.foot_force[SIDES.index(side)]) >= self.robot.gait.touch_force:
+                return feet[side]
+        return None
+
+    def _cp_position(self, j, feet, T_nb, inp: SegmentInputs, shift: Optional[np.ndarray] = None):
         """^{B_s}P_{C_j} (3,) or None: from the segment's own stance foot on C_j, else from the stance foot of a
         neighbour standing on C_j through the chain of transforms (Sec. 3.1), else, for segments 1 and 2, from
-        their perception of the CPs ahead of the head's legs (assumption 5)."""
+        their perception of the CPs ahead of the head's legs (assumption 5). `shift` (3,) is added to a position
+        that came from perception (_perception_shift)."""
         for side in SIDES:
             leg = self.legs[side]
             if leg.mode == STANCE and leg.cp == j:
@@ -261,7 +271,7 @@ class SegmentController:
                     # the head's unloaded stance foot rose 0.3 m). Segments 1 and 2 see C_j through their perception
                     p = self._perceived_cp(j, inp)
                     if p is not None:
-                        return p
+                        return p if shift is None else p + shift
                 return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
             if n not in T_nb:
@@ -270,8 +280,23 @@ class SegmentController:
                 if self._neighbour_stands_on(n, side, j, inp):
                     return apply(T_nb[n], inp.neighbours[n].frames[FRAME_ROW[side]][:3, 3])
         if inp.perception is not None and j in inp.perception:
-            return np.asarray(inp.perception[j], dtype=float)
+            p = np.asarray(inp.perception[j], dtype=float)
+            return p if shift is None else p + shift
         return None
+
+    def _perception_shift(self, i: int, x: Sensed, inp: SegmentInputs) -> Optional[np.ndarray]:
+        """The head's perceived CPs registered to its own foothold (3,) or None: ^{B_1}P of its loaded stance foot
+        on C_i minus where the perception (and the plan) put C_i. Added to the perceived C_{i+1}, C_{i+2} of the CP
+        frame of that leg (eq. 8-13), it makes the frame the plan's shape anchored on the foot, as every other
+        segment's frame is anchored on feet: a head foot that slid in stance no longer tilts its frame towards
+        the perceived CPs and so turns B_1* against the chain behind (README, "The head's frame")."""
+        if self.s != 1 or self.robot.gait.head_perception != "registered" or not inp.perception:
+            return None
+        own = self._loaded_stance_foot(i, x.feet, inp)
+        if own is None:
+            return None
+        seen = self._perceived_cp(i, inp)
+        return None if seen is None else own - seen
 
     # -- the control law: one tick, as a pipeline -----------------------------------------------------------
     def step(self, inp: SegmentInputs) -> SegmentOutputs:
@@ -422,8 +447,9 @@ class SegmentController:
     def _stance_target(self, side: str, i: int, x: Sensed, inp: SegmentInputs) -> Optional[StanceFrame]:
         """Mode 4 for the leg standing on C_i: its CP frame (eq. 8-13), the desired body in it (eq. 17-29) and the
         foot target x_4* (eq. 18); None when C_{i+1}, C_{i+2} are not known this tick."""
-        p1 = self._cp_position(i + 1, x.feet, x.T_nb, inp)
-        p2 = self._cp_position(i + 2, x.feet, x.T_nb, inp)
+        shift = self._perception_shift(i, x, inp)
+        p1 = self._cp_position(i + 1, x.feet, x.T_nb, inp, shift)
+        p2 = self._cp_position(i + 2, x.feet, x.T_nb, inp, shift)
         if p1 is None or p2 is None or not (1 <= i <= len(self.cp_frames)):
             self.missing_cp_lookups += 1
             return None

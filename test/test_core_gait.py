@@ -335,3 +335,40 @@ def test_an_unloaded_stance_foot_is_not_taken_for_its_cp(s):
     inp.foot_force = np.array([100.0, 100.0])
     p = ctrl._cp_position(j, lifted, {s: np.eye(4)}, inp)
     assert np.allclose(p, lifted["R"])
+
+
+@pytest.mark.parametrize("head_perception", ["registered", "absolute"])
+def test_the_heads_perceived_cps_are_registered_to_its_loaded_foot(head_perception):
+    """The head's foremost stance foot (both its CPs ahead perceived) stands 30 mm behind and 20 mm left of its CP
+    (it slid). `registered`: its CP frame (eq. 8-13) is the undisturbed one moved with the foot - the same
+    orientation, and the desired body B_1* (eq. 17-25) moved by the same 30 / 20 mm, as every segment's frame
+    follows its feet. `absolute` (the perceived CPs as seen): the frame turns towards the perceived CPs, by more
+    than 2 deg (2.8)."""
+    import dataclasses
+    S = 3
+    robot, plan, poses, q = _setup(S)
+    robot = dataclasses.replace(robot, gait=dataclasses.replace(robot.gait, head_perception=head_perception))
+    new = lambda: SegmentController(robot, 1, plan.trajectory, plan.cp_frames, plan.u0[0], plan.scenario.du,  # noqa
+                                    plan.initial_cp[0], u0_all=plan.u0)
+    side = "R" if plan.initial_cp[0][0] > plan.initial_cp[0][1] else "L"
+    i = int(max(plan.initial_cp[0]))
+    col = names.LEGS.index(side)
+    delta = np.array([-0.03, 0.02, 0.0])
+    slid = q[1].copy()
+    foot = _feet(robot, 1, q[1])[col]
+    slid[3 * col: 3 * col + 3] = leg_ik(robot, side, foot + delta).q
+    ctrl = new()
+    inp = _inputs(robot, plan, poses, q, 1, 0.0, {})
+    ref = ctrl._stance_target(side, i, ctrl._sense(inp), inp)
+    ctrl = new()
+    inp_slid = _inputs(robot, plan, poses, {**q, 1: slid}, 1, 0.0, {})
+    x = ctrl._sense(inp_slid)
+    assert np.allclose(x.feet[side], foot + delta, atol=1e-9)
+    st = ctrl._stance_target(side, i, x, inp_slid)
+    turn = np.degrees(np.arccos(np.clip((np.trace(ref.R_b_c.T @ st.R_b_c) - 1) / 2, -1, 1)))
+    if head_perception == "registered":
+        assert turn < 1e-6
+        assert np.allclose(st.T_b_bstar[:3, :3], ref.T_b_bstar[:3, :3], atol=1e-9)
+        assert np.allclose(st.T_b_bstar[:3, 3], ref.T_b_bstar[:3, 3] + delta, atol=1e-9)
+    else:
+        assert turn > 2.0
