@@ -531,3 +531,22 @@ def test_a_latched_topic_s_gaps_are_superseded_not_dropped():
     r = Recorder.drop_report(fake)
     assert r["dropped"] == 5 and r["dropped_per_topic"] == {names.GROUND_TRUTH_BODIES: 5}
     assert r["superseded_per_topic"] == {names.checkpoint(2): 5}
+
+
+def test_fcp_walk_records_every_walk_topic_but_the_checkpoints(tmp_path):
+    """What fcp-walk waits for its sink to be subscribed to comes from the sink itself: the recording takes every
+    topic of the walk but /segN/checkpoint (sinks.NOT_RECORDED), the collector (--no-record) the metric topics."""
+    from fcp_bringup.analysis.topics import is_metric_topic
+    from fcp_bringup.launch.run import walk_topics
+    from fcp_bringup.launch.sinks import CollectorSink, RecorderSink
+    sink = RecorderSink(str(tmp_path / "rec"))
+    try:
+        topics = list(walk_topics(4))
+        checkpoints = {names.checkpoint(s) for s in range(1, 5)}
+        assert checkpoints <= set(topics)
+        assert [t for t in topics if not sink.takes(t)] == sorted(checkpoints, key=topics.index)
+        assert not sink.takes("/" + names.checkpoint(3)) and sink.takes("/" + names.frames(3))
+        metric = [t for t in topics if is_metric_topic(t)]
+        assert metric and [t for t in topics if CollectorSink.takes(t)] == metric
+    finally:
+        sink.close()

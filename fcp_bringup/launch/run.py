@@ -12,7 +12,6 @@ from typing import Dict, List, Optional
 from fcp_common import names
 from fcp_common.ros import catalogue
 
-from ..analysis.topics import is_metric_topic
 from .children import Child, command_argv, describe_exit, node_argv, ros_param
 from .graph import GraphWatch
 from .progress import ProgressBar
@@ -401,8 +400,7 @@ class Walk:
             seg_topics = segment_topics(self.S)
             monitor.announce(topics)
             self.start_planner()
-            checkpoints = {names.checkpoint(s) for s in range(1, self.S + 1)}       # not recorded (sinks.py)
-            wanted = [t for t in topics if (sink.kind == "recorder" and t not in checkpoints) or is_metric_topic(t)]
+            wanted = [t for t in topics if sink.takes(t)]
             self.wait_for("the recorder's subscriptions", lambda: sink.matched(wanted), RECORDER_TIMEOUT, monitor)
             monitor.withdraw()        # before the bridge: it would take /segN/joint_commands for the segments
             # 2. the bridge (it takes the plan from the planner's topics and waits at its start gate), then the
@@ -429,7 +427,8 @@ class Walk:
             # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
             # and the bridge has seen every segment (state 'gated'): tick 0 is then recorded from every process
             if not os.environ.get(SEGMENT_CMD_ENV, "").strip():
-                seg_topics += sorted(checkpoints)        # published from tick 0 (a restart needs the first one)
+                # published from tick 0 (a restart needs the first one)
+                seg_topics += sorted(names.checkpoint(s) for s in range(1, self.S + 1))
             self.wait_for("the segments' publishers and the bridge at its start gate",
                           lambda: monitor.has_publishers(seg_topics)
                           and sink.matched([t for t in seg_topics if t in wanted])

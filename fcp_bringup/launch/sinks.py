@@ -9,6 +9,7 @@ import tempfile
 
 from ..analysis.outputs import write_outputs
 from ..analysis.series import WalkSeries
+from ..analysis.topics import is_metric_topic
 from ..recording.collector import LiveCollector
 from ..recording.recorder import Recorder
 
@@ -43,6 +44,10 @@ class RecorderSink:
     def matched(self, topics) -> bool:
         """True when the recorder is subscribed to every topic and matched to a publisher."""
         return self.rec.follower.matched(topics)
+
+    def takes(self, topic: str) -> bool:
+        """The recording holds `topic` (every topic of the walk but NOT_RECORDED)."""
+        return self.rec.selects(topic)
 
     def finish(self, meta: dict, out_dir: str, plots: bool = True):
         """Close the recording with the run description `meta`, write the outputs; returns (metrics dict,
@@ -90,6 +95,11 @@ class CollectorSink:
     def matched(self, topics) -> bool:
         """True when the collector is subscribed to every topic and matched to a publisher."""
         return self.col.follower.matched(topics)
+
+    @staticmethod
+    def takes(topic: str) -> bool:
+        """The collector receives `topic` (the metric topics only)."""
+        return is_metric_topic(topic)
 
     def finish(self, meta: dict, out_dir: str, plots: bool = True):
         """Stop collecting, write the outputs with the run description `meta`; returns (metrics dict, series)."""

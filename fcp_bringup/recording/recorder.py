@@ -150,7 +150,7 @@ class Recorder:
         kw = {"namespace": self.namespace} if self.namespace is not None else {}
         self.node = rclpy.create_node(self.node_name, context=self.context,
                                       start_parameter_services=False, **kw)
-        self.follower = TopicFollower(self.node, self._select, self._on_message, self._on_topic,
+        self.follower = TopicFollower(self.node, self.selects, self._on_message, self._on_topic,
                                       depth=self.depth, period=self.discovery_period,
                                       namespace=self.node.get_namespace())
         self.node.create_timer(0.25, self._maybe_flush)
@@ -190,7 +190,10 @@ class Recorder:
         self.close()
 
     # -- selection and callbacks --------------------------------------------------------------------------------
-    def _select(self, topic: str, type_name: str) -> bool:
+    def selects(self, topic: str, type_name: str = "") -> bool:
+        """The recorder takes `topic` (a walk name relative to its namespace, a leading "/" ignored): not excluded,
+        and included when `topics` was given."""
+        topic = topic[1:] if topic.startswith("/") else topic
         if self._exclude is not None and self._exclude.match(topic):
             return False
         if self._include is not None:
