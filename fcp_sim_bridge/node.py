@@ -52,7 +52,7 @@ from fcp_common.perception import PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
-from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS, SENSOR_QOS
+from fcp_common.ros.qos import GROUND_TRUTH_QOS, LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS
 from fcp_common.ros.rejections import RejectionReporter
 
 from . import urdf
@@ -335,11 +335,11 @@ class SimBridge(Node):
     # -- topics ----------------------------------------------------------------------------------------------
     def _make_topics(self) -> None:
         S = self.S
-        self.pub_clock = self.create_publisher(Clock, names.CLOCK, SENSOR_QOS)
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, GROUND_TRUTH_QOS)
         self.pub_description = self.create_publisher(String, names.ROBOT_DESCRIPTION, LATCHED_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, names.BRIDGE_STATUS, LATCHED_QOS)
-        self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, SENSOR_QOS)
-        self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, SENSOR_QOS)
+        self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, GROUND_TRUTH_QOS)
+        self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, GROUND_TRUTH_QOS)
         self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
         # the sensors a segment reads keep a short history for a segment process restarted mid-walk, and the
         # commands and gait are read with the same LOCKSTEP_QOS (transient local): an answer a segment sent before

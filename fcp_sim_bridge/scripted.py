@@ -29,8 +29,7 @@ from std_msgs.msg import Float64MultiArray
 
 from fcp_common import names
 from fcp_common.ros import walk_msgs
-
-from .node import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
+from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
 FINAL_STATES = ("done", "error", "stopped")
 

@@ -18,6 +18,8 @@ import pytest
 
 from fcp_bringup.launch.domains import isolated_env, release_domain, reserve_domain
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
 
 @pytest.fixture
 def ros_env():
@@ -25,6 +27,10 @@ def ros_env():
     dom, lock = reserve_domain()
     env = isolated_env(dom)
     env["PYTHONUNBUFFERED"] = "1"
+    # the tree under test first: the venv's editable install maps fcp_* to the tree it was installed from, so a
+    # console script (fcp-walk: launcher, recorder, metrics) run for another checkout sharing the venv would run
+    # that tree's code, while its `python -c` children import the working directory's
+    env["PYTHONPATH"] = os.pathsep.join([ROOT] + [p for p in [env.get("PYTHONPATH")] if p])
     try:
         yield env
     finally:

@@ -21,10 +21,10 @@ from std_msgs.msg import String
 from fcp_common import names
 from fcp_common.robot import load_robot
 from fcp_common.ros import walk_msgs
+from fcp_common.ros.qos import LATCHED_QOS, SENSOR_QOS
 from fcp_common.scenario import load_scenario
 from fcp_common.transforms import invert, quat_to_matrix
 from fcp_planner.plan import make_plan
-from fcp_sim_bridge.node import LATCHED_QOS, SENSOR_QOS
 
 CONTROL_DT = names.CONTROL_DT
 CONTROL_DT_NS = round(CONTROL_DT * 1e9)

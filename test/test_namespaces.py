@@ -297,6 +297,14 @@ def _metrics(out) -> dict:
         return json.load(f)
 
 
+def _complete(out) -> None:
+    """The metrics of a recording that lost messages, or of a walk with a restarted segment, say nothing about the
+    walk's determinism: name that instead of a metric that differs."""
+    m = _metrics(out)
+    assert m["recorder"]["dropped"] == 0, (f"{out}: the recorder lost messages", m["recorder"]["dropped_per_topic"])
+    assert not m.get("restarts"), (f"{out}: a segment was restarted", m["restarts"])
+
+
 def test_two_robots_on_one_domain_walk_at_once_as_alone(ros_env, spawn, tmp_path):
     """robot_a (S = 3) and robot_b (S = 4) share ROS_DOMAIN_ID and localhost discovery; no topic of one reaches
     the other: each one's metrics equal its solo run's."""
@@ -315,6 +323,8 @@ def test_two_robots_on_one_domain_walk_at_once_as_alone(ros_env, spawn, tmp_path
             t = BagReader(str(tmp_path / f"{run}_{r}")).fcp_meta()["launcher_timings"]
             print(f"\ntwo robots: {r} {run}: first tick {t['start_up_s']:.1f} s after fcp-walk started")
     for r, S in robots.items():
+        for run in ("solo", "both"):
+            _complete(tmp_path / f"{run}_{r}")
         solo, both = _metrics(tmp_path / f"solo_{r}"), _metrics(tmp_path / f"both_{r}")
         meta = BagReader(str(tmp_path / f"both_{r}")).fcp_meta()
         assert both["segments"] == S and meta["namespace"] == f"/{r}"

@@ -16,7 +16,7 @@ from std_msgs.msg import Empty, Float64MultiArray, Int32MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from .. import names
-from .qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
+from .qos import GROUND_TRUTH_QOS, LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"    # no wheel: the recorder serialises it with rosbags
 
@@ -55,10 +55,10 @@ def plan_topics() -> List[Topic]:
 
 def bridge_topics(S: int) -> List[Topic]:
     B = "bridge"
-    t = [Topic(names.CLOCK, Clock, SENSOR_QOS, B), Topic(names.ROBOT_DESCRIPTION, String, LATCHED_QOS, B),
+    t = [Topic(names.CLOCK, Clock, GROUND_TRUTH_QOS, B), Topic(names.ROBOT_DESCRIPTION, String, LATCHED_QOS, B),
          Topic(names.BRIDGE_STATUS, DiagnosticArray, LATCHED_QOS, B),
-         Topic(names.GROUND_TRUTH_BODIES, PoseArray, SENSOR_QOS, B),
-         Topic(names.GROUND_TRUTH_FEET, PoseArray, SENSOR_QOS, B),
+         Topic(names.GROUND_TRUTH_BODIES, PoseArray, GROUND_TRUTH_QOS, B),
+         Topic(names.GROUND_TRUTH_FEET, PoseArray, GROUND_TRUTH_QOS, B),
          Topic(names.GROUND_TRUTH_CONTACTS, PoseArray, LATCHED_QOS, B),
          Topic(names.imu(1), Imu, LOCKSTEP_QOS, B),
          Topic(names.perception(1), PointCloud2, LOCKSTEP_QOS, B),

@@ -3,6 +3,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
                         durability=DurabilityPolicy.VOLATILE)
+# What the bridge publishes each tick for the recorder and viewers only (/clock, /ground_truth/bodies, feet): like
+# SENSOR_QOS, but the writer keeps the last 1000 ticks. Nothing waits for these readers, and KEEP_LAST never blocks
+# the writer: a message the recorder did not get (its process starved under load) can only be resent from the
+# writer's history, on the next heartbeat (seconds later). With 10 a recording lost ground-truth ticks for good -
+# the walk was the same, its metrics were not (a SIGSTOP of fcp-walk for 2 s: 31 ticks; 4 s: 91; with 1000: none).
+GROUND_TRUTH_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
+                              durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # The lockstep topics a segment reads or writes each tick (sensors, commands, frames): like SENSOR_QOS, but the
