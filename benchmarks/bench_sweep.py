@@ -175,7 +175,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", nargs="*", help="case names (default: all; --list shows them)")
     ap.add_argument("--list", action="store_true", help="list the cases and exit")
     ap.add_argument("--duration", type=float, help="stop each walk after this much sim time (a smoke test)")
-    ap.add_argument("--from-existing", action="store_true", help="only collect OUT/CASE/metrics.json")
+    ap.add_argument("--from-existing", action="store_true", help="only collect OUT/CASE/metrics.json (made by "
+                    "--runner)")
     a = ap.parse_args(argv)
     L = load_robot().segment_pitch
     all_cases = cases(L)
@@ -203,6 +204,9 @@ def main(argv=None) -> int:
                 continue
             with open(os.path.join(d, "metrics.json")) as f:
                 m = json.load(f)
+            # what run_case adds: the runner (the runs are taken as made by --runner) and the planned delta_u
+            m["runner"] = a.runner
+            m["du"], m["du_capped"] = planned_du(scenario_file(scn, du, a.out, name), S)
         else:
             t0 = time.monotonic()
             print(f"{name}: {a.runner} ...", file=sys.stderr, flush=True)
