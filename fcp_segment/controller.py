@@ -248,31 +248,33 @@ class SegmentController:
             T[self.s + 1] = self._moved(self.s, rear.t, t) @ invert(rear.frames[names.FRAME_FORWARD_BODY])
         return T
 
-    def _loaded_stance_foot(self, j: int, feet, inp: SegmentInputs) -> Optional[np.ndarray]:
-        """The own foot standing on C_j and carrying at least touch_force (3,), else None."""
+    def _stance_side_on(self, j: int) -> Optional[str]:
+        """The side of the own leg in stance on C_j, or None."""
         for side in SIDES:
             leg = self.legs[side]
-            if leg.mode == STANCE and leg.cp == j and \
-                    float(inp.foot_force[SIDES.index(side)]) >= self.robot.gait.touch_force:
-                return feet[side]
+            if leg.mode == STANCE and leg.cp == j:
+                return side
         return None
+
+    def _loaded(self, side: str, inp: SegmentInputs) -> bool:
+        """The foot on `side` carries at least touch_force (assumption 1: a stance foot that does stands on its CP)."""
+        return float(inp.foot_force[SIDES.index(side)]) >= self.robot.gait.touch_force
 
     def _cp_position(self, j, feet, T_nb, inp: SegmentInputs, shift: Optional[np.ndarray] = None):
         """^{B_s}P_{C_j} (3,) or None: from the segment's own stance foot on C_j, else from the stance foot of a
         neighbour standing on C_j through the chain of transforms (Sec. 3.1), else, for segments 1 and 2, from
         their perception of the CPs ahead of the head's legs (assumption 5). `shift` (3,) is added to a position
         that came from perception (_perception_shift)."""
-        for side in SIDES:
-            leg = self.legs[side]
-            if leg.mode == STANCE and leg.cp == j:
-                if float(inp.foot_force[SIDES.index(side)]) < self.robot.gait.touch_force:
-                    # the foot carries nothing: it is not standing on C_j (assumption 1 fails), and a CP frame
-                    # (eq. 8-13) through it would turn with the leg's own target, a runaway (S = 3 flat_curve:
-                    # the head's unloaded stance foot rose 0.3 m). Segments 1 and 2 see C_j through their perception
-                    p = self._perceived_cp(j, inp)
-                    if p is not None:
-                        return p if shift is None else p + shift
-                return feet[side]
+        side = self._stance_side_on(j)
+        if side is not None:
+            if not self._loaded(side, inp):
+                # the foot carries nothing: it is not standing on C_j (assumption 1 fails), and a CP frame
+                # (eq. 8-13) through it would turn with the leg's own target, a runaway (S = 3 flat_curve:
+                # the head's unloaded stance foot rose 0.3 m). Segments 1 and 2 see C_j through their perception
+                p = self._perceived_cp(j, inp)
+                if p is not None:
+                    return p if shift is None else p + shift
+            return feet[side]
         for n in (self.s - 1, self.s - 2, self.s + 1):
             if n not in T_nb:
                 continue
@@ -292,11 +294,11 @@ class SegmentController:
         the perceived CPs and so turns B_1* against the chain behind (README, "The head's frame")."""
         if self.s != 1 or self.robot.gait.head_perception != "registered" or not inp.perception:
             return None
-        own = self._loaded_stance_foot(i, x.feet, inp)
-        if own is None:
+        side = self._stance_side_on(i)
+        if side is None or not self._loaded(side, inp):
             return None
         seen = self._perceived_cp(i, inp)
-        return None if seen is None else own - seen
+        return None if seen is None else x.feet[side] - seen
 
     # -- the control law: one tick, as a pipeline -----------------------------------------------------------
     def step(self, inp: SegmentInputs) -> SegmentOutputs:
