@@ -120,6 +120,7 @@ class TwinWalk:
             robot, S, bpv, bridge_plan, bpv["physics_dt"], self.substeps)
         self.bpv = bpv
         self.allowed = {s: set(names.segment_joint_names(s)) for s in range(1, S + 1)}
+        self.gait_names = {s: names.gait_names(s) for s in range(1, S + 1)}
         # -- the segments, with the parameters fcp-walk gives them (launch.run.Walk.start_segments)
         # u(s, 0), the schedule and the initial CPs come from the planner's latched topics, as in the graph
         self.ctrl, self.dt_ns, self.joint_names, self.neighbours = {}, {}, {}, {}
@@ -153,7 +154,8 @@ class TwinWalk:
         """/bridge/status as the bridge writes it."""
         wall = time.monotonic() - self.wall0 if self.wall0 is not None else 0.0
         return bridge_node.status_msg(state, self.world.tick, self.control_dt, wall, self.S, self.bpv["model"],
-                                      True, self.falls, self._touching, error)
+                                      True, self.falls, self._touching, error,
+                                      springs=self.world.spring_count())
 
     def done(self) -> bool:
         """The bridge's --duration reached."""
@@ -183,11 +185,9 @@ class TwinWalk:
                 self.publish(topic, msg)
             # what the neighbours decode (fcp_segment.node._on_frames: frames and gait in one message)
             prev[s] = walk_msgs.frames_from_msg(frames)[1:]
-            # what the bridge decodes (fcp_sim_bridge.node._on_gait)
-            g_tick, g = walk_msgs.gait_from_frames_msg(frames)
-            # and its commands (fcp_sim_bridge.node._on_command)
-            pending[s], _ = walk_msgs.joint_targets(cmd, self.allowed[s])
-            gaits.append((g_tick, s, list(g)))
+            # what the bridge decodes of the commands (fcp_sim_bridge.node._on_command): targets and gait
+            pending[s], g, _ = walk_msgs.joint_targets(cmd, self.allowed[s], self.gait_names[s])
+            gaits.append((walk_msgs.tick_of(cmd.header, self.control_dt_ns), s, list(g)))
         self._prev = prev
         # the bridge's lockstep step (SimBridge.run, _apply_gait, _step)
         for s in range(1, self.S + 1):

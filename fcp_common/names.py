@@ -143,6 +143,13 @@ def segment_joint_names(s: int) -> list:
 def foot_names(s: int) -> list:
     return [f"seg{s}_R_foot", f"seg{s}_L_foot"]
 
+
+# /segN/joint_commands ends with the segment's gait (fcp_common.ros.walk_msgs.command_msg): four more entries whose
+# position is [mode_R, cp_R, mode_L, cp_L] (the gait of /segN/frames), so that the bridge, which needs the gait
+# for its spring anchors (Sec. 4.1) and nothing else of the frames, takes a segment's whole answer in one message.
+def gait_names(s: int) -> list:
+    return [f"seg{s}_{side}_{what}" for side in LEGS for what in ("mode", "cp")]
+
 # /segN/frames: Float64MultiArray, flat (fcp_common.ros.walk_msgs.frames_msg), a segment's whole answer to its
 # neighbours, the bridge and the recording besides its joint commands: three poses in Sigma_{B_N} of 7 values
 # (x, y, z, qx, qy, qz, qw), in this order, then its gait [mode_R, cp_R, mode_L, cp_L] (cp = -1 when not in

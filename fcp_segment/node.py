@@ -3,7 +3,8 @@
 Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_states (with the foot contacts), the
 head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
 the neighbours' /segM/frames (their frames and gait in one message) for M in s-2 .. s+1. Publications:
-/segN/joint_commands (stamp = the tick it answers), /segN/frames (for the neighbours, the bridge and the recording),
+/segN/joint_commands (stamp = the tick it answers; the gait after the joints, for the bridge), /segN/frames (for
+the neighbours and the recording),
 and /segN/checkpoint (latched: the controller's state and the answer of the last tick, after every tick).
 
 Restart (`restore:=FILE`, a /segN/checkpoint message that fcp-walk kept when the previous process of this segment
@@ -136,7 +137,7 @@ def answer_tick(ctrl, s: int, joint_names, dt_ns: int, k: int, joints, imu, perc
     out = ctrl.step(inp)
     t_ns = k * dt_ns
     return out, (walk_msgs.frames_msg(out.frames, out.gait, k),
-                 walk_msgs.joint_state_msg(joint_names, out.q_target, s=s, t_ns=t_ns))
+                 walk_msgs.command_msg(s, joint_names, out.q_target, out.gait, t_ns))
 
 
 def param_defaults() -> dict:
@@ -441,7 +442,7 @@ class SegmentNode(Node):
         k, _, q, frames, gait = self._restore[:5]
         t_ns = k * self.dt_ns
         self.pub_frames.publish(walk_msgs.frames_msg(frames, gait, k))
-        self.pub_cmd.publish(walk_msgs.joint_state_msg(self.joint_names, q, s=self.s, t_ns=t_ns))
+        self.pub_cmd.publish(walk_msgs.command_msg(self.s, self.joint_names, q, gait, t_ns))
         self._resumed = True
         self.get_logger().info(f"resumed: the answer of tick {k} published again; answering from tick {k + 1}")
         return True

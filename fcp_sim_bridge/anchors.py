@@ -1,7 +1,7 @@
 """Virtual-spring anchors from the segments' gait messages (Sec. 4.1), and where the head took each CP.
 
-The bridge reads the gait of /segN/frames ([mode_R, cp_R, mode_L, cp_L], the tick in layout.dim[0].size) for this
-only: a controller never gets ground truth back through it.
+The bridge reads the gait that ends each /segN/joint_commands ([mode_R, cp_R, mode_L, cp_L], walk_msgs.command_msg;
+the tick in its stamp) for this only: a controller never gets ground truth back through it.
 """
 from typing import Dict, List, Optional, Tuple
 

@@ -14,10 +14,10 @@ Publishes (every tick k, stamp = k * control_dt of sim time; topic names from fc
   /diagnostics                 diagnostic_msgs/DiagnosticArray, transient_local: the status (state, tick,
                                sim_time, falls, error ...) as KeyValues of one DiagnosticStatus "fcp_sim_bridge"
 Subscribes:
-  /segN/joint_commands         sensor_msgs/JointState: target positions by name; stamp = the tick it answers
-  /segN/frames                 std_msgs/Float64MultiArray: of it the gait [mode_R, cp_R, mode_L, cp_L] and its tick
-                               (layout.dim[0].size), used only to anchor the virtual springs (Sec. 4.1) and to log where
-                               C_i was taken.
+  /segN/joint_commands         sensor_msgs/JointState: target positions by name, then the segment's gait
+                               [mode_R, cp_R, mode_L, cp_L] as names.gait_names(N) (walk_msgs.command_msg), used
+                               only to anchor the virtual springs (Sec. 4.1) and to log where C_i was taken; stamp =
+                               the tick it answers. The bridge reads nothing of /segN/frames.
 
 Within a tick the sensors are published in this order: IMU, perception, joint states with the foot contacts (a
 segment that has the joint_states of tick k has been sent everything else it needs of tick k), then /clock and
@@ -44,7 +44,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
-from std_msgs.msg import Empty, Float64MultiArray, String
+from std_msgs.msg import Empty, String
 
 from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
@@ -275,18 +275,16 @@ class SimBridge(Node):
         self._stop_signal: Optional[int] = None
         self._wall0 = None
         self._wall_end = None          # monotonic time the walk ended (_finish): the final status's wall_time
-        self._pending: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
+        self._pending: Dict[int, Dict[int, tuple]] = {s: {} for s in range(1, self.S + 1)}     # (targets, gait)
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._held_tick: Dict[int, int] = {}       # the newest command tick taken per segment
         self._last_heard: Dict[int, float] = {}
         self._heard_tick: Dict[int, int] = {}        # the newest tick heard from each segment
         self._warned: set = set()
         self._limits: Dict[int, Dict[str, Tuple[float, float]]] = {}    # joint limits of the robot model
-        self._latest_gait: Dict[int, int] = {}                             # realtime: the newest gait tick taken
-        # lockstep: the gait of every recent tick, and the commands applied in the recent ticks, per segment: the
-        # same message again (a restarted segment re-sends its checkpoint's answer) is ignored, not rejected
-        self._gait_ticks: Dict[int, Dict[int, tuple]] = {s: {} for s in range(1, self.S + 1)}
-        self._applied: Dict[int, Dict[int, Dict[str, float]]] = {s: {} for s in range(1, self.S + 1)}
+        # lockstep: the answers (targets, gait) applied in the recent ticks, per segment: the same message again (a
+        # restarted segment re-sends its checkpoint's answer) is ignored, not rejected
+        self._applied: Dict[int, Dict[int, tuple]] = {s: {} for s in range(1, self.S + 1)}
 
     # -- the world, from the plan ----------------------------------------------------------------------------
     def _on_plan(self, topic: str, msg) -> None:
@@ -357,12 +355,10 @@ class SimBridge(Node):
         self.sub_commands = {s: self.create_subscription(JointState, names.joint_commands(s),
                                                          lambda m, s=s: self._on_command(s, m), LOCKSTEP_READER_QOS)
                              for s in range(1, S + 1)}
-        self.sub_gait = {s: self.create_subscription(Float64MultiArray, names.frames(s),
-                                                     lambda m, s=s: self._on_gait(s, m), LOCKSTEP_READER_QOS)
-                         for s in range(1, S + 1)}
         self._seg_names = {s: names.segment_joint_names(s) for s in range(1, S + 1)}
         self._seg_name_set = {s: set(v) for s, v in self._seg_names.items()}
         self._foot_names = {s: names.foot_names(s) for s in range(1, S + 1)}
+        self._gait_names = {s: names.gait_names(s) for s in range(1, S + 1)}
         self.sub_plan = ([self.create_subscription(catalogue.topic(t).type, t, lambda m, t=t: self._on_plan(t, m),
                                                    LATCHED_QOS) for t in PLAN_INPUTS] if self.params["plan"] else [])
         self.sub_start = self.create_subscription(Empty, names.BRIDGE_START, self._on_start, LATCHED_QOS)
@@ -387,19 +383,22 @@ class SimBridge(Node):
             inputs.check_tick(tick, self._held_tick.get(s, -1) + 1, k + inputs.MAX_TICKS_AHEAD)
 
     def _on_command(self, s: int, msg: JointState) -> None:
-        """A segment's command: applied only when it is for the right tick and every target is finite and within
-        its joint's limits (fcp_common.inputs); a rejected one never replaces a good one, the joints hold their
-        last good targets."""
+        """A segment's answer: its joint targets and its gait (walk_msgs.command_msg). Taken only when it is for
+        the right tick, every target is finite and within its joint's limits and the gait is one
+        (fcp_common.inputs); a rejected one never replaces a good one, the joints hold their last good targets. The
+        gait anchors the springs (GaitAnchors); a command without one leaves the segment's springs as they are."""
         if self.world is None:
             return
         topic = names.joint_commands(s)
         try:
             tick = walk_msgs.tick_of(msg.header, self.control_dt_ns)
-            targets, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s])
-            if self._is_repeat(s, tick, targets):
+            targets, gait, foreign = walk_msgs.joint_targets(msg, self._seg_name_set[s], self._gait_names[s])
+            if self._is_repeat(s, tick, (targets, gait)):
                 return
             self._command_window(s, tick)
             inputs.check_targets(targets, self._limits[s])
+            if gait is not None:
+                inputs.check_gait(gait, len(self.cp_frames) if self.params["plan"] else None)
         except ValueError as e:            # inputs.Rejected, walk_msgs.MessageError
             self.rejections.reject(topic, str(e))
             return
@@ -412,43 +411,20 @@ class SimBridge(Node):
             self._heard_tick[s] = tick
             self._last_heard[s] = time.monotonic()
         if self.lockstep and self.wait:
-            self._pending[s][tick] = targets
+            self._pending[s][tick] = (targets, gait)
         self._latest[s] = (tick, targets)
         self._held_tick[s] = tick
+        if gait is not None:
+            # anchored before the step of a later tick only (GaitAnchors.apply(before_tick)), as the segments'
+            # neighbours take it from /segN/frames one tick later
+            self.anchors.push(tick, s, list(gait))
 
-    def _is_repeat(self, s: int, tick: int, targets: Dict[str, float]) -> bool:
-        """Lockstep: the command's targets are the very ones already taken for its tick."""
+    def _is_repeat(self, s: int, tick: int, answer) -> bool:
+        """Lockstep: the command's targets and gait are the very ones already taken for its tick."""
         if not (self.lockstep and self.wait):
             return False
         held = self._applied[s].get(tick, self._pending[s].get(tick))
-        return held is not None and targets == held
-
-    def _on_gait(self, s: int, msg: Float64MultiArray) -> None:
-        """The gait of segment s's /segN/frames (the frames themselves are for its neighbours; a message whose poses
-        are not usable is rejected as a whole, as a neighbour rejects it)."""
-        if self.world is None:
-            return
-        try:
-            tick, gait = walk_msgs.gait_from_frames_msg(msg)
-            gait = tuple(int(v) for v in gait)
-            if self.lockstep and self.wait and self._gait_ticks[s].get(tick) == gait:
-                return                                       # the same message again
-            k = self.world.tick
-            if self.lockstep and self.wait:
-                # a gait message may come a little late (it only anchors springs): the window reaches back too
-                inputs.check_tick(tick, k - inputs.MAX_TICKS_AHEAD, k + inputs.MAX_TICKS_AHEAD, self._gait_ticks[s])
-            else:
-                inputs.check_tick(tick, self._latest_gait.get(s, -1) + 1, k + inputs.MAX_TICKS_AHEAD)
-            inputs.check_gait(gait, len(self.cp_frames) if self.params["plan"] else None)
-        except ValueError as e:
-            self.rejections.reject(names.frames(s), str(e))
-            return
-        self._latest_gait[s] = tick
-        seen = self._gait_ticks[s]
-        seen[tick] = gait
-        for old in [t for t in seen if t < k - inputs.MAX_TICKS_AHEAD]:
-            del seen[old]
-        self.anchors.push(tick, s, list(gait))
+        return held is not None and answer == held
 
     def _apply_gait(self, before_tick: Optional[int]) -> None:
         if self.anchors.apply(before_tick):
@@ -467,8 +443,10 @@ class SimBridge(Node):
     def publish_status(self, **extra) -> None:
         tick = self.world.tick if self.world is not None else 0
         wall = self._walk_wall()
+        springs = self.world.spring_count() if self.world is not None else 0
         self.pub_status.publish(status_msg(self.state, tick, self.control_dt, wall, self.S, self.params["model"],
-                                           self.lockstep, self.falls, self._touching, self.error, **extra))
+                                           self.lockstep, self.falls, self._touching, self.error, springs=springs,
+                                           **extra))
 
     # -- the loop --------------------------------------------------------------------------------------------
     def request_stop(self, signum: int) -> None:
@@ -523,11 +501,10 @@ class SimBridge(Node):
         return self._gate_open and self._stop_signal is None
 
     def _answered(self, s: int, k: int) -> bool:
-        """Lockstep: segment s's answer needed to step tick k is in - its command of tick k and its gait of tick
-        k - 1 (the gait anchors springs one tick later, GaitAnchors.apply(before_tick=k)). Gait and command come
-        on different DDS writers, whose messages may arrive in either order: waiting for both makes the anchors,
-        and so the walk, independent of arrival times."""
-        return k in self._pending[s] and (k == 0 or (k - 1) in self._gait_ticks[s])
+        """Lockstep: segment s's answer to tick k (its command, with the gait) is in; the gait of tick k - 1, which
+        anchors the springs for the step of tick k (GaitAnchors.apply(before_tick=k)), came with the command of
+        tick k - 1, so the anchors, and the walk, do not depend on arrival times."""
+        return k in self._pending[s]
 
     def _wait_for_commands(self, executor) -> bool:
         """Lockstep: until every segment's answer for the current tick is in (_answered); SegmentTimeout when one
@@ -545,9 +522,8 @@ class SimBridge(Node):
                 # for a heartbeat of the reliable protocol (seconds), which is start-up, not a silent segment
                 limit = self.timeout if s in self._last_heard else max(self.timeout, self.params["startup_timeout"])
                 if now - heard > limit:
-                    what = (f"command for tick {k}" if k not in self._pending[s] else
-                            f"frames (gait) for tick {k - 1} ({self._fq(names.frames(s))})")
-                    raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no {what} "
+                    raise SegmentTimeout(f"segment {s} ({self._fq(names.joint_commands(s))}) sent no command "
+                                         f"for tick {k} "
                                          f"within {'timeout' if limit == self.timeout else 'startup_timeout'} = "
                                          f"{limit} s")
             self._spin(executor, 0.1)
@@ -593,7 +569,7 @@ class SimBridge(Node):
                     for s in range(1, self.S + 1):
                         applied = self._applied[s]
                         applied[k] = self._pending[s].pop(k)
-                        w.apply_commands(applied[k])
+                        w.apply_commands(applied[k][0])
                         for old in [t for t in self._pending[s] if t <= k]:
                             del self._pending[s][old]
                         for old in [t for t in applied if t < k - inputs.MAX_TICKS_AHEAD]:

@@ -1,8 +1,8 @@
 """`python -m fcp_sim_bridge.scripted`: a scripted stand-in for segment nodes, for tests and benchmarks.
 
 One process answers the bridge for the segments it is given: for every /segN/joint_states of tick k it publishes
-/segN/joint_commands stamped k (the same stamp) with the joint targets of the script, and a /segN/frames of tick k
-whose gait anchors nothing (both legs SWING_UP, no CP; identity frames), as the lockstep bridge waits for both:
+/segN/joint_commands stamped k (the same stamp) with the joint targets of the script and a gait (walk_msgs.command_msg;
+--gait, by default both legs SWING_UP with no CP, which anchors no spring):
     q*(t) = q_0 + A sin(2 pi t / T) for the joint --wave-joint (t = k * control_dt from the stamp), q_0 elsewhere,
 where q_0 are the positions of the first joint states received (the initial posture). With --log FILE it writes,
 at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [...], "position": [[...]], ...}}}
@@ -19,13 +19,11 @@ import signal
 import sys
 from typing import Dict
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from fcp_common import names
 from fcp_common.ros import walk_msgs
@@ -36,23 +34,21 @@ FINAL_STATES = ("done", "error", "stopped")
 
 class ScriptedSegments(Node):
     def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0,
-                 control_dt: float = names.CONTROL_DT, no_gait_from: int = -1, hold_until_file: str = ""):
+                 control_dt: float = names.CONTROL_DT, gait=(names.SWING_UP, -1, names.SWING_UP, -1),
+                 hold_until_file: str = ""):
         super().__init__("scripted_segments")
         self.hold_until_file = hold_until_file    # answer nothing until this file exists
         self._held = []                           # (s, joint states) received while holding
         self.dt_ns = int(round(control_dt * 1e9))
-        self.no_gait_from = no_gait_from          # >= 0: from this tick on, commands only (a test of the bridge)
+        self.gait = [int(v) for v in gait]        # [mode_R, cp_R, mode_L, cp_L] of every command
         self.segments = list(segments)
         self.wave_joint, self.amplitude, self.period = wave_joint, amplitude, period
         self.q0: Dict[int, Dict[str, float]] = {}
         self.log: Dict[int, dict] = {s: {"stamp_ns": [], "position": [], "velocity": [], "effort": []}
                                      for s in self.segments}
         self.final = None
-        # the answer of a tick, as a segment node sends it (the catalogue's QoS): the command, and frames whose gait
-        # anchors nothing (both legs in mode SWING_UP, no CP) - the lockstep bridge steps once both are in
+        # the answer of a tick, as a segment node sends it to the bridge (the catalogue's QoS)
         self.pub = {s: self.create_publisher(JointState, names.joint_commands(s), LOCKSTEP_QOS) for s in self.segments}
-        self.pub_frames = {s: self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
-                         for s in self.segments}
         self.subs = [self.create_subscription(JointState, names.joint_states(s),
                                               lambda m, s=s: self._on_state(s, m), SENSOR_QOS) for s in self.segments]
         self.sub_status = self.create_subscription(DiagnosticArray, names.BRIDGE_STATUS, self._on_status,
@@ -88,22 +84,13 @@ class ScriptedSegments(Node):
         lg["velocity"].append([msg.velocity[i] for i in idx])
         lg["effort"].append([msg.effort[i] for i in idx])
         t = t_ns * 1e-9
-        cmd = JointState()
-        cmd.header.stamp = msg.header.stamp
-        cmd.header.frame_id = msg.header.frame_id
-        cmd.name = jn
         q = []
         for n in jn:
             v = self.q0[s][n]
             if n == self.wave_joint:
                 v += self.amplitude * math.sin(2.0 * math.pi * t / self.period)
             q.append(v)
-        cmd.position = q
-        tick = walk_msgs.tick_of(msg.header, self.dt_ns)
-        if self.no_gait_from < 0 or tick < self.no_gait_from:
-            self.pub_frames[s].publish(walk_msgs.frames_msg(np.array([np.eye(4)] * 3),
-                                                          [names.SWING_UP, -1, names.SWING_UP, -1], tick))
-        self.pub[s].publish(cmd)
+        self.pub[s].publish(walk_msgs.command_msg(s, jn, q, self.gait, t_ns))
 
 
 def main(argv=None) -> int:
@@ -115,8 +102,8 @@ def main(argv=None) -> int:
     ap.add_argument("--amplitude", type=float, default=0.0, help="A [rad]")
     ap.add_argument("--period", type=float, default=1.0, help="T [s]")
     ap.add_argument("--control-dt", type=float, default=names.CONTROL_DT, help="the bridge's control tick [s]")
-    ap.add_argument("--no-gait-from-tick", type=int, default=-1,
-                    help="from this tick on send commands but no gait (tests the lockstep bridge's wait)")
+    ap.add_argument("--gait", default=f"{names.SWING_UP},-1,{names.SWING_UP},-1",
+                    help="MODE_R,CP_R,MODE_L,CP_L: the gait of every command (default: both legs SWING_UP, no CP)")
     ap.add_argument("--log", default="", help="write the received joint states to this JSON file at exit")
     ap.add_argument("--hold-until-file", default="", help="answer nothing until this file exists")
     args = ap.parse_args(remove_ros_args(args=argv)[1:])
@@ -124,7 +111,7 @@ def main(argv=None) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period, args.control_dt,
-                            args.no_gait_from_tick, args.hold_until_file)
+                            [int(v) for v in args.gait.split(",")], args.hold_until_file)
     from rclpy.experimental import EventsExecutor
     ex = EventsExecutor()
     for sg in (signal.SIGINT, signal.SIGTERM):

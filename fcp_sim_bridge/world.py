@@ -504,6 +504,10 @@ class World:
     def spring_anchors(self) -> Dict[Tuple[int, str], np.ndarray]:
         return {k: v.copy() for k, v in self._anchors.items()}
 
+    def spring_count(self) -> int:
+        """How many legs' virtual springs are anchored."""
+        return len(self._anchors)
+
     def spring_forces(self) -> Dict[Tuple[int, str], np.ndarray]:
         """The last applied spring force (3,) [N] of each anchored leg."""
         return {k: v.copy() for k, v in self._spring_forces.items()}

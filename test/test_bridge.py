@@ -225,22 +225,29 @@ def test_killed_segment_stops_the_bridge(ros_env, spawn, python, tmp_path, probe
     assert final["state"] == "error" and "segment 2" in final["error"]
 
 
-def test_lockstep_waits_for_the_gait_of_the_previous_tick(ros_env, spawn, python, tmp_path):
-    """A segment whose commands keep coming but whose gait stops after tick 29: the bridge steps tick 30 (it needs
-    the gait of tick 29) and no further, and ends with an error naming the segment's gait and tick 30."""
+@pytest.mark.parametrize("gait, springs", [("4,1,4,2", 6), ("1,-1,1,-1", 0)])
+def test_the_gait_in_the_commands_anchors_the_springs(ros_env, spawn, python, tmp_path, probe, gait, springs):
+    """The bridge takes a segment's whole answer from /segN/joint_commands: the gait after the joints anchors the
+    virtual springs (both legs of all 3 segments entering stance: 6 springs; in swing: none), and the bridge reads
+    nothing of /segN/frames (its subscriptions in the graph)."""
     log = tmp_path / "a.json"
-    # timeout 10 s: a healthy but busy commander is never taken for a silent one before tick 30
-    b = spawn(bridge_cmd(python, num_segments=3, timeout=10.0), env=ros_env)
-    a = spawn(commander_cmd(python, [1, 3], log), env=ros_env)
-    k = spawn(commander_cmd(python, [2], no_gait_from_tick=30), env=ros_env)
-    rc, _, err = finish(b, timeout=180.0)
-    assert rc == 3, err
-    assert re.search(r"segment 2 \(/seg2/joint_commands\) sent no frames \(gait\) for tick 30 "
-                     r"\(/seg2/frames\) within timeout = 10.0 s", err), err
-    for p in (a, k):
-        assert finish(p)[0] == 0
+    pr = probe({names.BRIDGE_STATUS: (DiagnosticArray, LATCHED_QOS)})
+    b = spawn(bridge_cmd(python, num_segments=3, timeout=10.0, duration=1.0), env=ros_env)
+
+    def readers():
+        return {t: sorted(i.node_name for i in pr.node.get_subscriptions_info_by_topic(t))
+                for t in ("/seg1/frames", "/seg1/joint_commands")}
+    # while the bridge waits for its segments: the graph names its endpoints once its node's name is discovered
+    # (all of them at once: they were created together)
+    assert _wait_until(lambda: "sim_bridge" in readers()["/seg1/joint_commands"] or b.poll() is not None, 60), readers()
+    seen = readers()
+    a = spawn(commander_cmd(python, [1, 2, 3], log, gait=gait), env=ros_env)
+    rc, _, err = finish(b, timeout=120.0)
+    assert rc == 0, err
+    assert finish(a)[0] == 0
     final = json.loads(log.read_text())["final"]
-    assert final["state"] == "error" and final["tick"] == 31, final      # stepped 0 .. 30, waiting at 31
+    assert final["state"] == "done" and final["springs"] == springs, final
+    assert "sim_bridge" in seen["/seg1/joint_commands"] and "sim_bridge" not in seen["/seg1/frames"], seen
 
 
 def test_startup_timeout_names_the_missing_segment(ros_env, spawn, python):

@@ -71,9 +71,33 @@ def test_joint_states_by_name_and_commands():
     assert q.tolist() == list(reversed(np.arange(8.0).tolist()))         # by name, not by position
     with pytest.raises(MessageError, match="seg2_pitch"):
         walk_msgs.positions_by_name(walk_msgs.joint_state_msg(jn[:1] + jn[2:], np.zeros(7)), jn)
-    targets, foreign = walk_msgs.joint_targets(walk_msgs.joint_state_msg(jn[:2] + ["seg9_yaw"], [0.1, 0.2, 0.3]),
-                                               set(jn))
-    assert targets == {"seg2_yaw": 0.1, "seg2_pitch": 0.2} and foreign == ["seg9_yaw"]
+    gn = names.gait_names(2)
+    targets, gait, foreign = walk_msgs.joint_targets(
+        walk_msgs.joint_state_msg(jn[:2] + ["seg9_yaw"], [0.1, 0.2, 0.3]), set(jn), gn)
+    assert targets == {"seg2_yaw": 0.1, "seg2_pitch": 0.2} and gait is None and foreign == ["seg9_yaw"]
+
+
+def test_a_command_carries_the_gait_after_the_joints():
+    """/segN/joint_commands = the joint targets, then the gait of /segN/frames under names.gait_names: the bridge
+    takes a segment's whole answer from one message."""
+    jn = names.segment_joint_names(3)
+    gait = [4, 17, 1, -1]
+    cmd = walk_msgs.command_msg(3, jn, np.linspace(-0.3, 0.4, 8), gait, t_ns=7 * DT_NS)
+    assert list(cmd.name) == jn + ["seg3_R_mode", "seg3_R_cp", "seg3_L_mode", "seg3_L_cp"]
+    assert list(cmd.position)[-4:] == [4.0, 17.0, 1.0, -1.0] and cmd.header.frame_id == "seg3_body"
+    assert walk_msgs.tick_of(cmd.header, DT_NS) == 7
+    targets, got, foreign = walk_msgs.joint_targets(cmd, set(jn), names.gait_names(3))
+    assert got == (4, 17, 1, -1) and foreign == []
+    assert list(targets.values()) == np.linspace(-0.3, 0.4, 8).tolist()          # exact, by name
+    # another segment's gait names are foreign, not a gait
+    _, g5, foreign5 = walk_msgs.joint_targets(cmd, set(jn), names.gait_names(5))
+    assert g5 is None and foreign5 == names.gait_names(3)
+    with pytest.raises(MessageError, match="without seg3_L_cp"):
+        walk_msgs.joint_targets(walk_msgs.joint_state_msg(jn + names.gait_names(3)[:3], np.zeros(11)), set(jn),
+                                names.gait_names(3))
+    with pytest.raises(MessageError, match="not integers"):
+        walk_msgs.joint_targets(walk_msgs.joint_state_msg(jn + names.gait_names(3), [0.0] * 8 + [4.5, 1, 1, -1]),
+                                set(jn), names.gait_names(3))
 
 
 def test_contacts_imu_perception():

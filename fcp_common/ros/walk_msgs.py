@@ -249,18 +249,36 @@ def poses_msg(positions, quaternions, t_ns: int, frame_id: str = names.WORLD_FRA
     return msg
 
 
-def joint_targets(msg: JointState, allowed: Collection[str]) -> Tuple[Dict[str, float], list]:
-    """({joint: target} for the names in `allowed`, [names not allowed]) of a /segN/joint_commands message;
-    MessageError when names and positions differ in length."""
+def command_msg(s: int, joint_names: Sequence[str], targets, gait: Sequence[int], t_ns: int) -> JointState:
+    """/segN/joint_commands as a segment sends it: the joint targets by name, then its gait [mode_R, cp_R, mode_L,
+    cp_L] (the gait of its /segN/frames) as the positions of names.gait_names(s); stamp = the tick it answers."""
+    return joint_state_msg(list(joint_names) + names.gait_names(s),
+                           [float(v) for v in targets] + [float(int(v)) for v in gait], s=s, t_ns=t_ns)
+
+
+def joint_targets(msg: JointState, allowed: Collection[str], gait_names: Sequence[str] = ()
+                  ) -> Tuple[Dict[str, float], Optional[Tuple[int, ...]], list]:
+    """({joint: target} for the names in `allowed`, the gait (4 ints, in gait_names' order) or None when the message
+    has none of `gait_names`, [names neither allowed nor of the gait]) of a /segN/joint_commands message;
+    MessageError when names and positions differ in length, when only some of the gait is there, or for a gait
+    value that is not an integer."""
     if len(msg.position) != len(msg.name):
         raise MessageError(f"{len(msg.name)} names but {len(msg.position)} positions")
-    targets, foreign = {}, []
+    targets, foreign, gait = {}, [], {}
+    want = set(gait_names)
     for n, q in zip(msg.name, msg.position):
         if n in allowed:
             targets[n] = float(q)
+        elif n in want:
+            gait[n] = float(q)
         else:
             foreign.append(n)
-    return targets, foreign
+    if not gait:
+        return targets, None, foreign
+    missing = [n for n in gait_names if n not in gait]
+    if missing:
+        raise MessageError(f"a gait without {', '.join(missing)}")
+    return targets, tuple(int(v) for v in _gait_ints(np.array([gait[n] for n in gait_names]))), foreign
 
 
 # --- /rejected_messages ---------------------------------------------------------------------------------------
