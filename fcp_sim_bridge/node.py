@@ -68,6 +68,7 @@ from .world import (
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT = 0, 1, 2, 3
 FINAL_ACK_TIMEOUT = 2.0      # [s] wait for the final status on /diagnostics to be acknowledged by its readers
+FRESH_TICKS = 2              # real time: a command answering tick k - 2 or later is fresh at tick k
 
 PARAM_DESCRIPTION = "The pybullet bridge of fcp_walker (see docs/DESIGN.md)."
 PARAMS = (
@@ -278,6 +279,7 @@ class SimBridge(Node):
         self._pending: Dict[int, Dict[int, tuple]] = {s: {} for s in range(1, self.S + 1)}     # (targets, gait)
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._held_tick: Dict[int, int] = {}       # the newest command tick taken per segment
+        self._rt_ticks = self._rt_fresh = 0        # real time: (tick, segment) pairs, and those with a fresh command
         self._last_heard: Dict[int, float] = {}
         self._heard_tick: Dict[int, int] = {}        # the newest tick heard from each segment
         self._warned: set = set()
@@ -444,6 +446,8 @@ class SimBridge(Node):
         tick = self.world.tick if self.world is not None else 0
         wall = self._walk_wall()
         springs = self.world.spring_count() if self.world is not None else 0
+        if not self.lockstep and self._rt_ticks:
+            extra.setdefault("commands_fresh", self._rt_fresh / self._rt_ticks)
         self.pub_status.publish(status_msg(self.state, tick, self.control_dt, wall, self.S, self.params["model"],
                                            self.lockstep, self.falls, self._touching, self.error, springs=springs,
                                            **extra))
@@ -529,6 +533,16 @@ class SimBridge(Node):
             self._spin(executor, 0.1)
         return False
 
+    def _count_fresh(self, k: int) -> None:
+        """Real time: of every segment at tick k, whether the command the joints hold answers tick k - 2 or later
+        (FRESH_TICKS): the physics runs on the wall clock, so how much of the walk had fresh commands says whether
+        the segments kept up with it (status `commands_fresh`)."""
+        for s in range(1, self.S + 1):
+            self._rt_ticks += 1
+            held = self._held_tick.get(s)
+            if held is not None and k - held <= FRESH_TICKS:
+                self._rt_fresh += 1
+
     def _step(self) -> None:
         w = self.world
         w.step_control_tick()
@@ -580,6 +594,7 @@ class SimBridge(Node):
                     for _s, (_, targets) in sorted(self._latest.items()):
                         w.apply_commands(targets)
                     self._latest.clear()
+                    self._count_fresh(k)
                     self._apply_gait(before_tick=None)
                     if self.wait:
                         now = time.monotonic()

@@ -137,6 +137,10 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
     }
     out["rejected_messages"] = merge_counts(series.rejected)
     out["intruders"] = list(meta.get("intruders") or [])
+    if isinstance(meta.get("commands_fresh"), float):
+        # real time: the share of (tick, segment) in which the joints held a command of the last two ticks (the
+        # bridge's status): whether the segments kept up with the wall clock
+        out["commands_fresh"] = _r(meta["commands_fresh"])
     for key in ("recorder", "recorder_failure"):
         if isinstance(meta.get(key), dict):
             out[key] = meta[key]

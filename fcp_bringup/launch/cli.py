@@ -279,6 +279,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             "external_segments": bool(args.external_segments),
             "passive_stiffness_nm_per_rad": args.passive_stiffness, "passive_damping_nms_per_rad": args.passive_damping,
             "exit_codes": codes, "intruders": walk.intruders,
+            "commands_fresh": fin.get("commands_fresh") if isinstance(fin.get("commands_fresh"), float) else None,
             "restart": {"enabled": walk.restart, "hang_timeout_s": HANG_TIMEOUT},
             "restarts": walk.restart_report(),
             "command": ["fcp-walk"] + sys.argv[1:]}

@@ -15,6 +15,9 @@ def summary(m: dict, out_dir: str, files: List[str], timings: Optional[dict] = N
              f"  sim {m['sim_time_s'] or 0:.2f} s, wall {m['wall_time_s'] or 0:.2f} s, real-time factor "
              f"{m['real_time_factor'] or 0:.2f}; u reached: head {_fmt(m['u_reached']['head'])}, tail "
              f"{_fmt(m['u_reached']['tail'])} of u_end {_fmt(m['u_end'])} m; falls {m['falls']}"]
+    if m.get("commands_fresh") is not None:
+        lines.append(f"  real time: the joints held a command of the last two ticks {100 * m['commands_fresh']:.1f} % "
+                     "of the time (lower: the segments did not keep up with the wall clock)")
     for s in plotted_segments(int(m["segments"])):
         e = m["per_segment"].get(str(s), {})
         pm, px = e.get("position_error_mean_m"), e.get("position_error_max_m")
