@@ -9,7 +9,7 @@ at exit, every joint state it received as JSON {"segments": {N: {"stamp_ns": [..
 (floats in repr form: bit-exact). With --hold-until-file PATH it answers nothing until PATH exists (the joint
 states received meanwhile are answered then, in order): a test can make the lockstep bridge wait at tick 0 until
 something else is ready. It exits when the bridge's status (/diagnostics) reports a final state (done, error,
-stopped), when the bridge's status publisher disappears, or on SIGINT/SIGTERM.
+stopped), when the bridge's publishers it knows of (status, joint states) disappear, or on SIGINT/SIGTERM.
 """
 import argparse
 import json
@@ -122,11 +122,14 @@ def main(argv=None) -> int:
         while not stop and node.final is None:
             ex.spin_once(timeout_sec=0.05)
             node.release()
-            # the bridge gone without a final status (killed): stop too
-            alive = node.count_publishers(names.BRIDGE_STATUS) > 0
-            if alive:
+            # the bridge gone without a final status (killed, or gone before this node had discovered its status
+            # writer, whose latched final status is then lost: a 1.5 s real-time walk under load): stop too. Any of
+            # its writers this node reads counts, and so does a joint state received.
+            alive = node.count_publishers(names.BRIDGE_STATUS) > 0 or any(
+                node.count_publishers(names.joint_states(s)) > 0 for s in node.segments)
+            if alive or any(node.log[s]["stamp_ns"] for s in node.segments):
                 seen_bridge = True
-            elif seen_bridge:
+            if seen_bridge and not alive:
                 break
     finally:
         if args.log:

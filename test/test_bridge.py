@@ -314,11 +314,17 @@ def test_realtime_mode_follows_the_wall_clock(ros_env, spawn, python, tmp_path):
     rc, _, err = finish(b)
     assert rc == 0, err
     assert finish(c)[0] == 0
-    final = json.loads(log.read_text())["final"]
-    assert final["mode"] == "realtime" and final["tick"] == 72
+    # the bridge's own account (its log): the commander's copy of the latched final status is lost when the
+    # bridge's 1.5 s walk ends before the commander has discovered its status writer (seen once in a clean-clone
+    # run; the commander then hung until it learnt to leave with the bridge's joint-state writers too)
+    assert ", real time, " in err, err
+    done = re.search(r"duration reached: (\d+) ticks, sim time [0-9.]+ s, wall ([0-9.]+) s", err)
+    assert done and int(done.group(1)) == 72, err
     # stepped on the wall clock: never faster than real time (1.5 s of sim time; a lockstep bridge alone runs
     # it in ~0.3 s). How much slower a busy machine makes it is not the bridge's property: no upper bound.
-    assert final["wall_time"] > 1.4, final
+    assert float(done.group(2)) > 1.4, err
+    final = json.loads(log.read_text())["final"]
+    assert final is None or (final["mode"] == "realtime" and final["tick"] == 72), final
     assert len(json.loads(log.read_text())["segments"]["2"]["stamp_ns"]) > 36
 
 
