@@ -34,12 +34,10 @@ FINAL_STATES = ("done", "error", "stopped")
 
 class ScriptedSegments(Node):
     def __init__(self, segments, wave_joint: str = "", amplitude: float = 0.0, period: float = 1.0,
-                 control_dt: float = names.CONTROL_DT, gait=(names.SWING_UP, -1, names.SWING_UP, -1),
-                 hold_until_file: str = ""):
+                 gait=(names.SWING_UP, -1, names.SWING_UP, -1), hold_until_file: str = ""):
         super().__init__("scripted_segments")
         self.hold_until_file = hold_until_file    # answer nothing until this file exists
         self._held = []                           # (s, joint states) received while holding
-        self.dt_ns = int(round(control_dt * 1e9))
         self.gait = [int(v) for v in gait]        # [mode_R, cp_R, mode_L, cp_L] of every command
         self.segments = list(segments)
         self.wave_joint, self.amplitude, self.period = wave_joint, amplitude, period
@@ -101,7 +99,6 @@ def main(argv=None) -> int:
     ap.add_argument("--wave-joint", default="", help="joint name to move by A sin(2 pi t / T)")
     ap.add_argument("--amplitude", type=float, default=0.0, help="A [rad]")
     ap.add_argument("--period", type=float, default=1.0, help="T [s]")
-    ap.add_argument("--control-dt", type=float, default=names.CONTROL_DT, help="the bridge's control tick [s]")
     ap.add_argument("--gait", default=f"{names.SWING_UP},-1,{names.SWING_UP},-1",
                     help="MODE_R,CP_R,MODE_L,CP_L: the gait of every command (default: both legs SWING_UP, no CP)")
     ap.add_argument("--log", default="", help="write the received joint states to this JSON file at exit")
@@ -110,7 +107,7 @@ def main(argv=None) -> int:
     segs = [int(a) for a in args.segments.split(",") if a.strip()]
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
-    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period, args.control_dt,
+    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period,
                             [int(v) for v in args.gait.split(",")], args.hold_until_file)
     from rclpy.experimental import EventsExecutor
     ex = EventsExecutor()
