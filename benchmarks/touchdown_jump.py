@@ -23,23 +23,13 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import fcp_bringup.inprocess as inprocess  # noqa: E402
+from fcp_bringup.analysis.feet import stance_displacement  # noqa: E402
 from fcp_common import names  # noqa: E402
 from fcp_common.kinematics import leg_fk  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
 
 SIDES = names.LEGS                 # ("R", "L")
-
-
-def _plane(terrain, p0):
-    """(3,) unit normal of the ground under the world point p0."""
-    if terrain is None:
-        return np.array([0.0, 0.0, 1.0])
-    return np.asarray(terrain.contact_normal(p0[0], p0[2]), dtype=float)
-
-
-def _in_plane(d, n):
-    return float(np.linalg.norm(d - (d @ n) * n))
 
 
 def probe(scenario: str, segments: int, duration=None, sink=None) -> dict:
@@ -64,10 +54,10 @@ def probe(scenario: str, segments: int, duration=None, sink=None) -> dict:
                     open_st[key] = {"segment": s, "side": side, "tick": w.tick,
                                     "commanded_jump_m": float(np.linalg.norm(d[:2])),
                                     "touch_force_n": float(inp.foot_force[SIDES.index(side)]),
-                                    "p0": p0, "n": _plane(terrain, p0), "d": [0.0]}
+                                    "feet": [p0], "closed": False}
                 elif before[side] == STANCE and c.legs[side].mode != STANCE and key in open_st:
                     st = open_st.pop(key)
-                    st["d"].pop()      # the sample of the lift-off tick is not the stance's (metrics' convention)
+                    st["feet"].pop()   # the sample of the lift-off tick is not the stance's (metrics' convention)
                     st["closed"] = True
                     done.append(st)
             return out
@@ -76,22 +66,21 @@ def probe(scenario: str, segments: int, duration=None, sink=None) -> dict:
     while not tw.done():
         tw.tick()
         for (s, side), st in open_st.items():
-            p = np.asarray(w.foot_position(s, side), dtype=float)
-            st["d"].append(_in_plane(p - st["p0"], st["n"]))
+            st["feet"].append(np.asarray(w.foot_position(s, side), dtype=float))
     tw.close()
     done.extend(open_st.values())
     rows = []
     for st in done:
-        d = np.asarray(st["d"])
-        if len(d) < 2:
+        if len(st["feet"]) < 2:
             continue
+        d = stance_displacement(terrain, st["feet"][0], st["feet"])[0]
         rows.append({"segment": st["segment"], "side": st["side"], "tick": st["tick"],
                      "commanded_jump_mm": round(1e3 * st["commanded_jump_m"], 2),
                      "touch_force_n": round(st["touch_force_n"], 1),
                      "first_tick_mm": round(1e3 * float(d[1]), 2),
                      "first_3_ticks_mm": round(1e3 * float(np.max(d[:4])), 2),
                      "slip_mm": round(1e3 * float(np.max(d)), 2), "slip_m": float(np.max(d)), "ticks": int(len(d)),
-                     "closed": bool(st.get("closed", False))})
+                     "closed": st["closed"]})
     cmd = np.array([r["commanded_jump_mm"] for r in rows])
     one = np.array([r["first_tick_mm"] for r in rows])
     three = np.array([r["first_3_ticks_mm"] for r in rows])

@@ -13,7 +13,7 @@ slip of every stance phase.
   fcp_common.terrain.Terrain.inclined_contact).
 """
 from dataclasses import dataclass
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -100,14 +100,22 @@ def _stance(series, s, side, foot, start, end_tick, control_dt) -> dict:
         return out
     t_end = end_tick * control_dt - 0.5 * control_dt
     j1 = int(np.searchsorted(series.feet_t, t_end, side="left"))
-    seg = series.feet_pos[fi0:max(j1, fi0 + 1), foot]
-    p0 = series.feet_pos[fi0, foot]
-    n = series.terrain.contact_normal(p0[0], p0[2]) if series.terrain is not None else np.array([0.0, 0.0, 1.0])
-    d = seg - p0
-    along = d @ n
-    out["slip_m"] = float(np.max(np.linalg.norm(d - along[:, None] * n, axis=1)))
+    slide, along = stance_displacement(series.terrain, series.feet_pos[fi0, foot],
+                                       series.feet_pos[fi0:max(j1, fi0 + 1), foot])
+    out["slip_m"] = float(np.max(slide))
     out["normal_m"] = float(np.max(np.abs(along)))
     return out
+
+
+def stance_displacement(terrain, p0, points) -> Tuple[np.ndarray, np.ndarray]:
+    """(sliding (k,), displacement along the contact normal (k,)) [m] of the foot points (k, 3) from the stance's
+    start point p0 (3,): the module docstring's split, with the contact normal of `terrain` at p0 (e_z without a
+    terrain). Stance slip is the largest sliding, stance normal the largest |displacement along the normal|."""
+    p0 = np.asarray(p0, dtype=float)
+    n = terrain.contact_normal(p0[0], p0[2]) if terrain is not None else np.array([0.0, 0.0, 1.0])
+    d = np.asarray(points, dtype=float).reshape(-1, 3) - p0
+    along = d @ n
+    return np.linalg.norm(d - along[:, None] * n, axis=1), along
 
 
 def steps_on_faces(series: WalkSeries, events: FootEvents, foot_radius: Optional[float],
