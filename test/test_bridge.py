@@ -323,9 +323,10 @@ def test_realtime_mode_follows_the_wall_clock(ros_env, spawn, python, tmp_path):
     # stepped on the wall clock: never faster than real time (1.5 s of sim time; a lockstep bridge alone runs
     # it in ~0.3 s). How much slower a busy machine makes it is not the bridge's property: no upper bound.
     assert float(done.group(2)) > 1.4, err
-    final = json.loads(log.read_text())["final"]
+    received = json.loads(log.read_text())
+    final = received["final"]
     assert final is None or (final["mode"] == "realtime" and final["tick"] == 72), final
-    assert len(json.loads(log.read_text())["segments"]["2"]["stamp_ns"]) > 36
+    assert len(received["segments"]["2"]["stamp_ns"]) > 36
 
 
 BAD = [
