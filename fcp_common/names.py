@@ -98,12 +98,6 @@ def frames(s: int) -> str:
     return f"seg{s}/frames"
 
 
-def checkpoint(s: int) -> str:
-    """std_msgs/Float64MultiArray, latched: segment s's state after each tick it answered (fcp_common.ros.walk_msgs
-    checkpoint_msg); a restarted segment process resumes from it."""
-    return f"seg{s}/checkpoint"
-
-
 def body_frame(s: int) -> str:
     return f"seg{s}_body"
 

@@ -4,10 +4,11 @@ Subscriptions, and nothing else (docs/DESIGN.md section 2): its own /segN/joint_
 head's /seg1/imu (s = 1), /seg1|2/perception (s = 1, 2), the plan (/plan/contact_points, /plan/trajectory) and
 the neighbours' /segM/frames (their frames and gait in one message) for M in s-2 .. s+1. Publications:
 /segN/joint_commands (stamp = the tick it answers; the gait after the joints, for the bridge), /segN/frames (for
-the neighbours and the recording),
-and /segN/checkpoint (latched: the controller's state and the answer of the last tick, after every tick).
+the neighbours and the recording). With `checkpoint_dir:=DIR` (fcp-walk sets it) it also writes, after every
+tick, its restart checkpoint to DIR/segN.ckpt (the controller's state and the answer of that tick; a local file,
+fcp_common.checkpoint_file, not a topic: only the launcher that started the process reads it).
 
-Restart (`restore:=FILE`, a /segN/checkpoint message that fcp-walk kept when the previous process of this segment
+Restart (`restore:=FILE`, the checkpoint that fcp-walk copied out of the segment's file when its process
 died): the controller resumes from the checkpoint's state, the node publishes that tick's answer again (receivers
 take a repeated answer as the same), then answers the following ticks as usual. The sensors and the neighbours'
 messages of those ticks come from the writers' history (LOCKSTEP_QOS, transient local): docs/DESIGN.md, restart
@@ -28,11 +29,11 @@ from typing import Dict, Optional
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from fcp_common import inputs, names
+from fcp_common import checkpoint_file, inputs, names
 from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, node_main, params, plan_msgs, walk_msgs
@@ -72,8 +73,10 @@ PARAMS = (
           "connections", (0.1, 3600.0)),
     Param("latency_compensation", bool, True, "carry one-tick-old neighbour frames along the desired motion"),
     Param("robot_file", str, "", "robot description YAML; '' = config/robot.yaml"),
-    Param("restore", str, "", "restart from this checkpoint file (a serialized /segN/checkpoint message, written by "
-          "fcp-walk); '' = a fresh start at tick 0"),
+    Param("restore", str, "", "restart from this checkpoint file (a serialized checkpoint message, "
+          "fcp_common.ros.walk_msgs.checkpoint_msg, written by fcp-walk); '' = a fresh start at tick 0"),
+    Param("checkpoint_dir", str, "", "after every tick write the restart checkpoint to DIR/segS.ckpt "
+          "(fcp_common.checkpoint_file; fcp-walk sets its run's logs/); '' = no checkpoints"),
 )
 SUMMARY = "One segment of the fcp_walker robot: the FCP automaton of its two legs and its intersegment joint."
 
@@ -238,6 +241,7 @@ class SegmentNode(Node):
         self.ticks_done = 0
         self.rejections = RejectionReporter(self)
         self._pid = os.getpid()
+        self._ck_writer: Optional[checkpoint_file.CheckpointWriter] = None   # checkpoint_dir set: _make_topics
         self._restore = self._read_checkpoint(pv["restore"]) if pv["restore"] else None
         if self._restore is not None:
             # before the subscriptions exist: the writers' history (LOCKSTEP_QOS) of the ticks after the checkpoint
@@ -296,7 +300,13 @@ class SegmentNode(Node):
                                   LOCKSTEP_READER_QOS) for n in self.neighbours}
         self.subs += list(self.sub_frames.values())
         self.pub_frames = self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
-        self.pub_checkpoint = self.create_publisher(Float64MultiArray, names.checkpoint(s), LATCHED_QOS)
+        ck_dir = self.pv["checkpoint_dir"]
+        if ck_dir:
+            try:
+                self._ck_writer = checkpoint_file.CheckpointWriter(os.path.join(ck_dir, checkpoint_file.file_name(s)))
+            except OSError as e:
+                raise ConfigError(f"parameter checkpoint_dir = {ck_dir!r}: cannot write a checkpoint there "
+                                  f"({e.strerror})") from None
         self.joint_names = names.segment_joint_names(s)
         # the segments that listen to this one: those that have s among their neighbours s-2 .. s+1
         self.listeners = [n for n in (s + 2, s + 1, s - 1) if 1 <= n <= self.S]
@@ -506,9 +516,10 @@ class SegmentNode(Node):
             self.get_logger().debug(f"tick {k}: leg {side} mode {old} -> {new} (C_{cp})")
         self.pub_frames.publish(frames)
         self.pub_cmd.publish(cmd)
-        readers = [p.get_subscription_count() for p in (self.pub_cmd, self.pub_frames)]
-        self.pub_checkpoint.publish(walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait,
-                                                             self._pid, readers))
+        if self._ck_writer is not None:
+            readers = [p.get_subscription_count() for p in (self.pub_cmd, self.pub_frames)]
+            msg = walk_msgs.checkpoint_msg(k, self.ctrl.state(), out.q_target, out.frames, out.gait, self._pid, readers)
+            self._ck_writer.write(k, self._pid, serialize_message(msg))
         self.ticks_done += 1
         # forget what is no longer needed
         for buf in (self._joints, self._imu, self._perception):
@@ -545,6 +556,8 @@ class SegmentNode(Node):
         finally:
             for n in nodes:
                 n.rejections.close()
+                if n._ck_writer is not None:
+                    n._ck_writer.close()
         for n in nodes:
             n.get_logger().info(f"stopped after {n.ticks_done} ticks"
                                 + (f" ({n.ctrl.missing_cp_lookups} CP look-ups missed)" if n.ctrl else ""))

@@ -18,7 +18,7 @@ def test_segment_and_bridge_use_the_catalogue_types(ros_env):
         S = 3
         table = catalogue.walk_topics(S)
         made = {}
-        for pub in [seg.pub_frames, seg.pub_checkpoint]:
+        for pub in [seg.pub_frames]:
             made[names.relative(pub.topic_name)] = (pub.msg_type, pub.qos_profile)
         for sub in seg.subs:
             made[names.relative(sub.topic_name)] = (sub.msg_type, sub.qos_profile)

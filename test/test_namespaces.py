@@ -39,7 +39,7 @@ SHIPPED = ROOT / "config" / "params.yaml"
 # -- names -------------------------------------------------------------------------------------------------------
 def test_names_are_relative_and_resolve_into_a_namespace():
     topics = [names.CLOCK, names.PLAN_CONTACT_POINTS, names.BRIDGE_STATUS, names.GROUND_TRUTH_BODIES,
-              names.frames(3), names.checkpoint(1), names.joint_states(40), names.metrics_errors(2)]
+              names.frames(3), names.joint_states(40), names.metrics_errors(2)]
     assert all(not t.startswith("/") for t in topics)
     assert names.resolve(names.frames(3)) == "/seg3/frames"
     assert names.resolve(names.frames(3), "robot_a") == "/robot_a/seg3/frames"
@@ -72,7 +72,7 @@ def test_segment_and_bridge_in_a_namespace_create_every_topic_there(ros_env):
     try:
         seg = SegmentNode(2, context=ctx)
         assert seg.get_fully_qualified_name() == "/robot_a/seg2"
-        made = {p.topic_name for p in (seg.pub_frames, seg.pub_checkpoint)} | {s.topic_name for s in seg.subs}
+        made = {seg.pub_frames.topic_name} | {s.topic_name for s in seg.subs}
         assert names.resolve(names.PLAN_INITIAL_CPS, "/robot_a") in made
         assert names.resolve(names.frames(1), "/robot_a") in made
         assert all(t.startswith("/robot_a/") for t in made - outside), sorted(made)

@@ -517,35 +517,34 @@ def test_recorder_refuses_an_existing_bag_and_bad_arguments(walk):
 
 
 def test_a_latched_topic_s_gaps_are_superseded_not_dropped():
-    """drop_report from sequence numbers: gaps on a latched topic of the catalogue (a checkpoint: only the latest
-    counts) are reported as superseded, gaps on a stream topic as dropped."""
+    """drop_report from sequence numbers: gaps on a latched topic of the catalogue (the bridge's status: only the
+    latest counts) are reported as superseded, gaps on a stream topic as dropped."""
     import threading
     from types import SimpleNamespace
 
     from fcp_bringup.recording.recorder import Recorder, _SeqTrack
-    tracks = {names.checkpoint(2): _SeqTrack(), names.GROUND_TRUTH_BODIES: _SeqTrack()}
+    tracks = {names.BRIDGE_STATUS: _SeqTrack(), names.GROUND_TRUTH_BODIES: _SeqTrack()}
     for seq in (1, 2, 5, 9):                 # 4 of 9 received: 5 missing on each
         for t in tracks.values():
             t.add(seq)
     fake = SimpleNamespace(_lock=threading.Lock(), _counts={t: 4 for t in tracks}, _seq=tracks)
     r = Recorder.drop_report(fake)
     assert r["dropped"] == 5 and r["dropped_per_topic"] == {names.GROUND_TRUTH_BODIES: 5}
-    assert r["superseded_per_topic"] == {names.checkpoint(2): 5}
+    assert r["superseded_per_topic"] == {names.BRIDGE_STATUS: 5}
 
 
-def test_fcp_walk_records_every_walk_topic_but_the_checkpoints(tmp_path):
+def test_fcp_walk_records_every_walk_topic(tmp_path):
     """What fcp-walk waits for its sink to be subscribed to comes from the sink itself: the recording takes every
-    topic of the walk but /segN/checkpoint (sinks.NOT_RECORDED), the collector (--no-record) the metric topics."""
+    topic of the walk (the restart checkpoints are files, not topics), the collector (--no-record) the metric
+    topics."""
     from fcp_bringup.analysis.topics import is_metric_topic
     from fcp_bringup.launch.run import walk_topics
     from fcp_bringup.launch.sinks import CollectorSink, RecorderSink
     sink = RecorderSink(str(tmp_path / "rec"))
     try:
         topics = list(walk_topics(4))
-        checkpoints = {names.checkpoint(s) for s in range(1, 5)}
-        assert checkpoints <= set(topics)
-        assert [t for t in topics if not sink.takes(t)] == sorted(checkpoints, key=topics.index)
-        assert not sink.takes("/" + names.checkpoint(3)) and sink.takes("/" + names.frames(3))
+        assert names.frames(3) in topics and not [t for t in topics if "checkpoint" in t]
+        assert all(sink.takes(t) for t in topics) and sink.takes("/" + names.frames(3))
         metric = [t for t in topics if is_metric_topic(t)]
         assert metric and [t for t in topics if CollectorSink.takes(t)] == metric
     finally:

@@ -62,7 +62,7 @@ def unbroken(tmp_path_factory):
 def _faulty_walk(env, out, seg, tick, sig, junk=False):
     """fcp-walk with the fault injector armed; returns (exit code, walk, injector's report, metrics)."""
     w = Walk(ARGS + ["--out", str(out)], env, stub=False)
-    inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), str(seg), str(tick), sig]
+    inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), str(seg), str(tick), sig, str(out)]
                            + (["--junk"] if junk else []), env=env, stdout=subprocess.PIPE, text=True,
                            start_new_session=True)
     try:
@@ -196,7 +196,7 @@ def test_without_restart_stale_commands_do_not_hide_a_hung_segment(ros_env, tmp_
     node keeps publishing commands stamped tick 0 in its name (before, each of them refreshed "last heard")."""
     out = tmp_path / "run"
     w = Walk(ARGS + ["--no-restart", "--out", str(out)], ros_env, stub=False)
-    inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), "2", "100", "STOP", "--junk"],
+    inj = subprocess.Popen([sys.executable, str(INJECTOR), str(w.proc.pid), "2", "100", "STOP", str(out), "--junk"],
                            env=ros_env, stdout=subprocess.PIPE, text=True, start_new_session=True)
     try:
         code = w.wait(TIMEOUT)

@@ -20,7 +20,7 @@ What it does, in order:
    removed).
 3. In-process: the Recorder (DIR/walk.mcap + metadata.yaml; with --no-record a LiveCollector instead) and a small
    monitor node (the bridge's status on /diagnostics and /ground_truth/bodies from the recorder's messages unless
-   --no-record, the checkpoints, /plan/initial_u). With --view, the live view
+   --no-record, the segments' checkpoint files in DIR/logs, /plan/initial_u). With --view, the live view
    (fcp_bringup.viewer.live) on the recorder's messages.
 4. So that the recording misses nothing: the monitor announces every topic the bridge and the segments will
    publish with an idle publisher of the same type and QoS, and `fcp-planner` starts meanwhile. Once the recorder is

@@ -1,6 +1,7 @@
 """The launcher's own node: the bridge's status, the latest ground-truth bodies, the planner's /plan/initial_u,
-the segments' latest checkpoints, the idle publishers that announce the walk's topics to the recorder, and the
-bridge's start gate."""
+the segments' latest checkpoints (their files), the idle publishers that announce the walk's topics to the
+recorder, and the bridge's start gate."""
+import os
 import time
 from typing import Dict, List, Optional
 
@@ -9,14 +10,13 @@ import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from fcp_common import names
+from fcp_common import checkpoint_file, names
 from fcp_common.ros import catalogue, walk_msgs
 
 from ..rosutil import make_executor
 
 _STATUS, _BODIES, _INITIAL_U, _START = (catalogue.topic(t) for t in (
     names.BRIDGE_STATUS, names.GROUND_TRUTH_BODIES, names.PLAN_INITIAL_U, names.BRIDGE_START))
-_CHECKPOINT_TYPE = catalogue.topic(names.checkpoint(1)).type
 
 
 class Monitor:
@@ -36,8 +36,7 @@ class Monitor:
         self.initial_u: Optional[List[float]] = None
         self._announce = []
         self._gate = None
-        self.checkpoints: Dict[int, bytes] = {}      # s -> the latest /segS/checkpoint (serialized)
-        self._ck_parsed: Dict[int, tuple] = {}      # s -> (bytes, tick) of the last one parsed
+        self._ck_paths: Dict[int, str] = {}         # s -> the checkpoint file of segment s (watch_checkpoints)
         self.node.create_subscription(_INITIAL_U.type, _INITIAL_U.name, self._on_initial_u, _INITIAL_U.qos)
 
     def listen(self, own: bool = True) -> None:
@@ -87,35 +86,28 @@ class Monitor:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         return t, np.array([[p.position.x, p.position.y, p.position.z] for p in msg.poses]).reshape(-1, 3)
 
-    def watch_checkpoints(self, S: int) -> None:
-        """Keep the latest /segS/checkpoint of every segment s = 1 .. S (only the bytes). Always a subscription of
-        this node, never the recorder's tap: a restart starts from the newest checkpoint and replays the ticks after
-        it from the writers' history (100 ticks), and the recorder, with every topic to write, can lag further
-        than that on a loaded machine (from its tap a restart once came 2 ticks behind the segment)."""
-        for s in range(1, S + 1):
-            t = catalogue.topic(names.checkpoint(s), S)
-            self.node.create_subscription(t.type, t.name, lambda data, s=s: self.checkpoints.__setitem__(s, data),
-                                          t.qos, raw=True)
+    def watch_checkpoints(self, S: int, directory: str) -> None:
+        """Where the checkpoints of segments s = 1 .. S are: the files DIR/segS.ckpt that the segment processes
+        write after every tick (`checkpoint_dir`, fcp_common.checkpoint_file). A file, not a topic: the launcher
+        reads it only when it judges or restarts a process, and the newest checkpoint is always the segment's own
+        last write (from a topic, 10 deliveries a tick at S = 10, and a lagging subscriber's latest could be ticks
+        old)."""
+        self._ck_paths = {s: os.path.join(directory, checkpoint_file.file_name(s)) for s in range(1, S + 1)}
+
+    def checkpoint(self, s: int) -> Optional[checkpoint_file.Checkpoint]:
+        """Segment s's newest checkpoint (tick, pid of the writing process, the serialized checkpoint message), or
+        None before its first."""
+        path = self._ck_paths.get(s)
+        return checkpoint_file.read(path) if path else None
 
     def checkpoint_tick(self, s: int) -> Optional[int]:
         """The tick of segment s's latest checkpoint (the last tick it answered), None before its first."""
         return self.checkpoint_source(s)[0]
 
     def checkpoint_source(self, s: int) -> tuple:
-        """(tick, pid of the publishing process) of segment s's latest checkpoint; (None, None) before its first."""
-        data = self.checkpoints.get(s)
-        if data is None:
-            return None, None
-        last = self._ck_parsed.get(s)
-        if last is not None and last[0] is data:
-            return last[1]
-        try:
-            cp = walk_msgs.checkpoint_from_msg(deserialize_message(data, _CHECKPOINT_TYPE))
-        except walk_msgs.MessageError:           # not a checkpoint: keep the last good one
-            self.checkpoints[s] = last[0] if last is not None else None
-            return last[1] if last is not None else (None, None)
-        self._ck_parsed[s] = (data, (cp[0], cp[5]))
-        return cp[0], cp[5]
+        """(tick, pid of the writing process) of segment s's latest checkpoint; (None, None) before its first."""
+        c = self.checkpoint(s)
+        return (None, None) if c is None else (c.tick, c.pid)
 
     def _on_initial_u(self, msg) -> None:
         self.initial_u = [float(v) for v in msg.data]

@@ -9,7 +9,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from fcp_common import names
+from fcp_common import checkpoint_file, names
 from fcp_common.ros import catalogue
 
 from .children import Child, command_argv, describe_exit, node_argv, ros_param
@@ -33,9 +33,8 @@ RESTART_TIMEOUT = STARTUP_TIMEOUT   # [s wall] the bridge's timeout and the segm
 
 
 def segment_topics(S: int) -> List[str]:
-    """What every segment node publishes (the checkpoints are optional: a FCP_WALK_SEGMENT_CMD may not)."""
-    ck = {names.checkpoint(s) for s in range(1, S + 1)}
-    return [t.name for t in catalogue.segment_topics(S) if t.name not in ck]
+    """What every segment node publishes."""
+    return [t.name for t in catalogue.segment_topics(S)]
 
 
 def walk_topics(S: int) -> Dict[str, tuple]:
@@ -249,6 +248,13 @@ class Walk:
             group = list(range(first, min(self.S, first + K - 1) + 1))
             s = group[0]
             ros = self.segment_ros_args(s)
+            # every segment writes its checkpoint file into the run's logs/: what a restart starts from, and after
+            # a crash the last state of every segment
+            for n in group:
+                stale = os.path.join(self.log_dir, checkpoint_file.file_name(n))
+                if os.path.exists(stale):
+                    os.remove(stale)              # an earlier run's (--overwrite): not this walk's ticks
+            ros += ros_param("checkpoint_dir", self.log_dir)
             if len(group) > 1:
                 ros += ros_param("segment_indices", group)
                 name = f"seg{group[0]}-{group[-1]}"
@@ -319,12 +325,13 @@ class Walk:
         where = f"at sim time {self.sim_time:.2f} s"
         if n > MAX_RESTARTS:
             raise Stop(f"{old.label} {cause} {where}; not restarted again ({MAX_RESTARTS} restarts)")
-        ck_tick = monitor.checkpoint_tick(s)
+        ck = monitor.checkpoint(s)           # the process is dead (or killed): its file holds its last tick
+        ck_tick = None if ck is None else ck.tick
         ros = list(self._seg_ros[s])
-        if ck_tick is not None:
+        if ck is not None:
             path = os.path.join(self.log_dir, f"seg{s}.checkpoint")
             with open(path, "wb") as f:
-                f.write(monitor.checkpoints[s])
+                f.write(ck.payload)
             ros += ros_param("restore", path)
         c = Child(old.name, old.label, self._seg_argv(ros), os.path.join(self.log_dir, f"seg{s}.restart{n}.log"))
         self.children.append(c)
@@ -418,7 +425,7 @@ class Walk:
             self.wait_for("the bridge's publishers", lambda: monitor.has_publishers(bridge_topics),
                           STARTUP_TIMEOUT, monitor)
             if self.restart:
-                monitor.watch_checkpoints(self.S)
+                monitor.watch_checkpoints(self.S, self.log_dir)
             if self.external:
                 self.print_external()
             else:
@@ -426,9 +433,6 @@ class Walk:
             self.bar = ProgressBar()
             # the bridge's start gate opens once this process (and so the recorder) sees every segment publisher
             # and the bridge has seen every segment (state 'gated'): tick 0 is then recorded from every process
-            if not os.environ.get(SEGMENT_CMD_ENV, "").strip():
-                # published from tick 0 (a restart needs the first one)
-                seg_topics += sorted(names.checkpoint(s) for s in range(1, self.S + 1))
             self.wait_for("the segments' publishers and the bridge at its start gate",
                           lambda: monitor.has_publishers(seg_topics)
                           and sink.matched([t for t in seg_topics if t in wanted])

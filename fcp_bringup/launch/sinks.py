@@ -13,20 +13,14 @@ from ..analysis.topics import is_metric_topic
 from ..recording.collector import LiveCollector
 from ..recording.recorder import Recorder
 
-#: what fcp-walk's recording leaves out: the segments' checkpoints (a restart's state, kept by fcp-walk itself and
-#: written to logs/segN.checkpoint when one is needed; no reader of a bag uses them, the in-process twin has none,
-#: and recording them was 10 deliveries a tick at S = 10)
-NOT_RECORDED = (r"seg\d+/checkpoint",)
-
 
 class RecorderSink:
-    """The Recorder into out_dir (every topic of the walk but NOT_RECORDED); the metrics from the closed recording
+    """The Recorder into out_dir (every topic of the walk); the metrics from the closed recording
     (the same bytes fcp-metrics reads)."""
     kind = "recorder"
 
     def __init__(self, out_dir: str, namespace: str = "/", tap=None):
-        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace, tap=tap,
-                            exclude=NOT_RECORDED)
+        self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace, tap=tap)
         self.outputs_dir = out_dir
         self._spinning = False
 
@@ -46,7 +40,7 @@ class RecorderSink:
         return self.rec.follower.matched(topics)
 
     def takes(self, topic: str) -> bool:
-        """The recording holds `topic` (every topic of the walk but NOT_RECORDED)."""
+        """The recording holds `topic` (every topic of the walk)."""
         return self.rec.selects(topic)
 
     def finish(self, meta: dict, out_dir: str, plots: bool = True):

@@ -26,7 +26,7 @@ A ``tap`` (callable(topic, data, log_time_ns)) sees every message the recorder r
 
 Drops: every message carries the publisher's sequence number; on a topic with one publisher the recorder counts
 the numbers missing up to the last message it got (also those sent before it was subscribed: ``missed_at_start``).
-On a latched topic (catalogue QoS depth 1: a segment's checkpoint, the bridge's status) a newer message replaces
+On a latched topic (catalogue QoS depth 1: the bridge's status) a newer message replaces
 the one not yet taken by design - only the latest counts - so its gaps are reported as ``superseded_per_topic``,
 not as dropped.
 ``drop_report(published)`` compares instead with the counts a caller knows were published ({topic: n}).

@@ -73,8 +73,7 @@ def segment_topics(S: int) -> List[Topic]:
     G = "segment"
     return [Topic(n, typ, qos, G) for s in range(1, S + 1)
             for n, typ, qos in ((names.joint_commands(s), JointState, LOCKSTEP_QOS),
-                                (names.frames(s), Float64MultiArray, LOCKSTEP_QOS),
-                                (names.checkpoint(s), Float64MultiArray, LATCHED_QOS))]
+                                (names.frames(s), Float64MultiArray, LOCKSTEP_QOS))]
 
 
 def launcher_topics() -> List[Topic]:
