@@ -11,7 +11,9 @@ then splits into
   follow     |touch-down - forward foot at its lift-off|: how closely the foot stepped where the forward foot
              had been (also given horizontally).
 Also, per segment: the mean displacement of its stance feet from touch-down to lift-off, along f's tangent,
-across it and up (a foot creeping the same way in every stance is pushed, not jostled). Prints JSON (mm).
+across it and up (a foot creeping the same way in every stance is pushed, not jostled). And the WORST landings
+of the walk, each with its chain of feet on the same CP back to the head: (segment, touch-down tick, landing
+error, that stance's slip), so that one sees where along the chain the error was born. Prints JSON (mm).
 """
 import json
 import os
@@ -25,6 +27,30 @@ from face_slip import run_series, stats  # noqa: E402  (this directory; stats: c
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt  # noqa: E402
 from fcp_bringup.analysis.geometry import resolve_u_end, trajectory  # noqa: E402
+
+WORST = 5                     # landings listed with their chains
+
+
+def chains(ev, n: int = WORST) -> list:
+    """The n largest landing errors, each with the stances on its CP from its own segment forward to the head."""
+    on = {(t["segment"], t["side"], t["cp"]): t for t in ev.touchdowns}
+    slip = {(x["segment"], x["side"], x["tick"]): x["slip_m"] for x in ev.stances}
+
+    def mm(v):
+        return None if v is None else round(1000 * float(v), 1)
+
+    out = []
+    for t in sorted((t for t in ev.touchdowns if t["error_m"] is not None), key=lambda t: -t["error_m"])[:n]:
+        links = []
+        for seg in range(t["segment"], 0, -1):
+            x = on.get((seg, t["side"], t["cp"]))
+            if x is None:
+                break
+            links.append({"segment": seg, "tick": x["tick"], "landing_mm": mm(x["error_m"]),
+                          "slip_mm": mm(slip.get((seg, t["side"], x["tick"])))})
+        out.append({"segment": t["segment"], "side": t["side"], "cp": t["cp"], "landing_mm": mm(t["error_m"]),
+                    "chain": links})
+    return out
 
 
 def main(argv=None) -> int:
@@ -93,7 +119,8 @@ def main(argv=None) -> int:
                                     "stance_creep_mean_mm": dict(zip(("along_f", "across", "up"), (
                                         round(1000 * float(c), 1) for c in np.mean(creep[k], axis=0))))
                                     if k in creep else None}
-                           for k, v in sorted(per_seg.items())}}
+                           for k, v in sorted(per_seg.items())},
+           "worst": chains(ev)}
     print(json.dumps(out, indent=1))
     return 0
 
