@@ -1,5 +1,5 @@
 """Checkpoint and restore of a segment (issue 12, part 1), without processes: SegmentController.state() /
-restore() and the /segN/checkpoint message (fcp_common.ros.walk_msgs)."""
+restore() and the checkpoint message (fcp_common.ros.walk_msgs) a segment writes to its checkpoint file."""
 import numpy as np
 import pytest
 

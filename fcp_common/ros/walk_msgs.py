@@ -55,7 +55,7 @@ def checkpoint_msg(tick: int, state, q_target, frames, gait, pid: int = 0, reade
 
 
 def checkpoint_from_msg(msg: Float64MultiArray):
-    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int, pid, readers (2,) int) of a /segN/checkpoint
+    """(tick, state, q_target, frames (3, 4, 4), gait (4,) int, pid, readers (2,) int) of a checkpoint
     message; MessageError for another layout."""
     dims = msg.layout.dim
     labels = [d.label for d in dims]
