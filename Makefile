@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bench_physics.py --out runs/bench
 	$(VENV)/bin/python benchmarks/bench_replay.py --out runs/bench
 	$(VENV)/bin/python benchmarks/bench_speed.py --out runs/bench
+	$(VENV)/bin/python benchmarks/bench_delivery.py --out runs/bench
 
 clean:
 	rm -rf $(VENV) build *.egg-info runs
