@@ -22,6 +22,8 @@ def run(python, env, args, timeout=60):
     (["-p", "du:=-1.0"], "parameter du = -1.0 is out of range: allowed 0.0 .. 0.2"),
     (["-p", "intersegment:=floppy"], "parameter intersegment = 'floppy' is not allowed: allowed active | passive"),
     (["-p", "segment_idx:=2"], "unknown parameter(s) segment_idx"),
+    (["-p", "checkpoint_dir:=/nonexistent/dir"],
+     "parameter checkpoint_dir = '/nonexistent/dir': cannot write a checkpoint there (No such file or directory)"),
 ])
 def test_bad_parameters_exit_2_naming_them(ros_env, python, extra, message):
     r = run(python, ros_env, ["--ros-args"] + OK + extra)
