@@ -90,4 +90,3 @@ def read(path: str) -> Optional[Checkpoint]:
         os.close(fd)
     found = [c for c in found if c is not None]
     return max(found, key=lambda c: c.tick) if found else None
-

@@ -100,10 +100,6 @@ class Monitor:
         path = self._ck_paths.get(s)
         return checkpoint_file.read(path) if path else None
 
-    def checkpoint_tick(self, s: int) -> Optional[int]:
-        """The tick of segment s's latest checkpoint (the last tick it answered), None before its first."""
-        return self.checkpoint_source(s)[0]
-
     def checkpoint_source(self, s: int) -> tuple:
         """(tick, pid of the writing process) of segment s's latest checkpoint; (None, None) before its first."""
         c = self.checkpoint(s)
