@@ -22,11 +22,9 @@ import sys
 import time
 from typing import Dict, Optional
 
-from rclpy.serialization import serialize_message
-
 from fcp_common import names
 from fcp_common.robot import load_robot
-from fcp_common.ros import catalogue, walk_msgs
+from fcp_common.ros import catalogue, cdr, walk_msgs
 from fcp_planner.node import plan_messages
 from fcp_segment import node as segment_node
 from fcp_sim_bridge import node as bridge_node
@@ -54,7 +52,7 @@ class _RecordSink:
         self.seq[topic] = n
         entry = self.topics[topic]
         now = time.time_ns()
-        self.rec.write_message(topic, entry.type_name, entry.qos, dds_padded(serialize_message(msg)), now, now, n)
+        self.rec.write_message(topic, entry.type_name, entry.qos, dds_padded(cdr.serialize(msg)), now, now, n)
 
     def finish(self, meta: dict, out_dir: str):
         stored = self.rec.close(meta)
