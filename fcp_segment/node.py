@@ -40,6 +40,7 @@ from fcp_common.ros import catalogue, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS
 from fcp_common.ros.rejections import RejectionReporter
+from fcp_common.ros.tap import open_tap, tapped
 from fcp_common.trajectory import Trajectory
 
 from .controller import NeighbourMsg, SegmentController, SegmentInputs
@@ -77,6 +78,8 @@ PARAMS = (
           "fcp_common.ros.walk_msgs.checkpoint_msg, written by fcp-walk); '' = a fresh start at tick 0"),
     Param("checkpoint_dir", str, "", "after every tick write the restart checkpoint to DIR/segS.ckpt "
           "(fcp_common.checkpoint_file; fcp-walk sets its run's logs/); '' = no checkpoints"),
+    Param("tap_dir", str, "", "also append the commands and frames this segment publishes to DIR/segS.tap, for "
+          "fcp-walk's recorder (fcp_common.tap_file; fcp-walk sets it); '' = none"),
 )
 SUMMARY = "One segment of the fcp_walker robot: the FCP automaton of its two legs and its intersegment joint."
 
@@ -299,7 +302,9 @@ class SegmentNode(Node):
         self.sub_frames = {n: sub(Float64MultiArray, names.frames(n), lambda m, n=n: self._on_frames(n, m),
                                   LOCKSTEP_READER_QOS) for n in self.neighbours}
         self.subs += list(self.sub_frames.values())
-        self.pub_frames = self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS)
+        self.tap = open_tap(self, self.pv["tap_dir"])
+        self.pub_frames = tapped(self.create_publisher(Float64MultiArray, names.frames(s), LOCKSTEP_QOS),
+                                 names.frames(s), self.tap, self.get_logger())
         ck_dir = self.pv["checkpoint_dir"]
         if ck_dir:
             try:
@@ -326,7 +331,8 @@ class SegmentNode(Node):
         self.subs.append(self.create_subscription(JointState, names.joint_states(self.s),
                                                   lambda m: self._store(self._joints, m, names.joint_states(self.s)),
                                                   LOCKSTEP_READER_QOS))
-        self.pub_cmd = self.create_publisher(JointState, names.joint_commands(self.s), LOCKSTEP_QOS)
+        self.pub_cmd = tapped(self.create_publisher(JointState, names.joint_commands(self.s), LOCKSTEP_QOS),
+                              names.joint_commands(self.s), self.tap, self.get_logger())
         self.get_logger().info(f"neighbours {self.neighbours} connected; ready for the bridge")
         return True
 

@@ -54,6 +54,7 @@ from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, wa
 from fcp_common.ros.params import Param
 from fcp_common.ros.qos import GROUND_TRUTH_QOS, LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS
 from fcp_common.ros.rejections import RejectionReporter
+from fcp_common.ros.tap import open_tap, tapped
 
 from . import urdf
 from .anchors import GaitAnchors
@@ -110,6 +111,8 @@ PARAMS = (
           "(intersegment passive only; 0 = limp)", (0.0, PASSIVE_STIFFNESS_MAX)),
     Param("passive_damping", float, 0.0, "damper of each passive intersegment joint, torque -c dq/dt [N m s/rad] "
           "(intersegment passive only)", (0.0, PASSIVE_DAMPING_MAX)),
+    Param("tap_dir", str, "", "also append every message the bridge publishes to DIR/sim_bridge.tap, for "
+          "fcp-walk's recorder (fcp_common.tap_file; fcp-walk sets it); '' = none"),
 )
 
 
@@ -335,21 +338,23 @@ class SimBridge(Node):
     # -- topics ----------------------------------------------------------------------------------------------
     def _make_topics(self) -> None:
         S = self.S
-        self.pub_clock = self.create_publisher(Clock, names.CLOCK, GROUND_TRUTH_QOS)
-        self.pub_description = self.create_publisher(String, names.ROBOT_DESCRIPTION, LATCHED_QOS)
-        self.pub_status = self.create_publisher(DiagnosticArray, names.BRIDGE_STATUS, LATCHED_QOS)
-        self.pub_bodies = self.create_publisher(PoseArray, names.GROUND_TRUTH_BODIES, GROUND_TRUTH_QOS)
-        self.pub_feet = self.create_publisher(PoseArray, names.GROUND_TRUTH_FEET, GROUND_TRUTH_QOS)
-        self.pub_taken = self.create_publisher(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
+        self.tap = open_tap(self, self.params["tap_dir"])
+
+        def pub(msg_type, topic, qos):
+            return tapped(self.create_publisher(msg_type, topic, qos), topic, self.tap, self.get_logger())
+        self.pub_clock = pub(Clock, names.CLOCK, GROUND_TRUTH_QOS)
+        self.pub_description = pub(String, names.ROBOT_DESCRIPTION, LATCHED_QOS)
+        self.pub_status = pub(DiagnosticArray, names.BRIDGE_STATUS, LATCHED_QOS)
+        self.pub_bodies = pub(PoseArray, names.GROUND_TRUTH_BODIES, GROUND_TRUTH_QOS)
+        self.pub_feet = pub(PoseArray, names.GROUND_TRUTH_FEET, GROUND_TRUTH_QOS)
+        self.pub_taken = pub(PoseArray, names.GROUND_TRUTH_CONTACTS, LATCHED_QOS)
         # the sensors a segment reads keep a short history for a segment process restarted mid-walk, and the
         # commands and gait are read with the same LOCKSTEP_QOS (transient local): an answer a segment sent before
         # its writer had matched this reader (the two sides of a DDS match are discovered separately) is delivered
         # from the writer's history when it matches, never lost (a lost tick-0 command stalled a walk)
-        self.pub_imu = self.create_publisher(Imu, names.imu(1), LOCKSTEP_QOS)
-        self.pub_perception = {s: self.create_publisher(PointCloud2, names.perception(s), LOCKSTEP_QOS)
-                               for s in (1, 2)}
-        self.pub_joints = {s: self.create_publisher(JointState, names.joint_states(s), LOCKSTEP_QOS)
-                           for s in range(1, S + 1)}
+        self.pub_imu = pub(Imu, names.imu(1), LOCKSTEP_QOS)
+        self.pub_perception = {s: pub(PointCloud2, names.perception(s), LOCKSTEP_QOS) for s in (1, 2)}
+        self.pub_joints = {s: pub(JointState, names.joint_states(s), LOCKSTEP_QOS) for s in range(1, S + 1)}
         self._sensor_pubs = {names.CLOCK: self.pub_clock, names.GROUND_TRUTH_BODIES: self.pub_bodies,
                              names.GROUND_TRUTH_FEET: self.pub_feet, names.imu(1): self.pub_imu,
                              **{names.perception(s): p for s, p in self.pub_perception.items()},

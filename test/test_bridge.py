@@ -349,6 +349,8 @@ BAD = [
     (["-p", "intersegment:=passive", "-p", "passive_damping:=100.0"],
      "parameter passive_damping = 100.0 is out of range"),
     (["-p", "passive_stiffness:=10.0"], "passive_stiffness / passive_damping go with intersegment = passive"),
+    (["-p", "tap_dir:=/nonexistent/dir"],
+     "parameter tap_dir = '/nonexistent/dir': cannot write the tap file there (No such file or directory)"),
 ]
 
 

@@ -28,6 +28,7 @@ from fcp_bringup.recording import bag as bagmod
 from fcp_bringup.recording.bag import BagReader, TruncatedBagError, message_definition
 from fcp_bringup.recording.collector import LiveCollector
 from fcp_bringup.recording.recorder import Recorder
+from fcp_bringup.rosutil import wait_until
 from fcp_common import names
 
 PY = sys.executable
@@ -549,3 +550,51 @@ def test_fcp_walk_records_every_walk_topic(tmp_path):
         assert metric and [t for t in topics if CollectorSink.takes(t)] == metric
     finally:
         sink.close()
+
+
+def test_tap_files_are_recorded_in_place_of_a_subscription(tmp_path):
+    """fcp-walk's processes append what they publish to tap files (fcp_common.tap_file): the recorder writes those
+    records as the messages of their topics, byte for byte at the publisher's time, takes no subscription to them
+    (a live publisher on a tapped topic is not recorded), and at close takes what the files still hold."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from fcp_common import tap_file
+
+    def clock(k):
+        m = Clock()
+        m.clock.sec, m.clock.nanosec = k // 100, (k % 100) * 10_000_000
+        return serialize_message(m)
+
+    dom, lock = _reserve_domain()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=dom, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        paths = [str(tmp_path / tap_file.file_name(n)) for n in ("sim_bridge", "seg1")]
+        bridge = tap_file.TapWriter(paths[0])
+        written = [(clock(k), 1_000_000 + k) for k in range(20)]
+        for data, t in written[:10]:
+            bridge.write(names.CLOCK, data, t)
+        rec = Recorder(str(tmp_path / "bag"), context=ctx, derived_errors=False, frames=False, markers=False)
+        rec.add_taps(paths, [names.CLOCK, names.frames(1)])
+        assert not rec.selects(names.CLOCK) and not rec.selects("/" + names.frames(1))
+        assert rec.selects(names.GROUND_TRUTH_BODIES)
+        rec.start(spin=True)
+        node = rclpy.create_node("intruder", context=ctx)
+        live = node.create_publisher(Clock, names.CLOCK, 10)
+        assert wait_until(lambda: rec.counts().get(names.CLOCK, 0) == 10, 30.0)
+        for _ in range(3):
+            live.publish(Clock())                      # not recorded: the clock comes from the tap
+        for data, t in written[10:]:
+            bridge.write(names.CLOCK, data, t)         # the last ones just before close: close takes them
+        stored = rec.close({"note": "taps"})
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        release_domain(lock)
+    assert names.CLOCK not in rec.follower.subscriptions
+    bag = BagReader(str(tmp_path / "bag"))
+    got = [(bytes(m.data), m.log_time, m.publish_time) for m in bag.messages([names.CLOCK])]
+    assert got == [(bagmod.dds_padded(d), t, t) for d, t in written]
+    assert rec.counts()[names.CLOCK] == 20 and stored["recorder"]["dropped"] == 0
+    assert names.CLOCK not in stored["recorder"]["unverified_topics"]      # the tap's sequence numbers: checked

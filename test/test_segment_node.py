@@ -24,6 +24,8 @@ def run(python, env, args, timeout=60):
     (["-p", "segment_idx:=2"], "unknown parameter(s) segment_idx"),
     (["-p", "checkpoint_dir:=/nonexistent/dir"],
      "parameter checkpoint_dir = '/nonexistent/dir': cannot write a checkpoint there (No such file or directory)"),
+    (["-p", "tap_dir:=/nonexistent/dir"],
+     "parameter tap_dir = '/nonexistent/dir': cannot write the tap file there (No such file or directory)"),
 ])
 def test_bad_parameters_exit_2_naming_them(ros_env, python, extra, message):
     r = run(python, ros_env, ["--ros-args"] + OK + extra)

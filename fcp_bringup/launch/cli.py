@@ -242,7 +242,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
         taps = [monitor.feed] + ([view.feed] if view is not None else [])
         monitor.listen(own=args.no_record)
         sink = (CollectorSink(args.out, args.namespace) if args.no_record
-                else RecorderSink(args.out, args.namespace, tap=tee(taps))).start()
+                else RecorderSink(args.out, args.namespace, tap=tee(taps), tap_files=walk.tap_plan())).start()
         for sg in (signal.SIGINT, signal.SIGTERM):     # the executors may have installed their own
             signal.signal(sg, walk.on_signal)
         stop = walk.run(sink, monitor)

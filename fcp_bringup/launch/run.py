@@ -9,7 +9,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from fcp_common import checkpoint_file, names
+from fcp_common import checkpoint_file, names, tap_file
 from fcp_common.ros import catalogue
 
 from .children import Child, command_argv, describe_exit, node_argv, ros_param
@@ -207,8 +207,33 @@ class Walk:
                + ros_param("passive_damping", float(a.passive_damping)))
         if self.restart:            # a segment being restarted is not a timeout: the launcher watches for hangs
             ros += ros_param("timeout", RESTART_TIMEOUT)
+        ros += self._tap_param([catalogue.BRIDGE_NODE])
         self.bridge = self._child("bridge", "bridge (fcp-sim-bridge)", node_argv("fcp-sim-bridge", ros))
         self.bridge.start(self.env)
+
+    # -- the tap files (fcp_common.tap_file): what the bridge and the segments fcp-walk starts publish, read by
+    #    the recorder instead of subscribing to it --------------------------------------------------------------
+    def tap_plan(self):
+        """(tap file paths, the topics they carry) for the recorder: the bridge's, and the segments' unless they
+        are started by hand (--external-segments); ([], []) without a recording."""
+        if getattr(self.args, "no_record", False):
+            return [], []
+        nodes = [catalogue.BRIDGE_NODE] + ([] if self.external else [names.node_name(s) for s in range(1, self.S + 1)])
+        topics = [t.name for t in catalogue.bridge_topics(self.S)]
+        if not self.external:
+            topics += [t.name for t in catalogue.segment_topics(self.S)]
+        return [os.path.join(self.log_dir, tap_file.file_name(n)) for n in nodes], topics
+
+    def _tap_param(self, nodes: List[str]) -> List[str]:
+        """The ROS argument tap_dir:=logs/ of a process of `nodes` (none without a recording), once an earlier
+        run's tap files of those nodes are removed (--overwrite: not this walk's messages)."""
+        if getattr(self.args, "no_record", False):
+            return []
+        for node in nodes:
+            stale = os.path.join(self.log_dir, tap_file.file_name(node))
+            if os.path.exists(stale):
+                os.remove(stale)
+        return ros_param("tap_dir", self.log_dir)
 
     def segment_ros_args(self, s: int) -> List[str]:
         """The ROS arguments of segment s: the namespace and params file, its index and the run's options. u(s, 0),
@@ -255,6 +280,7 @@ class Walk:
                 if os.path.exists(stale):
                     os.remove(stale)              # an earlier run's (--overwrite): not this walk's ticks
             ros += ros_param("checkpoint_dir", self.log_dir)
+            ros += self._tap_param([names.node_name(n) for n in group])
             if len(group) > 1:
                 ros += ros_param("segment_indices", group)
                 name = f"seg{group[0]}-{group[-1]}"

@@ -19,8 +19,10 @@ class RecorderSink:
     (the same bytes fcp-metrics reads)."""
     kind = "recorder"
 
-    def __init__(self, out_dir: str, namespace: str = "/", tap=None):
+    def __init__(self, out_dir: str, namespace: str = "/", tap=None, tap_files=((), ())):
         self.rec = Recorder(out_dir, overwrite=True, discovery_period=0.1, namespace=namespace, tap=tap)
+        self.rec.add_taps(*tap_files)          # (paths, topics): what the bridge and the segments write themselves
+        self.tap_paths = list(tap_files[0])
         self.outputs_dir = out_dir
         self._spinning = False
 
@@ -40,7 +42,8 @@ class RecorderSink:
         return self.rec.follower.matched(topics)
 
     def takes(self, topic: str) -> bool:
-        """The recording holds `topic` (every topic of the walk)."""
+        """The recorder subscribes to `topic`: every topic of the walk but those its tap files carry (the
+        recording holds those too)."""
         return self.rec.selects(topic)
 
     def finish(self, meta: dict, out_dir: str, plots: bool = True):
@@ -50,6 +53,11 @@ class RecorderSink:
             self.rec.drain()           # the children are stopped: take what a lagging recorder still has queued
         stored = self.rec.close(meta)
         if self.rec.failure is None:
+            for path in self.tap_paths:       # every record is in the closed recording now
+                try:
+                    os.unlink(path)
+                except OSError:
+                    pass
             series = WalkSeries.from_bag(out_dir)
             return write_outputs(series, stored, out_dir, plots=plots), series
         series = WalkSeries.from_bag(out_dir, recover=True)       # what the complete chunks hold

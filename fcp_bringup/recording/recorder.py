@@ -20,6 +20,11 @@ and the frames a viewer draws the robot with (fcp_bringup.viewer.frames): ``/tf`
 ground truth, body -> leg links from the joint states, at most TF_RATE a second of sim time), ``/tf_static``
 (feet, IMU) and one ``/joint_states`` with every joint per tick; their types and QoS are the catalogue's
 (fcp_common.ros.catalogue.recorder_topics). ``/robot_description`` is the bridge's, recorded as it came.
+Tap files (``add_taps``, fcp_common.tap_file): the processes fcp-walk starts (the bridge, the segments) append what
+they publish to their own tap files; the recorder reads those files every TAP_PERIOD s instead of subscribing to
+their topics (a DDS delivery costs the recording process ~0.3 ms of CPU, README "Speed"), and writes each record as
+it would a received message (log time = publish time = the publisher's wall time when it published). It subscribes
+to every other topic as before.
 A ``tap`` (callable(topic, data, log_time_ns)) sees every message the recorder receives, before it is written
 (and after a write error too): fcp-walk's monitor (the bridge's status, ground truth) and the live view
 (fcp_bringup.viewer.live) feed on it, so they add no subscription to the graph.
@@ -42,10 +47,9 @@ from typing import Dict, Iterable, List, Optional
 
 import numpy as np
 import rclpy
-from rclpy.serialization import serialize_message
 
-from fcp_common import names
-from fcp_common.ros import catalogue
+from fcp_common import names, tap_file
+from fcp_common.ros import catalogue, cdr
 
 from .. import exitcodes
 from ..analysis.geometry import pose_errors, resolve_u_end, trajectory
@@ -58,6 +62,7 @@ from .tf_msgs import serialize_tf
 from .topic_follower import TopicFollower, topic_regex
 
 TF_RATE = 25.0                # [1/s of sim time] /tf samples at most this often (a viewer's frame rate)
+TAP_PERIOD = 0.02             # [s wall] the tap files are read this often
 _JOINT_STATE_TOPICS = {names.joint_states(s): s for s in range(1, names.MAX_SEGMENTS + 1)}
 
 
@@ -141,6 +146,42 @@ class Recorder:
         self.failure: Optional[dict] = None         # the first write error (disk full, I/O error): recording stops
         self.wall_start_ns = time.time_ns()
         self.wall_end_ns = None
+        self._taps: List[tap_file.TapReader] = []
+        self._tapped: set = set()                   # relative names of the topics the taps carry
+        self._tap_topics = catalogue.walk_topics(names.MAX_SEGMENTS)
+
+    def add_taps(self, paths: Iterable[str], topics: Iterable[str]) -> None:
+        """Read the tap files `paths` (fcp_common.tap_file; they need not exist yet) instead of subscribing to
+        `topics` (walk topics, relative names: what the processes writing those files publish). Before start()."""
+        if self.node is not None:
+            raise RuntimeError("add_taps() after start()")
+        self._taps += [tap_file.TapReader(p) for p in paths]
+        self._tapped.update(names.relative(t) for t in topics)
+
+    def _poll_taps(self) -> int:
+        """Write what the tap files gained since the last poll; returns the number of messages."""
+        n = 0
+        for reader in self._taps:
+            try:
+                records = reader.poll()
+            except OSError as exc:
+                if self.node is not None:
+                    self.node.get_logger().warning(f"tap {reader.path}: {exc}")
+                continue
+            for r in records:
+                entry = self._tap_topics.get(r.topic)
+                if entry is None:
+                    continue                         # not a walk topic: not written by our processes
+                try:
+                    data = cdr.canonical(r.data, entry.type)   # the bytes DDS carries for the message
+                except cdr.CdrError as exc:
+                    if self.node is not None:
+                        self.node.get_logger().warning(f"tap {reader.path}: {r.topic} #{r.seq}: {exc}; skipped")
+                    continue
+                self.write_message(r.topic, entry.type_name, entry.qos, dds_padded(data), r.log_time_ns,
+                                   r.log_time_ns, r.seq)
+                n += 1
+        return n
 
     # -- life cycle --------------------------------------------------------------------------------------------
     def start(self, spin: bool = True, executor: str = "events") -> "Recorder":
@@ -154,6 +195,8 @@ class Recorder:
                                       depth=self.depth, period=self.discovery_period,
                                       namespace=self.node.get_namespace())
         self.node.create_timer(0.25, self._maybe_flush)
+        if self._taps:
+            self.node.create_timer(TAP_PERIOD, self._poll_taps)
         if spin:
             self._spin = SpinThread(self.node, executor, context=self.context, name="fcp_recorder")
         else:
@@ -194,6 +237,8 @@ class Recorder:
         """The recorder takes `topic` (a walk name relative to its namespace, a leading "/" ignored): not excluded,
         and included when `topics` was given."""
         topic = topic[1:] if topic.startswith("/") else topic
+        if topic in self._tapped:
+            return False                             # read from a tap file (add_taps)
         if self._exclude is not None and self._exclude.match(topic):
             return False
         if self._include is not None:
@@ -262,7 +307,7 @@ class Recorder:
             self.node.get_logger().warning(f"could not build {names.PLAN_MARKERS}: {exc}")
             return
         self._add_derived_topic(names.PLAN_MARKERS)
-        self.writer.write(names.PLAN_MARKERS, dds_padded(serialize_message(ma)), log_time, log_time)
+        self.writer.write(names.PLAN_MARKERS, dds_padded(cdr.serialize(ma)), log_time, log_time)
 
     # -- status ---------------------------------------------------------------------------------------------
     def wait_for_topics(self, topics: Iterable[str], timeout: float = 10.0) -> bool:
@@ -347,6 +392,11 @@ class Recorder:
         if self._spin is not None:
             self._spin.stop()
             self._spin = None
+        if not self._closed:
+            while self._taps and self._poll_taps():  # what the tap files still hold
+                pass
+            for reader in self._taps:
+                reader.close()
         self._closed = True
         if self.wall_end_ns is None:
             self.wall_end_ns = time.time_ns()
@@ -447,7 +497,7 @@ class Recorder:
                 out.position = [float(u[i, j]), float(dist[i, j]), float(ori[i, j]), float(tilt[i, j]),
                                 1.0 if on[i, j] else 0.0]
                 out.velocity = out.effort = zeros           # see names.metrics_errors
-                data = dds_padded(serialize_message(out))
+                data = dds_padded(cdr.serialize(out))
                 self.writer.write(names.metrics_errors(s), data, lt, lt)
                 if s == S:
                     self.writer.write(names.METRICS_TAIL_ERRORS, data, lt, lt)
@@ -499,7 +549,7 @@ class Recorder:
                 out.position = [float(q[n][0]) for n in order]
                 out.velocity = [float(q[n][1]) for n in order]
                 out.effort = [float(q[n][2]) for n in order]
-                self.writer.write(names.JOINT_STATES, dds_padded(serialize_message(out)), lt, lt)
+                self.writer.write(names.JOINT_STATES, dds_padded(cdr.serialize(out)), lt, lt)
             if next_tf is not None and st < next_tf:
                 continue
             next_tf = st + period_ns - period_ns // 10        # tolerate stamps a little early
