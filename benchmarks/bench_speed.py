@@ -9,11 +9,13 @@ For S = 10 (`flat_curve`) and S = 40 (`straight`), each over --seconds10 / --sec
               shared memory), and for S <= 10 once more with recording over --transport udp (UDPv4 only).
 Real-time factors (RTF = sim time / wall time) for all; the CPU time of this process for the first two (RTF by
 CPU: what one free core would give); for the distributed runs the CPU time of every process over the walk (psutil,
-from the launcher's "running" line to the end), given as % of a core at real time (CPU s per sim s), the RSS of
-each segment process, and from the recording the lockstep tick latency: /seg1/imu of tick k published by the
-bridge (the first message of a tick) -> the last /segN/joint_commands of tick k received (by the recorder, in the
-launcher) — p50 / p99 over the ticks measured. The machine may be shared: wall-time figures move with the load;
-CPU figures and ratios much less. Nothing here is asserted.
+sampled every 0.1 s from the launcher's "running" line until the bridge exits at the walk's end: the launcher's
+outputs afterwards, metrics and plots, are not counted), given as % of a core at real time (CPU s per sim s), the
+RSS of each segment process, and from the recording the lockstep tick latency: /seg1/imu of tick k published by
+the bridge (the first message of a tick) -> the last /segN/joint_commands of tick k at its log time (a segment
+writes it into its tap file right after publishing it: fcp_common.tap_file) — p50 / p99 over the ticks measured.
+The machine may be shared: wall-time figures move with the load; CPU figures and ratios much less.
+Nothing here is asserted.
 """
 import argparse
 import json
@@ -86,6 +88,13 @@ def _role(p):
     return p.name()
 
 
+def _alive(p):
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False
+
+
 def _cpu(p):
     t = p.cpu_times()
     return t.user + t.system
@@ -109,12 +118,17 @@ def distributed(S, scenario, seconds, record, out, extra=()):
                 running.set()
     threading.Thread(target=read, daemon=True).start()
     start, last, rss, roles = {}, {}, {}, {}
+    bridge = None
     while proc.poll() is None:
+        if bridge is not None and not _alive(bridge):
+            break                      # the walk is over: what follows (outputs, shut-down) is not the walk's CPU
         procs = [me] + me.children(recursive=True)
         for p in procs:
             try:
                 if roles.get(p.pid) in (None, "python"):      # a child seen before its exec is named again
                     roles[p.pid] = "launcher" if p.pid == proc.pid else _role(p)
+                    if roles[p.pid] == "bridge":
+                        bridge = p
                 c = _cpu(p)
                 if running.is_set() and p.pid not in start:
                     start[p.pid] = c
@@ -122,7 +136,8 @@ def distributed(S, scenario, seconds, record, out, extra=()):
                 rss[p.pid] = max(rss.get(p.pid, 0), p.memory_info().rss)
             except psutil.Error:
                 pass
-        time.sleep(0.25)
+        time.sleep(0.1)
+    proc.wait()
     m = json.load(open(os.path.join(out, "metrics.json")))
     sim = m["sim_time_s"]
     cpu = {roles[pid]: last[pid] - start.get(pid, last[pid]) for pid in last if pid in start}
@@ -144,7 +159,7 @@ def distributed(S, scenario, seconds, record, out, extra=()):
 
 def tick_latency(out, S):
     """Per tick: /seg1/imu of tick k published (the bridge's first message of a tick) -> last /segN/joint_commands
-    of tick k received (ms)."""
+    of tick k logged (published, for a tapped topic; ms)."""
     from fcp_bringup.recording.bag import BagReader
     from fcp_bringup.rosutil import deserialize
     from fcp_common import names
