@@ -13,7 +13,8 @@ stores a run description (JSON) read at close, ``--report FILE`` writes what was
 ``--reindex BAG`` repairs a file whose recorder was killed.
 
 What is written (see fcp_bringup.recording.bag): DIR/walk.mcap (profile ros2, zstd chunks, summary, indexes, log time =
-receive time, publish time = send time) and DIR/metadata.yaml. The recorder also writes, for viewers,
+receive time, publish time = send time; for a tap file's records both the publisher's time) and DIR/metadata.yaml.
+The recorder also writes, for viewers,
 ``names.PLAN_MARKERS`` (the plan as a MarkerArray, whenever the plan arrives) and, at close,
 ``names.metrics_errors(s)`` (per-sample errors from ground truth, fcp_bringup.analysis.geometry, see names.py),
 and the frames a viewer draws the robot with (fcp_bringup.viewer.frames): ``/tf`` (world -> segN_body from
