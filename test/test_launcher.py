@@ -241,12 +241,25 @@ def test_duration_ends_a_run_and_everything_is_recorded(ros_env, walks, tmp_path
     assert w.leftovers() == []
 
 
+def _wait_for_clock_ticks(out, n: int, timeout: float) -> None:
+    """Until the bridge's tap file (fcp_common.tap_file) holds n /clock messages, i.e. tick n - 1 has begun; the
+    timeout is a liveness bound only (a loaded machine is slow, not wrong)."""
+    from fcp_common import tap_file
+    reader = tap_file.TapReader(str(out / "logs" / tap_file.file_name("sim_bridge")))
+    seen, end = 0, time.monotonic() + timeout
+    while seen < n:
+        assert time.monotonic() < end, f"the bridge published {seen} /clock messages within {timeout} s"
+        seen += sum(1 for r in reader.poll() if r.topic == names.CLOCK)
+        time.sleep(0.05)
+    reader.close()
+
+
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_to_the_launcher_stops_everything(ros_env, walks, tmp_path, sig, code):
     out = tmp_path / "run"
     w = walks(["--segments", "3", "--scenario", "straight", "--out", str(out), "--no-video"], ros_env)
     w.wait_for_line("running: first tick", 90)
-    time.sleep(1.0)
+    _wait_for_clock_ticks(out, 3, 120)           # the walk has advanced (a wall-clock sleep did not ensure it)
     kids = children_of(w.proc.pid)
     assert len(kids) == 6, kids                            # discovery server, planner, bridge, 3 segments
     assert sum("fast-discovery-server" in cmd for cmd in kids.values()) == 1, kids

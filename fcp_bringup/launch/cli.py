@@ -256,6 +256,8 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             walk.bar.clear()
         if walk.children:
             stop_children(walk.children, spin=(monitor.spin if monitor is not None else None))
+        if sink is not None:
+            sink.sync()                       # the bridge's final status, from its tap file, before it is read
         end_wall = time.monotonic()
         if walk.t_stop is None:
             walk.t_stop = end_wall

@@ -41,6 +41,12 @@ class RecorderSink:
         """True when the recorder is subscribed to every topic and matched to a publisher."""
         return self.rec.follower.matched(topics)
 
+    def sync(self) -> None:
+        """Once the children are stopped: let the recorder read their tap files to the end, so that the launcher's
+        monitor has seen the bridge's final status (a tap is read every 20 ms, and nothing acknowledges it)."""
+        if self._spinning:
+            self.rec.sync_taps()
+
     def takes(self, topic: str) -> bool:
         """The recorder subscribes to `topic`: every topic of the walk but those its tap files carry (the
         recording holds those too)."""
@@ -84,6 +90,10 @@ class CollectorSink:
     kind = "collector"
 
     failure = None
+
+    @staticmethod
+    def sync() -> None:
+        """Nothing to wait for: the collector's messages come through subscriptions."""
 
     def __init__(self, out_dir: str, namespace: str = "/"):
         self.col = LiveCollector(discovery_period=0.1, namespace=namespace)

@@ -149,6 +149,7 @@ class Recorder:
         self.wall_end_ns = None
         self._taps: List[tap_file.TapReader] = []
         self._tapped: set = set()                   # relative names of the topics the taps carry
+        self._tap_polls = 0                         # polls of the tap files completed (sync_taps)
         self._tap_topics = catalogue.walk_topics(names.MAX_SEGMENTS)
 
     def add_taps(self, paths: Iterable[str], topics: Iterable[str]) -> None:
@@ -182,7 +183,16 @@ class Recorder:
                 self.write_message(r.topic, entry.type_name, entry.qos, dds_padded(data), r.log_time_ns,
                                    r.log_time_ns, r.seq)
                 n += 1
+        self._tap_polls += 1
         return n
+
+    def sync_taps(self, timeout: float = 5.0) -> bool:
+        """Wait until the spinning recorder has read the tap files once from start to end after this call (what the
+        processes wrote before it is then recorded and seen by the `tap` callback: a bridge's final status, which
+        no subscriber acknowledges); False after `timeout` s or when nothing polls them."""
+        if not self._taps or self._spin is None:
+            return False
+        return wait_until(lambda n0=self._tap_polls: self._tap_polls >= n0 + 2, timeout, period=0.005)
 
     # -- life cycle --------------------------------------------------------------------------------------------
     def start(self, spin: bool = True, executor: str = "events") -> "Recorder":
