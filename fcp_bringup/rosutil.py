@@ -1,36 +1,18 @@
 """ROS helpers shared by the launcher, the recording tools and the analysis (rclpy is imported only by the
 helpers that need it).
 
-- :func:`message_class` imports a message class from its type name; :func:`deserialize` decodes CDR bytes.
+- :func:`deserialize` decodes CDR bytes (the class from fcp_common.ros.message_types.message_class).
 - :func:`make_executor` builds an rclpy EventsExecutor and gives the process its own SIGINT/SIGTERM handlers back
   (the EventsExecutor of rclpy 7.1 installs C-level handlers that shut the whole context down).
 - :class:`SpinThread` spins a node on a daemon thread; :func:`wait_until` polls a condition;
   :func:`split_ros_args` separates a command line from its --ros-args.
 """
-import importlib
 import signal
 import threading
 import time
-from typing import Callable, Dict, List, Optional
+from typing import Callable, List, Optional
 
-_CLASS_CACHE: Dict[str, type] = {}
-
-
-def message_class(type_name: str):
-    """The Python class of a message type 'pkg/msg/Type' (or 'pkg/Type')."""
-    if type_name in _CLASS_CACHE:
-        return _CLASS_CACHE[type_name]
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise ValueError(f"message type {type_name!r} is not of the form pkg/msg/Type")
-    try:
-        cls = getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
-    except (ImportError, AttributeError) as exc:
-        raise ValueError(f"message type {type_name} is not installed: {exc}") from None
-    _CLASS_CACHE[type_name] = cls
-    return cls
+from fcp_common.ros.message_types import message_class
 
 
 def deserialize(data: bytes, type_name: str):

@@ -9,7 +9,7 @@ subscribing to those topics; it still subscribes to everything else.
 The file: records appended one after the other, each
 
     MAGIC (4 bytes) | topic length (u32) | data length (u32) | log time [ns] (i64) | sequence number (u64) |
-    crc32 of topic + data (u32) | topic (UTF-8) | data (the message's CDR bytes, as published)
+    crc32 of topic + data (u32) | topic (UTF-8) | data (the message's CDR bytes, from serialize_message)
 
 little-endian. A writer appends a record with one write() of the whole record; a reader takes only complete
 records whose crc matches, so a record cut short by a killed process is not read. A writer that opens an existing
@@ -75,21 +75,26 @@ def decode(buf, offset: int = 0) -> Tuple[Optional[Record], int]:
     return Record(topic, data, t_ns, seq), end
 
 
+def decode_all(buf) -> Tuple[List[Record], int]:
+    """(the complete valid records at the start of `buf`, in order; the offset after the last of them)."""
+    out, off = [], 0
+    while True:
+        rec, nxt = decode(buf, off)
+        if rec is None:
+            return out, off
+        out.append(rec)
+        off = nxt
+
+
 def scan(path: str) -> Tuple[int, Dict[str, int]]:
     """(the end of the last complete record of the file, {topic: its last sequence number}); (0, {}) for a file
     that does not exist."""
     try:
         with open(path, "rb") as f:
-            buf = f.read()
+            records, end = decode_all(f.read())
     except FileNotFoundError:
         return 0, {}
-    off, last = 0, {}
-    while True:
-        rec, nxt = decode(buf, off)
-        if rec is None:
-            return off, last
-        last[rec.topic] = rec.seq
-        off = nxt
+    return end, {r.topic: r.seq for r in records}
 
 
 class TapWriter:
@@ -151,15 +156,8 @@ class TapReader:
             self.offset = size
         if size == self.offset:
             return []
-        buf = os.pread(self._fd, min(size - self.offset, max_bytes), self.offset)
-        out, off = [], 0
-        while True:
-            rec, nxt = decode(buf, off)
-            if rec is None:
-                break
-            out.append(rec)
-            off = nxt
-        self.offset += off
+        out, n = decode_all(os.pread(self._fd, min(size - self.offset, max_bytes), self.offset))
+        self.offset += n
         return out
 
     def close(self) -> None:

@@ -26,9 +26,10 @@ from typing import Iterable, List, Optional
 import rclpy
 
 from fcp_common import names
+from fcp_common.ros.message_types import message_class
 
 from ..exitcodes import DAMAGED as EXIT_DAMAGED
-from ..rosutil import message_class, split_ros_args
+from ..rosutil import split_ros_args
 from .bag import BagError, BagReader, CorruptBagError, TruncatedBagError, qos_from_dict
 
 SPIN_WAIT_S = 0.0005       # the last 0.5 ms before a message's time are busy-waited (sleep() is coarser)

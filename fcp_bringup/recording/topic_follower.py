@@ -16,8 +16,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 
 from fcp_common import names
+from fcp_common.ros.message_types import message_class
 
-from ..rosutil import message_class
 from .bag import qos_to_dict
 
 

@@ -27,6 +27,8 @@ from rosidl_parser.definition import (
     NamespacedType,
 )
 
+from .message_types import message_class
+
 HEADER = 4                      # CDR encapsulation header
 _PRIMITIVE = {"boolean": 1, "octet": 1, "char": 1, "uint8": 1, "int8": 1, "uint16": 2, "int16": 2, "wchar": 2,
               "uint32": 4, "int32": 4, "float": 4, "uint64": 8, "int64": 8, "double": 8, "long double": 16}
@@ -39,9 +41,7 @@ class CdrError(ValueError):
 
 
 def _class_of(t: NamespacedType):
-    import importlib
-    mod = importlib.import_module(".".join(t.namespaces))
-    return getattr(mod, t.name)
+    return message_class("/".join(list(t.namespaces) + [t.name]))
 
 
 def _dense(cls):
@@ -97,39 +97,44 @@ def _plan(cls) -> list:
     return plan
 
 
+def _align(off: int, n: int, gaps: List[Tuple[int, int]]) -> int:
+    """`off` aligned to `n` bytes; the gap, if any, appended to `gaps`."""
+    pad = (-off) % n
+    if pad:
+        gaps.append((off, off + pad))
+    return off + pad
+
+
+def _u32(data, off: int, what: str) -> int:
+    """The uint32 at payload offset `off` (a string length or a sequence count)."""
+    if len(data) < HEADER + off + 4:
+        raise CdrError(f"cut short in a {what}")
+    return _U32.unpack_from(data, HEADER + off)[0]
+
+
 def _walk(op, data, off: int, gaps: List[Tuple[int, int]]) -> int:
     """The payload offset after the field `op` at payload offset `off`; alignment gaps appended to `gaps`."""
     kind = op[0]
     if kind == "prim":
-        n = op[1]
-        pad = (-off) % n
-        if pad:
-            gaps.append((off, off + pad))
-        return off + pad + n
+        return _align(off, op[1], gaps) + op[1]
     if kind == "struct":
         for o in op[1]:
             off = _walk(o, data, off, gaps)
         return off
     if kind in ("string", "wstring"):
-        off = _walk(("prim", 4), data, off, gaps)
-        if len(data) < HEADER + off:
-            raise CdrError("cut short in a string length")
-        n = _U32.unpack_from(data, HEADER + off - 4)[0]
-        return off + (4 * n if kind == "wstring" else n)
+        off = _align(off, 4, gaps)
+        n = _u32(data, off, "string length")
+        return off + 4 + (4 * n if kind == "wstring" else n)
     count = op[1]
     if count is None:                                       # a sequence: its count first
-        off = _walk(("prim", 4), data, off, gaps)
-        if len(data) < HEADER + off:
-            raise CdrError("cut short in a sequence count")
-        count = _U32.unpack_from(data, HEADER + off - 4)[0]
+        off = _align(off, 4, gaps)
+        count = _u32(data, off, "sequence count")
+        off += 4
     if kind == "prims":
         size = op[2]
         per = op[3] if len(op) > 3 else 1
-        if count:
-            pad = (-off) % size
-            if pad:
-                gaps.append((off, off + pad))
-            off += pad + count * per * size
+        if count:                                           # no alignment for an empty sequence
+            off = _align(off, size, gaps) + count * per * size
         return off
     for _ in range(count):                                  # "items"
         off = _walk(op[2], data, off, gaps)
