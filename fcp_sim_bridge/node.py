@@ -27,8 +27,11 @@ Lockstep (default): publish the sensors of tick k, wait until every segment's co
 apply, step the physics `substeps` times, advance. A segment silent for `timeout` s of wall time stops the run
 with an error naming it and the tick (exit code 3). Before tick 0 the bridge waits until every segment's command
 publisher and joint-state subscriber are matched (`wait_for_segments`; within `startup_timeout`).
-Real time (lockstep:=false): step on the wall clock, with the latest command of each segment.
-Until a segment's first command, its joints hold the initial posture. Exit codes: 0 done / stopped by SIGINT or
+Real time (lockstep:=false): step on the wall clock, with the latest command of each segment. With
+`wait_for_segments` the clock starts only once every segment has answered tick 0's sensors (published once,
+reliable: a segment whose end of the match is discovered late still gets them), so that every segment hears the
+bridge before the walk runs (within `startup_timeout`). Until a segment's first command, its joints hold the
+initial posture. Exit codes: 0 done / stopped by SIGINT or
 SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything else.
 """
 import math
@@ -499,6 +502,28 @@ class SimBridge(Node):
             self._spin(executor, 0.05)
         return False
 
+    def _wait_for_first_answers(self, executor) -> bool:
+        """Real time, before the clock starts: until every segment has answered the sensors of tick 0 (already
+        published). The bridge's end of a match says nothing of the segment's end, which a loaded machine can
+        discover seconds later: a 1.5 s walk was once over before a segment had heard of the bridge at all."""
+        deadline = time.monotonic() + self.params["startup_timeout"]
+        next_status = 0.0
+        while self._stop_signal is None:
+            missing = [s for s in range(1, self.S + 1) if s not in self._heard_tick]
+            if not missing:
+                return True
+            now = time.monotonic()
+            if now >= next_status:
+                self.publish_status(unanswered=missing)
+                next_status = now + 1.0
+            if now > deadline:
+                seg = missing[0]
+                raise SegmentTimeout(f"segment {seg} ({self._fq(names.joint_commands(seg))}) did not answer the "
+                                     f"sensors of tick 0 within startup_timeout = {self.params['startup_timeout']} s "
+                                     f"(missing: {', '.join(f'seg{m}' for m in missing)})")
+            self._spin(executor, 0.05)
+        return False
+
     def _wait_for_gate(self, executor) -> bool:
         """start_gate: until the launcher's message on /bridge/start (state 'gated' meanwhile)."""
         if not self._gate_open:
@@ -573,12 +598,22 @@ class SimBridge(Node):
                     return self._finish("stopped", EXIT_OK)
             if not self._wait_for_gate(executor):
                 return self._finish("stopped", EXIT_OK)
+            published = -1                         # the tick whose sensors are out
+            if not self.lockstep and self.wait:
+                if duration_ticks == 0:
+                    return self._finish("done", EXIT_OK)
+                self.publish_sensors()
+                published = w.tick
+                if not self._wait_for_first_answers(executor):
+                    return self._finish("stopped", EXIT_OK)
             self.state = "running"
             self._wall0 = time.monotonic()
             while self._stop_signal is None:
                 if duration_ticks is not None and w.tick >= duration_ticks:
                     return self._finish("done", EXIT_OK)
-                self.publish_sensors()
+                if published != w.tick:
+                    self.publish_sensors()
+                    published = w.tick
                 self.publish_status()
                 self.rejections.maybe_publish()
                 k = w.tick

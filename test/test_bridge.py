@@ -314,9 +314,10 @@ def test_realtime_mode_follows_the_wall_clock(ros_env, spawn, python, tmp_path):
     rc, _, err = finish(b)
     assert rc == 0, err
     assert finish(c)[0] == 0
-    # the bridge's own account (its log): the commander's copy of the latched final status is lost when the
-    # bridge's 1.5 s walk ends before the commander has discovered its status writer (seen once in a clean-clone
-    # run; the commander then hung until it learnt to leave with the bridge's joint-state writers too)
+    # the bridge's own account (its log). The commander's copy of the latched final status can be lost if the
+    # commander discovers the status writer late (seen once in a clean-clone run). A commander that had not heard
+    # of the bridge at all when its 1.5 s walk ended once hung here (CI, under load): the clock now starts only
+    # after every segment's answer to tick 0 (test_realtime_clock_starts_once_every_segment_has_answered).
     assert ", real time, " in err, err
     done = re.search(r"duration reached: (\d+) ticks, sim time [0-9.]+ s, wall ([0-9.]+) s", err)
     assert done and int(done.group(1)) == 72, err
@@ -328,6 +329,36 @@ def test_realtime_mode_follows_the_wall_clock(ros_env, spawn, python, tmp_path):
     assert final is None or (final["mode"] == "realtime" and final["tick"] == 72), final
     assert len(received["segments"]["2"]["stamp_ns"]) > 36
 
+
+
+def test_realtime_clock_starts_once_every_segment_has_answered(ros_env, spawn, python, probe, tmp_path):
+    """Real time: the wall clock starts only after every segment's answer to tick 0. A commander that answers
+    nothing until a file exists holds the bridge at tick 0 (its status says who has not answered); once released,
+    the whole walk runs and the commander has heard every tick from tick 0 on."""
+    pr = probe({names.BRIDGE_STATUS: (DiagnosticArray, LATCHED_QOS)})
+    hold = tmp_path / "go"
+    log = tmp_path / "rt.json"
+    b = spawn(bridge_cmd(python, num_segments=3, lockstep=False, duration=0.5, timeout=5.0), env=ros_env)
+    c = spawn(commander_cmd(python, [1, 2, 3], log, hold_until_file=hold), env=ros_env)
+    statuses = lambda: [walk_msgs.bridge_status(m) for m in pr.get(names.BRIDGE_STATUS)]
+    t_end = time.monotonic() + 60.0
+    while time.monotonic() < t_end and not any("unanswered" in d for d in statuses()):
+        time.sleep(0.1)
+    held = [d for d in statuses() if "unanswered" in d]
+    assert held and held[0]["unanswered"] == [1, 2, 3], statuses()
+    time.sleep(1.0)                                      # 0.5 s of walk would be over by now on the wall clock
+    before = statuses()
+    assert all(d["tick"] == 0 and d["state"] != "running" for d in before), before
+    hold.write_text("")
+    rc, _, err = finish(b)
+    assert rc == 0, err
+    assert finish(c)[0] == 0
+    done = re.search(r"duration reached: (\d+) ticks", err)
+    assert done and int(done.group(1)) == 24, err
+    received = json.loads(log.read_text())
+    for s in ("1", "2", "3"):
+        assert received["segments"][s]["stamp_ns"][0] == 0, received["segments"][s]["stamp_ns"][:3]
+    assert any(d["state"] == "running" for d in statuses())
 
 BAD = [
     (["-p", "num_segments:=50"], "parameter num_segments = 50 is out of range: allowed 3 .. 40"),
