@@ -88,6 +88,12 @@ def _role(p):
     return p.name()
 
 
+def _biggest_segment(rss_mib):
+    """The role of the segment process with the largest RSS ("-" when there is none)."""
+    segs = {k: v for k, v in rss_mib.items() if k.startswith("seg")}
+    return max(segs, key=segs.get) if segs else "-"
+
+
 def _alive(p):
     try:
         return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
@@ -151,6 +157,7 @@ def distributed(S, scenario, seconds, record, out, extra=()):
            "segment_process_core_pct_max": 100.0 * max(seg.values()) / sim if seg else None,
            "segment_rss_mib_max": max(seg_rss) / 2 ** 20 if seg_rss else None,
            "segment_rss_mib_mean": statistics.mean(seg_rss) / 2 ** 20 if seg_rss else None,
+           "rss_mib": {roles[pid]: v / 2 ** 20 for pid, v in rss.items() if roles.get(pid)},
            "per_segment_metrics": m["per_segment"].get("1")}
     if record:
         res["latency"] = tick_latency(out, S)
@@ -223,7 +230,8 @@ def main(argv=None) -> int:
             lat = d.get("latency") or {}
             print(f"  distributed {'rec' if record else 'no rec'}, {transport}: RTF {d['rtf']:.2f} ({d['ticks']} "
                   f"ticks, exit {d['exit']}); CPU per segment process {d['segment_process_core_pct_max']:.1f} % "
-                  f"of a core at real time (max), RSS {d['segment_rss_mib_max']:.0f} MiB (max); bridge "
+                  f"of a core at real time (max), RSS {d['segment_rss_mib_mean']:.0f} MiB (mean; max "
+                  f"{d['segment_rss_mib_max']:.0f}, {_biggest_segment(d['rss_mib'])}); bridge "
                   f"{d['core_pct_at_real_time'].get('bridge', float('nan')):.0f} %, launcher+recorder "
                   f"{d['core_pct_at_real_time'].get('launcher', float('nan')):.0f} %"
                   + (f"; tick latency p50 {lat['p50_ms']:.1f} ms, p99 {lat['p99_ms']:.1f} ms over {lat['ticks']}"
