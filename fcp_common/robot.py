@@ -43,8 +43,10 @@ class GaitParams:
     landing_speed: float
     forward_reference: str = "level"   # eq. 27-31: the neighbour body held still rolled level / at its present posture
     head_perception: str = "registered"   # the head's stance CP frames: perceived CPs registered to its foot / as seen
+    stance_ramp: float = 0.0           # [s] a new stance foot's command reaches x_4* (eq. 18) over this time
 
 
+STANCE_RAMP_MAX = 1.0                  # [s] gait.stance_ramp's upper bound (a stance lasts several seconds)
 # the gait parameters that take a word, and the words allowed
 GAIT_CHOICES = {"forward_reference": ("level", "present"), "head_perception": ("registered", "absolute")}
 
@@ -228,6 +230,9 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
         if isinstance(e, ConfigError):
             raise
         raise ConfigError(f"{path}: a value has the wrong type or form ({e})") from None
+    if not 0.0 <= robot.gait.stance_ramp <= STANCE_RAMP_MAX:
+        raise ConfigError(f"{path}: gait.stance_ramp = {robot.gait.stance_ramp} is out of range: allowed 0 .. "
+                          f"{STANCE_RAMP_MAX} s")
     check_segments(robot.segments)
     bad = _non_finite(robot)
     if bad:

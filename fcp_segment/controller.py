@@ -27,6 +27,7 @@ from .gait import (
     descend_distance,
     descend_path,
     point_along,
+    stance_foot_command,
     step_automaton,
     swing_up_path,
 )
@@ -385,7 +386,8 @@ class SegmentController:
         return stance
 
     def _foot_targets(self, x: Sensed, inp: SegmentInputs, stance: Dict[str, StanceFrame]) -> Dict[str, np.ndarray]:
-        """Every foot's target in Sigma_{B_s}: x_4* in stance; the Fig. 5 paths in modes 1-3."""
+        """Every foot's target in Sigma_{B_s}: x_4* in stance (reached over gait.stance_ramp after the touch-down,
+        stance_foot_command); the Fig. 5 paths in modes 1-3."""
         r = self.robot
         g = r.gait
         # The mode-3 target is a world-fixed point seen in the present body frame; the command acts while the
@@ -396,7 +398,8 @@ class SegmentController:
         for side in SIDES:
             leg = self.legs[side]
             if leg.mode == STANCE:
-                x_t[side] = self._last_x4[side]
+                x_t[side] = stance_foot_command(x.feet[side], self._last_x4[side], inp.t - leg.t_mode,
+                                                g.stance_ramp, self.control_dt)
             elif leg.mode == SWING_UP:
                 path = swing_up_path(leg.start, r.p_up(side), g.clearance)
                 x_t[side] = point_along(path, g.swing_speed * (inp.t - leg.t_mode))

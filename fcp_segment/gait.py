@@ -100,6 +100,22 @@ def descend_path(p_up, cp, clearance: float, press_depth: float, landing_zone: f
                      cp - press_depth * z])
 
 
+def stance_foot_command(foot, x4, elapsed: float, ramp: float, control_dt: float) -> np.ndarray:
+    """Mode 4: the foot's command in Sigma_{B_s} `elapsed` seconds after touch-down. Not in the paper: x_4* (eq. 18)
+    is reached over `ramp` seconds, the command this tick (it acts until elapsed + control_dt) being the share
+    (elapsed + control_dt) / ramp of the way from where the foot stands (`foot`, measured) to x_4*; from then on,
+    and always with ramp = 0, x_4* itself. A new foot's x_4* differs from where it landed by the body's error in
+    its CP frame; sent at once, the stiff servo pushed the foot across the ground before its load had built up
+    (README, "The touch-down's step")."""
+    if ramp <= 0.0:
+        return x4
+    share = (elapsed + control_dt) / ramp
+    if share >= 1.0:
+        return x4
+    foot = np.asarray(foot, dtype=float)
+    return foot + share * (np.asarray(x4, dtype=float) - foot)
+
+
 def descend_distance(path, elapsed: float, speed: float, landing_speed: float) -> float:
     """Arc length travelled along a descend_path after `elapsed` seconds: at `speed` down to the landing zone,
     then at `landing_speed` (a soft touch-down for a stiff position servo)."""

@@ -22,6 +22,7 @@ from fcp_segment.gait import (
     LegState,
     descend_path,
     point_along,
+    stance_foot_command,
     step_automaton,
     swing_up_path,
 )
@@ -372,3 +373,46 @@ def test_the_heads_perceived_cps_are_registered_to_its_loaded_foot(head_percepti
         assert np.allclose(st.T_b_bstar[:3, 3], ref.T_b_bstar[:3, 3] + delta, atol=1e-9)
     else:
         assert turn > 2.0
+
+
+def test_stance_foot_command_goes_from_the_landed_foot_to_x4_in_the_ramp_time():
+    """0.1 s at 0.025 s a tick: the commands of the stance's first four ticks are 1/4, 2/4, 3/4 of the way on the
+    straight line from the foot to x_4*, then x_4* itself (the very array); ramp 0 is x_4* from the first tick."""
+    foot, x4 = np.array([0.10, 0.30, -0.22]), np.array([0.106, 0.292, -0.22])
+    gap = np.linalg.norm(x4 - foot)
+    for k, share in enumerate([0.25, 0.5, 0.75]):
+        c = stance_foot_command(foot, x4, k * 0.025, 0.1, 0.025)
+        assert np.linalg.norm(c - foot) == pytest.approx(share * gap, abs=1e-12)
+        assert np.linalg.norm(x4 - c) == pytest.approx((1 - share) * gap, abs=1e-12)   # on the segment
+    assert stance_foot_command(foot, x4, 3 * 0.025, 0.1, 0.025) is x4
+    assert stance_foot_command(foot, x4, 2.0, 0.1, 0.025) is x4
+    assert stance_foot_command(foot, x4, 0.0, 0.0, 0.025) is x4
+
+
+@pytest.mark.parametrize("ramp", [0.0, 0.1])
+def test_a_new_stance_foot_is_commanded_a_share_of_its_jump(ramp):
+    """Segment 3 of 5 at its first stance tick (t = t_mode) with its right foot 8 mm off where eq. 18 wants it:
+    the leg's joint targets put the foot control_dt / 0.1 s of the way (1/48 s a tick: 0.208) to x_4* with ramp
+    0.1 s, all the way with 0."""
+    import dataclasses
+    S, s = 5, 3
+    robot, plan, poses, q = _setup(S)
+    robot = dataclasses.replace(robot, gait=dataclasses.replace(robot.gait, stance_ramp=ramp))
+    ctrl = SegmentController(robot, s, plan.trajectory, plan.cp_frames, plan.u0[s - 1], plan.scenario.du,
+                             plan.initial_cp[s - 1], u0_all=plan.u0)
+    moved = q[s].copy()
+    foot = _feet(robot, s, q[s])[0]
+    moved[2:5] = leg_ik(robot, "R", foot + np.array([0.008, 0.0, 0.0])).q
+    nb = {n: _msg(robot, n, q[n], _stance_gait(plan, n), 0.0) for n in (s - 2, s - 1, s + 1)}
+    inp = _inputs(robot, plan, poses, {**q, s: moved}, s, 0.0, nb)
+    x = ctrl._sense(inp)
+    stance = ctrl._stance_targets(x, inp)
+    x4 = stance["R"].x4
+    jump = np.linalg.norm(x4 - x.feet["R"])
+    assert jump > 0.007
+    out = ctrl.step(_inputs(robot, plan, poses, {**q, s: moved}, s, 0.0, nb))
+    cmd = leg_fk(robot, "R", out.q_target[2:5])
+    share = 1.0 if ramp == 0.0 else (1.0 / 48.0) / 0.1
+    assert ctrl.control_dt == 1.0 / 48.0
+    assert np.linalg.norm(cmd - x.feet["R"]) == pytest.approx(share * jump, abs=1e-6)
+    assert np.linalg.norm(x4 - cmd) == pytest.approx((1 - share) * jump, abs=1e-6)

@@ -161,3 +161,17 @@ def test_a_bad_forward_reference_is_refused_naming_it(tmp_path):
     with pytest.raises(ConfigError, match="gait.forward_reference = 'desired': allowed 'level' or 'present'"):
         load_robot(str(f))
     assert ROBOT.segment_mass(2) == pytest.approx(30.5)
+
+
+@pytest.mark.parametrize("value", [-0.01, 1.5])
+def test_a_stance_ramp_out_of_range_is_refused_naming_it(tmp_path, value):
+    import yaml
+
+    from fcp_common import paths
+    y = yaml.safe_load(open(paths.robot_yaml()))
+    y["gait"]["stance_ramp"] = value
+    f = tmp_path / "robot.yaml"
+    f.write_text(yaml.safe_dump(y))
+    with pytest.raises(ConfigError, match=rf"gait.stance_ramp = {value} is out of range: allowed 0 .. 1.0 s"):
+        load_robot(str(f))
+    assert ROBOT.gait.stance_ramp == pytest.approx(0.1)
