@@ -484,43 +484,34 @@ class SimBridge(Node):
 
     def _wait_for_segments(self, executor) -> bool:
         """Before tick 0: every /segN/joint_commands publisher and /segN/joint_states subscriber matched."""
-        deadline = time.monotonic() + self.params["startup_timeout"]
-        next_status = 0.0
-        while self._stop_signal is None:
-            missing = self._missing_peers()
-            if not missing:
-                return True
-            now = time.monotonic()
-            if now > deadline:
-                seg = missing[0]
-                raise SegmentTimeout(f"segment {seg} ({self._fq(names.joint_commands(seg))}) did not connect within "
-                                     f"startup_timeout = {self.params['startup_timeout']} s before tick 0 "
-                                     f"(missing: {', '.join(f'seg{m}' for m in missing)})")
-            if now >= next_status:
-                self.publish_status(missing=missing)
-                next_status = now + 1.0
-            self._spin(executor, 0.05)
-        return False
+        return self._wait_for_all(executor, self._missing_peers, "missing", "did not connect", " before tick 0")
 
     def _wait_for_first_answers(self, executor) -> bool:
         """Real time, before the clock starts: until every segment has answered the sensors of tick 0 (already
         published). The bridge's end of a match says nothing of the segment's end, which a loaded machine can
         discover seconds later: a 1.5 s walk was once over before a segment had heard of the bridge at all."""
+        return self._wait_for_all(executor, lambda: [s for s in range(1, self.S + 1) if s not in self._heard_tick],
+                                  "unanswered", "did not answer the sensors of tick 0", "")
+
+    def _wait_for_all(self, executor, missing_of, status_key: str, failed: str, when: str) -> bool:
+        """Spin until missing_of() (segment indices) is empty, publishing the status with {status_key: missing}
+        once a second; SegmentTimeout naming the first missing segment after startup_timeout; False when
+        stopped by a signal."""
         deadline = time.monotonic() + self.params["startup_timeout"]
         next_status = 0.0
         while self._stop_signal is None:
-            missing = [s for s in range(1, self.S + 1) if s not in self._heard_tick]
+            missing = missing_of()
             if not missing:
                 return True
             now = time.monotonic()
-            if now >= next_status:
-                self.publish_status(unanswered=missing)
-                next_status = now + 1.0
             if now > deadline:
                 seg = missing[0]
-                raise SegmentTimeout(f"segment {seg} ({self._fq(names.joint_commands(seg))}) did not answer the "
-                                     f"sensors of tick 0 within startup_timeout = {self.params['startup_timeout']} s "
+                raise SegmentTimeout(f"segment {seg} ({self._fq(names.joint_commands(seg))}) {failed} within "
+                                     f"startup_timeout = {self.params['startup_timeout']} s{when} "
                                      f"(missing: {', '.join(f'seg{m}' for m in missing)})")
+            if now >= next_status:
+                self.publish_status(**{status_key: missing})
+                next_status = now + 1.0
             self._spin(executor, 0.05)
         return False
 
