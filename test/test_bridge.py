@@ -358,7 +358,10 @@ def test_realtime_clock_starts_once_every_segment_has_answered(ros_env, spawn, p
     received = json.loads(log.read_text())
     for s in ("1", "2", "3"):
         assert received["segments"][s]["stamp_ns"][0] == 0, received["segments"][s]["stamp_ns"][:3]
-    assert any(d["state"] == "running" for d in statuses())
+    # the final status is latched and acknowledged before the bridge exits, so the probe holds it even when a
+    # busy machine left it none of the "running" ones (its reader keeps the last status only)
+    final = statuses()[-1]
+    assert final["state"] == "done" and final["tick"] == 24 and final["mode"] == "realtime", final
 
 BAD = [
     (["-p", "num_segments:=50"], "parameter num_segments = 50 is out of range: allowed 3 .. 40"),
