@@ -11,9 +11,11 @@ Real-time factors (RTF = sim time / wall time) for all; the CPU time of this pro
 CPU: what one free core would give); for the distributed runs the CPU time of every process over the walk (psutil,
 sampled every 0.1 s from the launcher's "running" line until the bridge exits at the walk's end: the launcher's
 outputs afterwards, metrics and plots, are not counted), given as % of a core at real time (CPU s per sim s), the
-RSS of each segment process, and from the recording the lockstep tick latency: /seg1/imu of tick k published by
-the bridge (the first message of a tick) -> the last /segN/joint_commands of tick k at its log time (a segment
-writes it into its tap file right after publishing it: fcp_common.tap_file) — p50 / p99 over the ticks measured.
+RSS of each segment process (with, sampled once a second, its resident shared-library pages, PSS and USS: RSS
+counts the shared libraries, one copy in memory for all processes, in every process), and from the recording the
+lockstep tick latency: /seg1/imu of tick k published by the bridge (the first message of a tick) -> the last
+/segN/joint_commands of tick k at its log time (a segment writes it into its tap file right after publishing it:
+fcp_common.tap_file) — p50 / p99 over the ticks measured.
 The machine may be shared: wall-time figures move with the load; CPU figures and ratios much less.
 Nothing here is asserted.
 """
@@ -88,10 +90,26 @@ def _role(p):
     return p.name()
 
 
+def _mib(v):
+    return "-" if v is None else f"{v:.0f}"
+
+
 def _biggest_segment(rss_mib):
     """The role of the segment process with the largest RSS ("-" when there is none)."""
     segs = {k: v for k, v in rss_mib.items() if k.startswith("seg")}
     return max(segs, key=segs.get) if segs else "-"
+
+
+def _rss_file(pid):
+    """RssFile of /proc/PID/status [bytes]: the resident pages of mapped files (shared libraries)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("RssFile:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:          # the process is gone
+        pass
+    return 0
 
 
 def _alive(p):
@@ -124,8 +142,11 @@ def distributed(S, scenario, seconds, record, out, extra=()):
                 running.set()
     threading.Thread(target=read, daemon=True).start()
     start, last, rss, roles = {}, {}, {}, {}
+    pss, uss, rss_file = {}, {}, {}   # memory_full_info reads /proc/PID/smaps: sampled once a second only
     bridge = None
+    n_sample = 0
     while proc.poll() is None:
+        n_sample += 1
         if bridge is not None and not _alive(bridge):
             break                      # the walk is over: what follows (outputs, shut-down) is not the walk's CPU
         procs = [me] + me.children(recursive=True)
@@ -140,6 +161,10 @@ def distributed(S, scenario, seconds, record, out, extra=()):
                     start[p.pid] = c
                 last[p.pid] = c
                 rss[p.pid] = max(rss.get(p.pid, 0), p.memory_info().rss)
+                if running.is_set() and n_sample % 10 == 0:
+                    full = p.memory_full_info()
+                    pss[p.pid], uss[p.pid] = max(pss.get(p.pid, 0), full.pss), max(uss.get(p.pid, 0), full.uss)
+                    rss_file[p.pid] = max(rss_file.get(p.pid, 0), _rss_file(p.pid))
             except psutil.Error:
                 pass
         time.sleep(0.1)
@@ -149,6 +174,10 @@ def distributed(S, scenario, seconds, record, out, extra=()):
     cpu = {roles[pid]: last[pid] - start.get(pid, last[pid]) for pid in last if pid in start}
     seg = {k: v for k, v in cpu.items() if k.startswith("seg")}
     seg_rss = [rss[pid] for pid in rss if (roles.get(pid) or "").startswith("seg")]
+
+    def seg_mean(d):
+        v = [d[pid] / 2 ** 20 for pid in d if (roles.get(pid) or "").startswith("seg")]
+        return statistics.mean(v) if v else None
     res = {"segments": S, "scenario": scenario, "record": record, "sim_s": sim, "wall_s": m["wall_time_s"],
            "rtf": m["real_time_factor"], "ticks": int(round(sim / CONTROL_DT)), "exit": proc.returncode,
            "cpu_s": cpu, "cpu_total_s": sum(cpu.values()),
@@ -158,6 +187,10 @@ def distributed(S, scenario, seconds, record, out, extra=()):
            "segment_rss_mib_max": max(seg_rss) / 2 ** 20 if seg_rss else None,
            "segment_rss_mib_mean": statistics.mean(seg_rss) / 2 ** 20 if seg_rss else None,
            "rss_mib": {roles[pid]: v / 2 ** 20 for pid, v in rss.items() if roles.get(pid)},
+           # RSS counts every page mapped, the shared libraries (one copy for all processes) in each process; PSS
+           # shares each shared page among the processes that map it, USS is what only this process holds
+           "segment_rss_file_mib_mean": seg_mean(rss_file), "segment_pss_mib_mean": seg_mean(pss),
+           "segment_uss_mib_mean": seg_mean(uss),
            "per_segment_metrics": m["per_segment"].get("1")}
     if record:
         res["latency"] = tick_latency(out, S)
@@ -231,7 +264,9 @@ def main(argv=None) -> int:
             print(f"  distributed {'rec' if record else 'no rec'}, {transport}: RTF {d['rtf']:.2f} ({d['ticks']} "
                   f"ticks, exit {d['exit']}); CPU per segment process {d['segment_process_core_pct_max']:.1f} % "
                   f"of a core at real time (max), RSS {d['segment_rss_mib_mean']:.0f} MiB (mean; max "
-                  f"{d['segment_rss_mib_max']:.0f}, {_biggest_segment(d['rss_mib'])}); bridge "
+                  f"{d['segment_rss_mib_max']:.0f}, {_biggest_segment(d['rss_mib'])}; of the mean "
+                  f"{_mib(d['segment_rss_file_mib_mean'])} shared libraries; PSS {_mib(d['segment_pss_mib_mean'])}, "
+                  f"USS {_mib(d['segment_uss_mib_mean'])}); bridge "
                   f"{d['core_pct_at_real_time'].get('bridge', float('nan')):.0f} %, launcher+recorder "
                   f"{d['core_pct_at_real_time'].get('launcher', float('nan')):.0f} %"
                   + (f"; tick latency p50 {lat['p50_ms']:.1f} ms, p99 {lat['p99_ms']:.1f} ms over {lat['ticks']}"
@@ -240,6 +275,16 @@ def main(argv=None) -> int:
                        "distributed_no_record_over_inprocess":
                            r["distributed_no_record"]["rtf"] / r["inprocess"]["rtf"],
                        "wall_per_sim_s_distributed_record": 1.0 / r["distributed_record"]["rtf"]}
+        # what the CPU work allows: the distributed walk needs cpu_total_s / sim_s core seconds per sim second
+        # and has os.cpu_count() cores; the in-process one needs cpu_s / sim_s and runs on one core
+        d = r["distributed_record"]
+        r["ratios"]["cpu_work_distributed_over_inprocess"] = ((d["cpu_total_s"] / d["sim_s"])
+                                                              / (r["inprocess"]["cpu_s"] / r["inprocess"]["sim_s"]))
+        r["ratios"]["distributed_over_inprocess_bound_by_cpu"] = (os.cpu_count()
+                                                                  / r["ratios"]["cpu_work_distributed_over_inprocess"])
+        print(f"  distributed (rec) / in process: RTF {r['ratios']['distributed_record_over_inprocess']:.2f}; CPU "
+              f"work {r['ratios']['cpu_work_distributed_over_inprocess']:.1f} x, so at most "
+              f"{r['ratios']['distributed_over_inprocess_bound_by_cpu']:.2f} on {os.cpu_count()} cores", flush=True)
         if "distributed_record_udp" in r:
             u, d = r["distributed_record_udp"], r["distributed_record"]
             r["ratios"]["udp_over_shm_rtf"] = u["rtf"] / d["rtf"]
