@@ -8,6 +8,7 @@ spawn    start a child process in its own session (process group); at the end of
          alive is sent SIGTERM, then SIGKILL after 5 s, so no test leaves a process behind.
 python   the interpreter running the tests (the project's venv).
 """
+import fcp_common.numerics  # noqa: F401, I001  - before numpy: the BLAS kernel of the walks' processes
 import os
 import signal
 import subprocess
