@@ -191,7 +191,9 @@ def test_bad_scenarios_and_impossible_plans_exit_2(ros_env, python, tmp_path):
     procs = [(subprocess.Popen([python] + PLANNER + args, env=ros_env, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True), expect) for args, expect in cases]
     for p, expect in procs:
-        out, err = p.communicate(timeout=60)
+        # a guard against a hang, not a speed bound: all these processes start at once, and on a loaded 2-core
+        # machine their start-up took over 60 s (the test failed so while three walks ran beside the suite)
+        out, err = p.communicate(timeout=300)
         assert p.returncode == 2, (expect, out, err)
         for text in expect:
             assert text in err, (text, err)

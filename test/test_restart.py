@@ -97,14 +97,19 @@ def _assert_unchanged(unbroken, m, out):
         assert np.array_equal(series0.gait[s][0], s1.gait[s][0]) and np.array_equal(series0.gait[s][1], s1.gait[s][1])
 
 
-def _first_restart(m):
-    """The run's first restart (the injected fault). A machine so loaded that a healthy segment stays silent for
-    2 s gets it restarted too - harmless, the walk stays the same - so later restarts are allowed, each recovered."""
+def _injected_restart(m, inj):
+    """The restart of the process the fault was injected into. A machine so loaded that a healthy segment stays
+    silent for 2 s gets it restarted too - harmless, the walk stays the same - so other restarts are allowed, each
+    recovered; they may come first (neighbours waiting for the stopped segment's frames owe the same tick and are
+    judged in the same pass, in segment order)."""
     assert m["restarts"], "no restart"
-    for r in m["restarts"][1:]:
-        print(f"\n(an extra restart under load: {r})")
+    mine = [r for r in m["restarts"] if r["old_pid"] == inj["pid"]]
+    assert len(mine) == 1, (inj, m["restarts"])
+    for r in m["restarts"]:
+        if r is not mine[0]:
+            print(f"\n(an extra restart under load: {r})")
     assert all(r["recovered_after_s"] is not None for r in m["restarts"]), m["restarts"]
-    return m["restarts"][0]
+    return mine[0]
 
 
 def _report(kind, inj, r):
@@ -119,7 +124,7 @@ def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_pa
     assert code == 0, w.stderr
     assert w.leftovers() == []
     assert m["reason"] == "duration" and m["restart"] == {"enabled": True, "hang_timeout_s": run.HANG_TIMEOUT}
-    r = _first_restart(m)
+    r = _injected_restart(m, inj)
     _report(f"SIGKILL seg{seg}", inj, r)
     assert r["segment"] == seg and r["old_pid"] == inj["pid"] and "killed by SIGKILL" in r["cause"]
     # restored from the newest checkpoint the launcher had: the injector's (it killed at that checkpoint) or, when
@@ -142,7 +147,7 @@ def test_a_hung_segment_is_detected_killed_and_restarted(ros_env, tmp_path, unbr
     code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "STOP", junk=junk)
     assert code == 0, w.stderr
     assert w.leftovers() == []
-    r = _first_restart(m)
+    r = _injected_restart(m, inj)
     _report("SIGSTOP seg2" + (" + stale commands" if junk else ""), inj, r)
     assert r["segment"] == 2 and r["old_pid"] == inj["pid"] and r["cause"].startswith("hung: no answer to tick")
     assert run.HANG_TIMEOUT <= r["detected_after_s"]          # the silence it measured (printed above)
