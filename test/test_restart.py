@@ -216,3 +216,17 @@ def test_without_restart_stale_commands_do_not_hide_a_hung_segment(ros_env, tmp_
     assert m["restarts"] == [] and m["restart"]["enabled"] is False
     assert "segment 2 (/seg2/joint_commands) sent no command for tick" in m["reason"], m["reason"]
     print(f"\n[--no-restart, SIGSTOP + stale commands] {m['reason']}")
+
+
+def test_a_restarted_segment_gets_a_participant_id_of_its_own(tmp_path):
+    """run.restart_env: the k-th restart's Fast DDS profile names participant id 60 + k (mod 60), never the first
+    free id, which is the dead process's (its shared-memory port is a zombie the others still write into); a user's
+    own profile file stands."""
+    env = {"PATH": "/bin"}
+    got = [run.restart_env(env, str(tmp_path / f"r{k}.xml"), k) for k in (0, 1, 61)]
+    for k, e, want in zip((0, 1, 61), got, (60, 61, 61)):
+        assert e["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(tmp_path / f"r{k}.xml") and e["PATH"] == "/bin"
+        assert f"<participantID>{want}</participantID>" in (tmp_path / f"r{k}.xml").read_text()
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in env
+    mine = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/my/profile.xml"}
+    assert run.restart_env(mine, str(tmp_path / "x.xml"), 0) is mine and not (tmp_path / "x.xml").exists()

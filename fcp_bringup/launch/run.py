@@ -51,6 +51,29 @@ def eta_text(sim_left: float, rtf: float) -> str:
     return f"{secs // 60}:{secs % 60:02d}"
 
 
+
+RESTART_PARTICIPANT_IDS = range(60, 120)   # DDS participant ids of restarted segments (ports stay in the domain)
+
+
+def restart_env(env: Dict[str, str], profile_path: str, k: int) -> Dict[str, str]:
+    """The environment of the k-th restarted process (k = 0, 1, ...): a Fast DDS profile that gives it a
+    participant id of its own, RESTART_PARTICIPANT_IDS[k mod 60], instead of the first free one - the dead
+    process's. Fast DDS 2.14's shared-memory transport names a participant's port after its id; a new process with
+    the dead one's id finds that port a zombie and replaces it, while the processes that were sending to the dead
+    one keep writing into the port they had (eProsima/Fast-DDS #4728, #5053): the new segment then received
+    nothing, not even the latched plan, and the walk stalled (seen in test_restart, one full suite in three on a
+    loaded machine). A user's own FASTRTPS_DEFAULT_PROFILES_FILE stands (and with it the first free id)."""
+    if env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
+        return env
+    pid = RESTART_PARTICIPANT_IDS[k % len(RESTART_PARTICIPANT_IDS)]
+    with open(profile_path, "w") as f:
+        f.write('<?xml version="1.0" encoding="UTF-8" ?>\n'
+                '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+                '  <participant profile_name="fcp_restarted_segment" is_default_profile="true">\n'
+                f'    <rtps><participantID>{pid}</participantID></rtps>\n'
+                '  </participant>\n</profiles>\n')
+    return dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=profile_path)
+
 class Stop(Exception):
     """Ends the run: reason text, whether the walk completed, whether it is a failure."""
 
@@ -362,7 +385,7 @@ class Walk:
         c = Child(old.name, old.label, self._seg_argv(ros), os.path.join(self.log_dir, f"seg{s}.restart{n}.log"))
         self.children.append(c)
         self.segments[s - 1] = c
-        c.start(self.env)
+        c.start(restart_env(self.env, os.path.join(self.log_dir, f"seg{s}.restart{n}.xml"), len(self.restarts)))
         t_start = time.monotonic()
         ev = {"segment": s, "tick": 0 if ck_tick is None else ck_tick + 1,
               "checkpoint_tick": -1 if ck_tick is None else ck_tick, "cause": cause,
