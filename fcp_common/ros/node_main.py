@@ -18,18 +18,41 @@ def destroy_on_error(init):
     ConfigError naming a parameter, a plan that cannot be made), the node is destroyed before the error goes on,
     so that no half-built node - its handles in the DDS participant - outlives rclpy.shutdown(). (A clean-clone
     run once saw fcp-planner log such an error and then not exit for 60 s, under the load of the whole suite;
-    node_main can only destroy the node make_node returned.)"""
+    node_main can only destroy the node make_node returned.) In a node executable a ConfigError ends the process
+    instead (node_main, _exit_now): the destruction itself can hang."""
     @functools.wraps(init)
     def wrapper(self, *args, **kwargs):
         try:
             init(self, *args, **kwargs)
-        except BaseException:
-            try:
-                self.destroy_node()
-            except Exception:  # noqa: BLE001 - rclpy never made it (the error came from Node.__init__ itself)
-                pass
+        except BaseException as e:
+            # a node executable ends on a ConfigError at once, without tearing down DDS (_exit_now)
+            if not (_EXECUTABLE["ends_on_config_error"] and isinstance(e, ConfigError)):
+                try:
+                    self.destroy_node()
+                except Exception:  # noqa: BLE001 - rclpy never made it (the error came from Node.__init__ itself)
+                    pass
             raise
     return wrapper
+
+
+# Set by node_main: the process is a node executable, which ends at once on a start-up error (_exit_now).
+_EXECUTABLE = {"ends_on_config_error": False}
+
+
+def _exit_now(code: int) -> None:
+    """End a node executable that failed to start, without tearing down DDS: destroying a participant can hang
+    in Fast DDS 2.14 while discovery runs - rmw's destroy_participant spins in DomainParticipant::set_listener
+    waiting for a discovery callback that waits for a lock the destruction holds (gdb, a clean-clone suite of
+    2026-12-24: a planner with a bad scenario, one of nine started at once, spinning for 47 min; the error was
+    logged, the process never exited). Nothing is lost: a node that never started has published nothing."""
+    import os
+    import sys
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:  # noqa: BLE001 - a closed stream
+            pass
+    os._exit(code)
 
 
 def install_stop_handlers(callback) -> None:
@@ -121,10 +144,13 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
     code = exit_error
     try:
         try:
+            _EXECUTABLE["ends_on_config_error"] = True
             node = make_node(argv)
         except ConfigError as e:
             rclpy.logging.get_logger(command.replace("-", "_")).error(f"{command}: {e}")
-            return exit_config
+            _exit_now(exit_config)
+        finally:
+            _EXECUTABLE["ends_on_config_error"] = False
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
         install_stop_handlers(node.request_stop)      # after the executor, which installs its own handlers
