@@ -190,12 +190,15 @@ def test_recorder_write_error_stops_the_walk_with_metrics(ros_env, tmp_path):
 
 
 def test_recorder_on_a_full_disk_stops_the_walk_and_writes_the_metrics_elsewhere(ros_env, tmp_path):
-    """--out on a 1.5 MB tmpfs (root only: skipped where mounting is not allowed): the recording fills it, the walk
+    """--out on a 4 MB tmpfs (root only: skipped where mounting is not allowed): the recording fills it, the walk
     stops (exit 1), metrics.json and the plots go into the temporary directory the summary names, and the
     recording's complete chunks stay readable in --out."""
     mnt = tmp_path / "tiny"
     mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1500k", "tmpfs", str(mnt)], capture_output=True).returncode:
+    # 4 MB: the tap files and the recording fill it at a sim time that depends on how far the recorder keeps up
+    # (it writes the compressed recording beside the taps); with 1.5 MB an idle, fast machine filled it at 3.8 s of
+    # sim time, before the first step, and the steps check below could not hold (the walk ran 60 s of sim time)
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4000k", "tmpfs", str(mnt)], capture_output=True).returncode:
         pytest.skip("cannot mount a tmpfs here")
     try:
         out = mnt / "run"
