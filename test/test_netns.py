@@ -4,6 +4,7 @@ DDS over UDPv4 only (no shared memory) and a discovery server on the first names
 makes the walk exact: its recorded ground truth equals the one-host run's tick for tick.
 
 Skipped, with the reason printed, where network namespaces cannot be made (not root, no iproute2)."""
+import fcntl
 import os
 import shutil
 import subprocess
@@ -37,22 +38,30 @@ def _why_not():
     return None
 
 
+# The namespaces, bridge and addresses of netns.sh are the machine's, one set for everybody: a second test run
+# on this machine (another pytest session) waits for this lock instead of tearing them down under the first one
+# (seen: two clean-clone suites at once, "Cannot open network namespace fcpns1").
+LOCK = "/tmp/fcp_walker_netns.lock"
+
+
 @pytest.fixture(scope="module")
 def namespaces():
     why = _why_not()
     if why:
         print(f"\nSKIP test_netns: {why}")
         pytest.skip(why)
-    r = subprocess.run(["bash", NETNS_SH, "up", "3"], capture_output=True, text=True)
-    if r.returncode:
-        print(f"\nSKIP test_netns: netns.sh up 3 failed: {r.stderr.strip()}")
-        pytest.skip("netns.sh up 3 failed: " + r.stderr.strip())
-    try:
-        yield ["fcpns1", "fcpns2", "fcpns3"]
-    finally:
-        subprocess.run(["bash", NETNS_SH, "down"], capture_output=True, text=True)
-        left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
-        assert "fcpns" not in left, f"namespaces left after netns.sh down: {left}"
+    with open(LOCK, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)          # released when the file closes, or by the kernel on a crash
+        r = subprocess.run(["bash", NETNS_SH, "up", "3"], capture_output=True, text=True)
+        if r.returncode:
+            print(f"\nSKIP test_netns: netns.sh up 3 failed: {r.stderr.strip()}")
+            pytest.skip("netns.sh up 3 failed: " + r.stderr.strip())
+        try:
+            yield ["fcpns1", "fcpns2", "fcpns3"]
+        finally:
+            subprocess.run(["bash", NETNS_SH, "down"], capture_output=True, text=True)
+            left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+            assert "fcpns" not in left, f"namespaces left after netns.sh down: {left}"
 
 
 def ground_truth(out_dir):
