@@ -51,7 +51,6 @@ def eta_text(sim_left: float, rtf: float) -> str:
     return f"{secs // 60}:{secs % 60:02d}"
 
 
-
 RESTART_PARTICIPANT_IDS = range(60, 120)   # DDS participant ids of restarted segments (ports stay in the domain)
 
 
@@ -73,6 +72,7 @@ def restart_env(env: Dict[str, str], profile_path: str, k: int) -> Dict[str, str
                 f'    <rtps><participantID>{pid}</participantID></rtps>\n'
                 '  </participant>\n</profiles>\n')
     return dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=profile_path)
+
 
 class Stop(Exception):
     """Ends the run: reason text, whether the walk completed, whether it is a failure."""
