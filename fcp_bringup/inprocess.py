@@ -97,7 +97,7 @@ class TwinWalk:
 
     def __init__(self, plan, intersegment: str = "active", model: str = "per_segment",
                  perception_noise: float = 0.0, duration: Optional[float] = None, sink=None,
-                 passive_stiffness: float = 0.0, passive_damping: float = 0.0):
+                 passive_stiffness: float = 0.0, passive_damping: float = 0.0, perception_seed: int = 0):
         self.plan = plan
         S = self.S = plan.segments
         self.sink = sink or _NullSink()
@@ -107,7 +107,8 @@ class TwinWalk:
         self.bridge_duration = duration if duration is not None else plan.max_sim_time()
         bpv.update(plan=True, start_gate=True, num_segments=S, model=model, lockstep=True, intersegment=intersegment,
                    control_dt=float(CONTROL_DT), duration=float(self.bridge_duration), wait_for_segments=True,
-                   perception_noise=float(perception_noise), passive_stiffness=float(passive_stiffness),
+                   perception_noise=float(perception_noise), perception_seed=int(perception_seed),
+                   passive_stiffness=float(passive_stiffness),
                    passive_damping=float(passive_damping))
         self.substeps, self.control_dt, self.control_dt_ns = bridge_node.tick_timing(bpv)
         d = bpv["duration"]
@@ -242,7 +243,8 @@ def run_walk(args, plan) -> int:
           f"output {args.out}", file=sys.stderr, flush=True)
     sink = _SeriesSink() if args.no_record else _RecordSink(args.out, plan.segments)
     twin = TwinWalk(plan, intersegment=args.intersegment, model=args.model,
-                    perception_noise=args.perception_noise, duration=args.duration, sink=sink,
+                    perception_noise=args.perception_noise, perception_seed=args.perception_seed,
+                    duration=args.duration, sink=sink,
                     passive_stiffness=args.passive_stiffness, passive_damping=args.passive_damping)
     monitor = _Bodies(twin)
     u_end = plan.scenario.u_end
@@ -290,7 +292,8 @@ def run_walk(args, plan) -> int:
             "real_time_factor": (float(sim_time) / wall) if wall else None,
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT, "model": args.model,
             "du": float(plan.scenario.du), "scenario_file": plan.scenario.source, "ros_domain_id": None,
-            "discovery": "inprocess", "perception_noise_m": args.perception_noise, "exit_codes": {},
+            "discovery": "inprocess", "perception_noise_m": args.perception_noise,
+            "perception_seed": args.perception_seed, "exit_codes": {},
             "command": ["fcp-walk"] + sys.argv[1:]}
     ru = resource.getrusage(resource.RUSAGE_SELF)
     timings = {"start_up_s": round(twin.wall0 - walk.wall_start, 3), "walk_s": round(wall, 3),

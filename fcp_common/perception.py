@@ -16,6 +16,8 @@ import numpy as np
 
 from . import names
 
+SEED_MAX = 2 ** 31 - 1     # the largest seed of the noise's generator (a ROS integer parameter's positive range)
+
 
 def seen_indices(held: Dict[str, int], n_cps: int, cps_per_leg: int) -> list:
     """CP indices (1-based, ascending) seen when the head's right / left leg holds or last held held['R'] /

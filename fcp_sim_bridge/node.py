@@ -51,7 +51,7 @@ from std_msgs.msg import Empty, String
 
 from fcp_common import inputs, names
 from fcp_common.errors import ConfigError
-from fcp_common.perception import PerceptionSensor, held_at_start
+from fcp_common.perception import SEED_MAX, PerceptionSensor, held_at_start
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, messages, node_main, params, plan_msgs, walk_msgs
 from fcp_common.ros.params import Param
@@ -107,7 +107,7 @@ PARAMS = (
     Param("perception_noise", float, 0.0, "Gaussian noise [m] on each coordinate of a CP that segments 1 and 2 "
           "perceive (assumption 5)", (0.0, 0.1)),
     Param("perception_seed", int, 0, "seed of the perception noise (a lockstep run stays deterministic)",
-          (0, 2 ** 31 - 1)),
+          (0, SEED_MAX)),
     Param("intersegment", str, "active", "intersegment joints servoed ('active') or free ('passive', motors off)",
           choices=INTERSEGMENT_MODES),
     Param("passive_stiffness", float, 0.0, "spring of each passive intersegment joint, torque -k q [N m/rad] "

@@ -101,6 +101,19 @@ def test_segments_per_process_changes_nothing(ros_env, tmp_path):
     assert logs == ["seg1-2.log", "seg3-4.log", "seg5.log"], logs
 
 
+def test_perception_seed_reaches_the_bridge_in_both_runs(ros_env, tmp_path):
+    """S = 3 with perception noise: the distributed walk and the twin with --perception-seed 7 are one walk; seed 8
+    is another draw of the noise (what segments 1 and 2 perceive differs from the first tick on)."""
+    noise = ["--perception-noise", "0.005"]
+    dist = walk(tmp_path, "dist7", ros_env, "3", "1.5", *noise, "--perception-seed", "7")
+    twin = walk(tmp_path, "twin7", ros_env, "3", "1.5", *noise, "--perception-seed", "7", "--inprocess")
+    other = walk(tmp_path, "twin8", ros_env, "3", "1.5", *noise, "--perception-seed", "8", "--inprocess")
+    a, b, c = messages(dist), messages(twin), messages(other)
+    compare(a, b, 3)
+    seen = names.perception(1)
+    assert a[seen][0] != c[seen][0]
+
+
 def test_pose_bits_tell_signed_zero_and_nan():
     from geometry_msgs.msg import Pose, PoseArray
     a, b = PoseArray(), PoseArray()

@@ -327,6 +327,9 @@ def test_a_killed_launcher_leaves_no_child(ros_env, walks, tmp_path):
     (["--view", "70000"], "--view 70000 is out of range: allowed 0 .. 65535"),
     (["--view", "x"], "--view 'x': a port number"),
     (["--video-speedup", "0"], "--video-speedup 0 is out of range: allowed 0.5 .. 100"),
+    (["--perception-noise", "0.2"], "--perception-noise 0.2 is out of range: allowed 0 .. 0.1 m"),
+    (["--perception-seed", "-1"], "--perception-seed -1 is out of range: allowed 0 .. 2147483647"),
+    (["--perception-seed", "2147483648"], "--perception-seed 2147483648 is out of range: allowed 0 .. 2147483647"),
 ])
 def test_bad_options_exit_2(argv, expect, tmp_path, capsys):
     base = {"--segments": "3", "--scenario": "straight", "--out": str(tmp_path / "run")}

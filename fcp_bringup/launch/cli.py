@@ -276,6 +276,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
+            "perception_seed": args.perception_seed,
             "transport": env.get("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT"),
             "namespace": args.namespace, "params_file": args.params_file,
             "external_segments": bool(args.external_segments),

@@ -6,6 +6,7 @@ import re
 from typing import List, Optional
 
 from fcp_common import names
+from fcp_common.perception import SEED_MAX as PERCEPTION_SEED_MAX
 from fcp_sim_bridge.urdf import PASSIVE_DAMPING_MAX, PASSIVE_STIFFNESS_MAX
 
 INTERSEGMENT = ("active", "passive")
@@ -61,6 +62,9 @@ def _parser():
     p.add_argument("--perception-noise", type=float, default=0.0, metavar="SIGMA_M",
                    help="Gaussian noise [m] on each coordinate of the CPs that segments 1 and 2 perceive "
                         "(assumption 5; seeded, the run stays deterministic; 0 .. 0.1, default 0)")
+    p.add_argument("--perception-seed", type=int, default=0, metavar="N",
+                   help="seed of the perception noise's generator: another seed, another draw of the same noise "
+                        f"(0 .. {PERCEPTION_SEED_MAX}, default 0)")
     p.add_argument("--passive-stiffness", type=float, default=0.0, metavar="NM_PER_RAD",
                    help="with --intersegment passive: a spring on each passive joint, torque -k q "
                         f"(0 .. {PASSIVE_STIFFNESS_MAX:g} N m/rad, default 0: limp)")
@@ -136,6 +140,9 @@ def parse_args(argv: Optional[List[str]] = None):
         raise UsageError("--scenario is empty: give a scenario name (e.g. straight) or a path")
     if not (0.0 <= args.perception_noise <= 0.1):
         raise UsageError(f"--perception-noise {args.perception_noise:g} is out of range: allowed 0 .. 0.1 m")
+    if not (0 <= args.perception_seed <= PERCEPTION_SEED_MAX):
+        raise UsageError(f"--perception-seed {args.perception_seed} is out of range: allowed 0 .. "
+                         f"{PERCEPTION_SEED_MAX}")
     if not (0.5 <= args.video_speedup <= 100.0):
         raise UsageError(f"--video-speedup {args.video_speedup:g} is out of range: allowed 0.5 .. 100")
     if args.view is not None:

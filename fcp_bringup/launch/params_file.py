@@ -28,7 +28,7 @@ from fcp_common import names
 # the parameters fcp-walk passes itself (fcp_bringup.launch.run); a file's value for them is dropped with a note
 MANAGED = frozenset({
     "segment_index", "num_segments", "use_sim_time", "scenario",                                 # structure
-    "intersegment", "lockstep", "control_dt", "model", "perception_noise",                       # options
+    "intersegment", "lockstep", "control_dt", "model", "perception_noise", "perception_seed",    # options
     "plan", "start_gate", "duration", "wait_for_segments", "startup_timeout",                    # bridge: the run
     "passive_stiffness", "passive_damping",                                                      # options
 })

@@ -226,6 +226,7 @@ class Walk:
                + ros_param("duration", float(self.bridge_duration)) + ros_param("wait_for_segments", True)
                + ros_param("startup_timeout", EXTERNAL_TIMEOUT if self.external else STARTUP_TIMEOUT)
                + ros_param("perception_noise", float(a.perception_noise))
+               + ros_param("perception_seed", int(a.perception_seed))
                + ros_param("passive_stiffness", float(a.passive_stiffness))
                + ros_param("passive_damping", float(a.passive_damping)))
         if self.restart:            # a segment being restarted is not a timeout: the launcher watches for hangs
