@@ -2,18 +2,22 @@
 with the metrics of each run and the issue's floors and goals, so the README's result table comes from one command:
 
     .venv/bin/python benchmarks/bench_walk.py --out runs/bench_walk [--segments 10] [--runs flat_curve:active ...]
-        [--inprocess]
+        [--inprocess] [--perception-noise SIGMA_M] [--seeds N ...] [--jobs J]
 
 --inprocess runs each walk as `fcp-walk --inprocess`, the distributed run's exact twin in one process (same ground
-truth bit for bit, test/test_inprocess.py): one core instead of S + 2 processes.
+truth bit for bit, test/test_inprocess.py): one core instead of S + 2 processes. --seeds runs every setting once
+per perception seed (with --perception-noise, another draw of the noise each) and reports each measure's min /
+median / max over them: how far a setting's figures spread, which one run cannot tell.
 
 A run is SCENARIO:MODE or SCENARIO:passive:K:C (the passive joints' spring K [N m/rad] and damper C [N m s/rad],
 fcp-walk --passive-stiffness/--passive-damping). Each run leaves its own DIR (walk.mcap, metrics.json, errors.png,
 path.png) under --out; --from-existing recomputes nothing and only collects the metrics.json files there.
 """
 import argparse
+import concurrent.futures
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -60,6 +64,41 @@ def summarise(m: dict) -> dict:
     return out
 
 
+SPREAD_KEYS = ("position_error_mean_frac", "position_error_max_frac", "orientation_error_mean_deg", "head_tilt_max_deg",
+               "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m", "steps_on_faces")
+
+
+def spread(summaries: list) -> dict:
+    """Over the runs of one setting (one per seed): {measure: {min, median, max}} of SPREAD_KEYS, and how many
+    completed, were inside the floors, inside the goals."""
+    out = {"runs": len(summaries), "completed": sum(bool(x.get("completed")) for x in summaries),
+           "within_floors": sum(bool(x.get("within_floors")) for x in summaries),
+           "within_goals": sum(bool(x.get("within_goals")) for x in summaries)}
+    for k in SPREAD_KEYS:
+        v = [x[k] for x in summaries if x.get(k) is not None]
+        if v:
+            out[k] = {"min": min(v), "median": statistics.median(v), "max": max(v)}
+    return out
+
+
+def jobs_of(a) -> list:
+    """[(name, run dir, fcp-walk argv)] for every run and seed."""
+    seeds = a.seeds if a.seeds else [None]
+    out = []
+    for spec in a.runs:
+        scenario, mode, *kc = spec.split(":")
+        extra = ["--passive-stiffness", kc[0], "--passive-damping", kc[1]] if kc else []
+        for seed in seeds:
+            d = os.path.join(a.out, "_".join([scenario, mode] + kc) + ("" if seed is None else f"_seed{seed}"))
+            noise = (["--perception-noise", repr(a.perception_noise)] if a.perception_noise else []) \
+                + ([] if seed is None else ["--perception-seed", str(seed)])
+            argv = (["--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode, "--out", d,
+                     "--overwrite"] + extra + noise + ([] if a.video else ["--no-video"])
+                    + (["--inprocess"] if a.inprocess else []))
+            out.append((spec if seed is None else f"{spec}@seed{seed}", spec, d, argv))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/bench_walk")
@@ -70,31 +109,48 @@ def main(argv=None) -> int:
                     "metrics.json from its walk.mcap with this code (fcp-metrics)")
     ap.add_argument("--video", action="store_true", help="also render each run's walk.gif")
     ap.add_argument("--inprocess", action="store_true", help="fcp-walk --inprocess: the exact twin in one process")
+    ap.add_argument("--perception-noise", type=float, default=0.0, metavar="SIGMA_M",
+                    help="fcp-walk --perception-noise for every run (default 0)")
+    ap.add_argument("--seeds", type=int, nargs="+", metavar="N",
+                    help="run every setting once per seed (fcp-walk --perception-seed N; with --perception-noise "
+                         "each seed is another draw of the noise) and report the spread: min / median / max")
+    ap.add_argument("--jobs", type=int, default=1, help="walks at a time (lockstep: the figures do not depend on it)")
     a = ap.parse_args(argv)
+    if a.jobs < 1:
+        ap.error(f"--jobs {a.jobs} is out of range: allowed 1 or more")
     os.makedirs(a.out, exist_ok=True)
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
-    report = {"segments": a.segments, "floors": FLOORS, "goals": GOALS, "runs": {}}
-    for spec in a.runs:
-        scenario, mode, *kc = spec.split(":")
-        d = os.path.join(a.out, "_".join([scenario, mode] + kc))
-        extra = ["--passive-stiffness", kc[0], "--passive-damping", kc[1]] if kc else []
-        if not a.from_existing:
-            t0 = time.monotonic()
-            p = subprocess.run([walk, "--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode,
-                               "--out", d, "--overwrite"] + extra + ([] if a.video else ["--no-video"])
-                               + (["--inprocess"] if a.inprocess else []))
-            print(f"{spec}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr)
+    report = {"segments": a.segments, "floors": FLOORS, "goals": GOALS, "perception_noise_m": a.perception_noise,
+              "seeds": a.seeds, "runs": {}}
+    jobs = jobs_of(a)
+
+    def run(job):
+        name, _, d, args = job
+        t0 = time.monotonic()
+        p = subprocess.run([walk] + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        print(f"{name}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
+
+    if not a.from_existing:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=a.jobs) as pool:
+            list(pool.map(run, jobs))
+    by_setting = {}
+    for name, spec, d, _ in jobs:
         path = os.path.join(d, "metrics.json")
         if a.from_existing and a.remetric and os.path.isfile(os.path.join(d, "walk.mcap")):
             subprocess.run([os.path.join(os.path.dirname(sys.executable), "fcp-metrics"), d, "--out", d],
                            stdout=subprocess.DEVNULL)
         if not os.path.isfile(path):
-            report["runs"][spec] = {"error": "no metrics.json"}
+            report["runs"][name] = {"error": "no metrics.json"}
             continue
         with open(path) as f:
             m = json.load(f)
-        report["runs"][spec] = {"summary": summarise(m), "metrics": m}
-        print(spec, json.dumps(report["runs"][spec]["summary"]))
+        report["runs"][name] = {"summary": summarise(m), "metrics": m}
+        by_setting.setdefault(spec, []).append(report["runs"][name]["summary"])
+        print(name, json.dumps(report["runs"][name]["summary"]))
+    if a.seeds:
+        report["spread"] = {spec: spread(v) for spec, v in by_setting.items()}
+        for spec, v in report["spread"].items():
+            print(f"spread {spec}: " + json.dumps(v))
     with open(os.path.join(a.out, "bench_walk.json"), "w") as f:
         json.dump(report, f, indent=1)
     print(f"wrote {os.path.join(a.out, 'bench_walk.json')}")
