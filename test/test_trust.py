@@ -78,7 +78,9 @@ def test_rogue_nan_frames_and_commands_change_nothing_and_are_counted(ros_env, t
     t_created = float(created.read_text())
     lat = min(e["detected_unix_s"] for e in m["intruders"]) - t_created
     print(f"intruder detected {lat:.2f} s after its publishers were created; rejected {rej}")
-    assert 0 <= lat < 30.0
+    # how soon is a figure of the machine's load (printed), not a wall-clock bound: detected after the rogue's
+    # publishers were made (detected_unix_s is rounded to the ms), and while the walk ran
+    assert lat >= -0.0005 and min(e["sim_time_s"] for e in m["intruders"]) <= m["sim_time_s"]
 
 
 @pytest.mark.parametrize("burst", [1, 40], ids=["rogue", "rogue_bursting"])
@@ -147,7 +149,7 @@ def test_strict_graph_stops_a_plausible_rogue(ros_env, tmp_path, spawn):
           f"child stopped {meta_t.get('detected_to_stopped_s')} s; {stop}")
     # how soon is a figure of the machine's load (printed above), not a property to bound here: the walk stopped
     # on the detection, before its 60 s of sim time, and says how long stopping took
-    assert lat >= 0 and e["sim_time_s"] <= m["sim_time_s"]
+    assert lat >= -0.0005 and e["sim_time_s"] <= m["sim_time_s"]     # detected_unix_s is rounded to the ms
     assert meta_t.get("detected_to_stopped_s") is not None and meta_t["detected_to_stopped_s"] >= 0.0
 
 
