@@ -13,7 +13,9 @@ then splits into
 Also, per segment: the mean displacement of its stance feet from touch-down to lift-off, along f's tangent,
 across it and up (a foot creeping the same way in every stance is pushed, not jostled). And the WORST landings
 of the walk, each with its chain of feet on the same CP back to the head: (segment, touch-down tick, landing
-error, that stance's slip), so that one sees where along the chain the error was born. Prints JSON (mm).
+error, that stance's slip), so that one sees where along the chain the error was born. On a terrain with an
+obstacle, also the landings on CPs beyond its end (x > Terrain.end_x) against those before and on it, and the
+head's stance creep along f in each part (`beyond_obstacle`). Prints JSON (mm).
 """
 import json
 import os
@@ -51,6 +53,21 @@ def chains(ev, n: int = WORST) -> list:
         out.append({"segment": t["segment"], "side": t["side"], "cp": t["cp"], "landing_mm": mm(t["error_m"]),
                     "chain": links})
     return out
+
+
+def beyond(end_x: float, ev, cp_pos, head_creep, head_starts) -> dict:
+    """Landing errors on CPs before and on the obstacle (x <= end_x) and beyond it, and the head's mean stance
+    creep along f for stances that began in each part (mm)."""
+    land = {"before_and_on": [], "beyond": []}
+    for t in ev.touchdowns:
+        if t["error_m"] is not None:
+            land["beyond" if cp_pos[t["cp"] - 1][0] > end_x else "before_and_on"].append(t["error_m"])
+    creep = {"before_and_on": [], "beyond": []}
+    for c, x0 in zip(head_creep, head_starts):
+        creep["beyond" if x0 > end_x else "before_and_on"].append(c[0])
+    return {"end_x_m": round(float(end_x), 3),
+            **{k: {"landing": stats(v), "head_creep_along_f_mean_mm":
+                   round(1000 * float(np.mean(creep[k])), 1) if creep[k] else None} for k, v in land.items()}}
 
 
 def main(argv=None) -> int:
@@ -96,7 +113,7 @@ def main(argv=None) -> int:
         follow_xy.append(float(np.linalg.norm((p_td - p_fwd)[:2])))
         row["inherited"].append(inherited[-1])
         row["follow_xy"].append(follow_xy[-1])
-    creep = {}
+    creep, starts = {}, {}
     for x in ev.stances:
         i, j = sample(x["tick"]), sample(x["end_tick"] - 1)
         if i is None or j is None or j <= i:
@@ -109,6 +126,7 @@ def main(argv=None) -> int:
         ty = np.array([-tx[1], tx[0], 0.0])
         d = p1 - p0
         creep.setdefault(x["segment"], []).append((float(d @ tx), float(d @ ty), float(d[2])))
+        starts.setdefault(x["segment"], []).append(float(p0[0]))
     out = {"landing_s>=2": stats(e), "inherited": stats(inherited), "follow": stats(follow),
            "follow_horizontal": stats(follow_xy),
            "per_segment": {str(k): {"landing_mean_mm": round(1000 * float(np.mean(v["e"])), 1),
@@ -121,6 +139,8 @@ def main(argv=None) -> int:
                                     if k in creep else None}
                            for k, v in sorted(per_seg.items())},
            "worst": chains(ev)}
+    if s.terrain is not None and s.terrain.end_x > s.terrain.start_x:
+        out["beyond_obstacle"] = beyond(s.terrain.end_x, ev, s.cp_pos, creep.get(1, []), starts.get(1, []))
     print(json.dumps(out, indent=1))
     return 0
 
