@@ -2,21 +2,14 @@
 over them."""
 import argparse
 import os
-import sys
 
 import pytest
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from fixtures.benchmark_module import import_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench_walk():
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    try:
-        import bench_walk
-    finally:
-        sys.path.pop(0)
-    return bench_walk
+    return import_benchmark("bench_walk")
 
 
 def test_one_run_per_seed_with_the_seed_and_the_noise(bench_walk):

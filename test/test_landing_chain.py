@@ -1,23 +1,15 @@
 """benchmarks/landing_chain.py: the split of a walk's landings and of the head's stance creep at the end of the
 obstacle (`beyond`)."""
-import os
-import sys
 import types
 
 import numpy as np
 import pytest
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from fixtures.benchmark_module import import_benchmark
 
 
 @pytest.fixture(scope="module")
 def landing_chain():
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    try:
-        import landing_chain
-    finally:
-        sys.path.pop(0)
-    return landing_chain
+    return import_benchmark("landing_chain")
 
 
 def test_landings_and_head_creep_split_at_the_obstacle_end(landing_chain):

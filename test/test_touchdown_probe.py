@@ -1,9 +1,6 @@
 """benchmarks/touchdown_jump.py measures each stance's sliding tick by tick from the world; metrics.json measures it
 from the recorded ground truth (fcp_bringup.analysis.feet). The two must agree on every stance of the same walk."""
-import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from fixtures.benchmark_module import import_benchmark
 
 
 class _Series:
@@ -18,11 +15,7 @@ class _Series:
 
 
 def test_the_probe_slip_is_the_metrics_slip():
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    try:
-        import touchdown_jump
-    finally:
-        sys.path.pop(0)
+    touchdown_jump = import_benchmark("touchdown_jump")
     from fcp_bringup.analysis.feet import foot_events
     from fcp_common.names import CONTROL_DT
     sink = _Series()
