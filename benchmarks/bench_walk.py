@@ -11,7 +11,8 @@ median / max over them: how far a setting's figures spread, which one run cannot
 
 A run is SCENARIO:MODE or SCENARIO:passive:K:C (the passive joints' spring K [N m/rad] and damper C [N m s/rad],
 fcp-walk --passive-stiffness/--passive-damping). Each run leaves its own DIR (walk.mcap, metrics.json, errors.png,
-path.png) under --out; --from-existing recomputes nothing and only collects the metrics.json files there.
+path.png) under --out, and fcp-walk's output in DIR.log; --from-existing recomputes nothing and only collects the
+metrics.json files there.
 """
 import argparse
 import concurrent.futures
@@ -82,7 +83,7 @@ def spread(summaries: list) -> dict:
 
 
 def jobs_of(a) -> list:
-    """[(name, run dir, fcp-walk argv)] for every run and seed."""
+    """[(name, setting, run dir, fcp-walk argv)] for every run and seed (name: the setting, with @seedN)."""
     seeds = a.seeds if a.seeds else [None]
     out = []
     for spec in a.runs:
@@ -125,10 +126,14 @@ def main(argv=None) -> int:
     jobs = jobs_of(a)
 
     def run(job):
+        """One walk; its output (summary, or why it did not start) goes to DIR.log beside its DIR, so that walks
+        run side by side (--jobs) do not mix their progress bars."""
         name, _, d, args = job
         t0 = time.monotonic()
-        p = subprocess.run([walk] + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        print(f"{name}: exit {p.returncode} after {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
+        with open(d + ".log", "w") as log:
+            p = subprocess.run([walk] + args, stdout=log, stderr=subprocess.STDOUT)
+        print(f"{name}: exit {p.returncode} after {time.monotonic() - t0:.0f} s (output: {d}.log)", file=sys.stderr,
+              flush=True)
 
     if not a.from_existing:
         with concurrent.futures.ThreadPoolExecutor(max_workers=a.jobs) as pool:
