@@ -2,7 +2,9 @@
 
 Each tick every body is put at the desired pose B_s* its controller computed (a perfect-tracking stand-in for
 the robot), stance feet stay where they touched down (assumption 1), swing feet go exactly to their targets,
-and a foot touches down when its target reaches the ground. Controllers exchange frames and gait states exactly
+and a foot touches down where the straight piece from its last position to its target meets the ground (within a
+tick: the tick's target clamped to the ground instead put a foot descending on the stairs up to 1 mm off its CP).
+Controllers exchange frames and gait states exactly
 as the nodes do: what a neighbour published at the previous tick. It checks the mathematics before physics and
 is the reference the physics benchmarks compare against.
 """
@@ -59,6 +61,7 @@ class KinematicWalk:
                                           control_dt=control_dt)
                      for s in range(1, S + 1)}
         # stance feet pinned at their CPs (world)
+        self._swing_w = {}            # (s, side) -> the swinging foot's world position at the last tick
         self.pinned = {(s, side): plan.cps[plan.initial_cp[s - 1][k] - 1].copy()
                        for s in range(1, S + 1) for k, side in enumerate(names.LEGS)}
         self.msgs = {}
@@ -149,9 +152,16 @@ class KinematicWalk:
                         foot_w = apply(self.bodies[s - 1], leg_fk(r, side, q_cmd))
                         ground = float(plan.scenario.terrain.height(foot_w[0], foot_w[1])) + r.leg.foot_radius
                         leg = self.ctrl[s].legs[side]
+                        before = self._swing_w.get((s, side))
+                        self._swing_w[(s, side)] = foot_w
                         if leg.mode == DESCEND and foot_w[2] <= ground + 1e-9:
-                            # the ground stops the foot where the target path meets it
+                            # the ground stops the foot where the target path meets it: on the straight piece
+                            # from the foot's last position (above the ground) to this tick's target
+                            if before is not None and before[2] > ground:
+                                a = (before[2] - ground) / (before[2] - foot_w[2])
+                                foot_w = before + a * (foot_w - before)
                             foot_w[2] = ground
+                            self._swing_w.pop((s, side), None)
                             self.pinned[(s, side)] = foot_w
                             landing.append(float(np.linalg.norm(foot_w - plan.cps[leg.cp - 1])))
                             steps += 1
