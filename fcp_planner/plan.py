@@ -73,7 +73,8 @@ def fcp_wave_du_max(robot: Robot, S: int = None) -> float:
 
 def build_trajectory(robot: Robot, scn: Scenario) -> Trajectory:
     """f(u) of the scenario: the planar path of its pieces at height terrain + body_height, the terrain height
-    averaged over one segment pitch (so bodies climb the stairs along their mean slope)."""
+    averaged over one segment pitch (so bodies climb the stairs along their mean slope), and that average averaged
+    again over one pitch (so the slope is continuous: no kink where a climb begins or ends)."""
     h = scn.trajectory_spacing
     length, kappa = curvature_profile(scn.path, h)
     if scn.u_end > length + 1e-6 + h:
@@ -84,7 +85,7 @@ def build_trajectory(robot: Robot, scn: Scenario) -> Trajectory:
     x = np.interp(u, np.arange(len(xy)) * h, xy[:, 0])
     y = np.interp(u, np.arange(len(xy)) * h, xy[:, 1])
     th = np.interp(u, np.arange(len(xy)) * h, theta)
-    # terrain height under f, smoothed with a moving average of width L (lead-in/out continue flat)
+    # terrain height under f, smoothed with a moving average of width L (lead-in/out continue flat) ...
     half = robot.segment_pitch / 2.0
     offsets = np.linspace(-half, half, 41)
     ext_u = u[:, None] + offsets[None, :]
@@ -94,7 +95,16 @@ def build_trajectory(robot: Robot, scn: Scenario) -> Trajectory:
     ey = np.where(ext_u < 0, y[0] + np.sin(th[0]) * ext_u,
                   np.where(ext_u > scn.u_end, y[-1] + np.sin(th[-1]) * (ext_u - scn.u_end),
                            np.interp(ext_u, u, y)))
-    z = robot.body_height + scn.terrain.height(ex, ey).mean(axis=1)
+    ground = scn.terrain.height(ex, ey).mean(axis=1)
+    # ... and once more: the slope of f is then continuous (the terrain under a triangle kernel of width 2 L). With
+    # one average the stairs' steps become ramps of the mean slope whose ends are kinks, and bodies chained through
+    # their joints cannot follow a kink: segment 2's joint points the head along the tangent past it (eq. 30-31)
+    # and lifts it off its feet (README "f without kinks")
+    n_half = int(round(half / h))
+    if n_half > 0:
+        k = np.ones(2 * n_half + 1) / (2 * n_half + 1)
+        ground = np.convolve(np.pad(ground, n_half, mode="edge"), k, mode="valid")
+    z = robot.body_height + ground
     dz = np.gradient(z, h)
     dz[0] = dz[-1] = 0.0
     pos = np.column_stack([x, y, z])

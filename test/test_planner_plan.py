@@ -268,3 +268,19 @@ def test_delta_u_is_bounded_by_the_fcp_wave():
     assert plan.scenario.du == pytest.approx(bounds[-1], abs=1e-6) and plan.scenario.du < scn.du
     # the head's foot (L/4 behind the hip) meets the wave within reach_x, T_sw ~ 0.96 s (measured 0.88-1.0 s)
     assert 0.005 < plan.scenario.du < 0.0115
+
+
+def test_stairs_trajectory_slope_is_continuous():
+    """f climbs the stairs along their mean slope without a kink: its pitch changes by less than 1 degree from one
+    1 cm sample to the next (0.55 degrees at most; with one moving average of width L alone, the terrain's steps
+    averaged into an 11 degree ramp, the tangent turned by up to 2.4 degrees a sample at the ramp's start and end),
+    and on the flat before and after the obstacle f is at the body height above the ground."""
+    plan = make_plan(ROBOT, load_scenario("stairs_faces"))
+    tr = plan.trajectory
+    h = plan.scenario.trajectory_spacing
+    tang = np.array([tr.tangent(u) for u in np.arange(0.0, tr.u_end, h)])
+    pitch = np.degrees(np.arctan2(tang[:, 2], np.hypot(tang[:, 0], tang[:, 1])))
+    assert pitch.max() > 10.0 and pitch.min() < -10.0             # it climbs and descends ...
+    assert np.abs(np.diff(pitch)).max() < 1.0                     # ... without a kink
+    assert tr.position(0.0)[2] == pytest.approx(ROBOT.body_height, abs=1e-12)
+    assert tr.position(tr.u_end)[2] == pytest.approx(ROBOT.body_height, abs=1e-12)
