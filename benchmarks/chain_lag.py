@@ -6,7 +6,8 @@ controllers get what they always get.
         [--duration 200] [--out FILE.json]
 
 Every --every seconds of sim time:
-- each segment's lag along f: u(s, t) minus the u of the body's nearest point on f (the `lag` of metrics.json);
+- each segment's lag along f: u(s, t) minus the u of the body's nearest point on f (the `lag` of metrics.json),
+  and its rise: its height above f(u(s, t));
 - for each leg of the head in stance: how far its foot stands from the planned CP it holds, along f (negative:
   behind it) and across it, the normal force on it (the tick's mean, what the controller's force sensor reads), and
   whether the bridge's virtual spring (Sec. 4.1) still holds it: the spring acts only
@@ -91,11 +92,13 @@ def main(argv=None) -> int:
             if k % every:
                 continue
             t = tw.world.tick * tw.control_dt
-            lag = []
+            lag, rise = [], []
             for s in range(1, a.segments + 1):
                 c = tw.ctrl[s]
                 p = tw.world.body_pose(s)[:3, 3]
-                lag.append(u_of(c.u0, c.du, t) - plan.trajectory.nearest(p)[0])
+                u = u_of(c.u0, c.du, t)
+                lag.append(u - plan.trajectory.nearest(p)[0])
+                rise.append(float(p[2] - plan.trajectory.position(u)[2]))
             springs = tw.world.spring_anchors()
             legs = {}
             force = dict(zip(names.LEGS, tw.world.foot_contact_forces(1)))
@@ -110,8 +113,9 @@ def main(argv=None) -> int:
                 legs[side] = {"cp": int(leg.cp), "along": along, "across": across, "force": force[side],
                               "spring": bool(held)}
                 head.append({"t": t, "side": side, **legs[side]})
-            rows.append({"t": t, "lag": lag, "head": legs})
+            rows.append({"t": t, "lag": lag, "rise": rise, "head": legs})
             cells = " ".join(f"{1e3 * v:+5.0f}" for v in lag)
+            cells += f"  rise [mm] head {1e3 * rise[0]:+4.0f} seg 2 {1e3 * rise[1]:+4.0f}"
             feet = "  ".join(f"{sd} C{v['cp']} {1e3 * v['along']:+5.0f}/{1e3 * v['across']:+4.0f} {v['force']:5.0f} N"
                              f"{'' if v['spring'] else ' no spring'}" for sd, v in legs.items())
             print(f"{t:7.2f}  lag [mm] {cells}  | head {feet}", flush=True)
