@@ -29,6 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from fcp_bringup.inprocess import TwinWalk  # noqa: E402
 from fcp_common import names  # noqa: E402
+from fcp_common.errors import ConfigError  # noqa: E402
 from fcp_common.trajectory import u_of  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 
@@ -78,7 +79,11 @@ def main(argv=None) -> int:
     if a.every <= 0:
         print(f"chain_lag: --every = {a.every} must be > 0", file=sys.stderr)
         return 2
-    plan = load_plan(a.scenario, a.segments)
+    try:
+        plan = load_plan(a.scenario, a.segments)
+    except ConfigError as e:          # a PlanError too
+        print(f"chain_lag: {e}", file=sys.stderr)
+        return 2
     duration = a.duration
     if duration is None:
         duration = plan.tail_time()          # the walk's end: the tail reaches u_end

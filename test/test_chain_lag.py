@@ -52,3 +52,9 @@ def test_a_jump_is_the_first_large_change_of_one_leg_on_one_cp(chain_lag):
 def test_bad_sample_period_exits_2(chain_lag, capsys):
     assert chain_lag.main(["--every", "0"]) == 2
     assert "--every" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, named", [(["--segments", "1"], "allowed 3 .. 40"), (["--scenario", "nope"], "nope")])
+def test_bad_walk_exits_2_naming_it(chain_lag, capsys, args, named):
+    assert chain_lag.main(args) == 2
+    assert named in capsys.readouterr().err
