@@ -27,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from fcp_bringup.analysis.geometry import along_across_up  # noqa: E402
 from fcp_bringup.inprocess import TwinWalk  # noqa: E402
 from fcp_common import names  # noqa: E402
 from fcp_common.errors import ConfigError  # noqa: E402
@@ -37,13 +38,8 @@ from fcp_planner.node import load_plan  # noqa: E402
 def offset_from_cp(f, foot, cp) -> tuple:
     """(along, across) [m] of a foot (3,) from a CP (3,): the horizontal difference foot - cp on the unit tangent of
     f at the CP's nearest point, and on the horizontal normal to its left."""
-    _, _, tang, _ = f.nearest(cp)
-    t = np.array([tang[0], tang[1], 0.0])
-    t /= np.linalg.norm(t)
-    n = np.array([-t[1], t[0], 0.0])
-    d = np.asarray(foot, dtype=float) - np.asarray(cp, dtype=float)
-    d[2] = 0.0
-    return float(d @ t), float(d @ n)
+    along, across, _ = along_across_up(f, cp, np.asarray(foot, dtype=float) - np.asarray(cp, dtype=float))
+    return along, across
 
 
 def jumps(samples: List[dict], jump: float, window: float = 1.0) -> List[dict]:

@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from face_slip import run_series, stats  # noqa: E402  (this directory; stats: count, mean, p90, max in mm)
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt  # noqa: E402
-from fcp_bringup.analysis.geometry import resolve_u_end, trajectory  # noqa: E402
+from fcp_bringup.analysis.geometry import along_across_up, resolve_u_end, trajectory  # noqa: E402
 
 WORST = 5                     # landings listed with their chains
 
@@ -120,12 +120,7 @@ def main(argv=None) -> int:
             continue
         k = foot(x["segment"], x["side"])
         p0, p1 = s.feet_pos[i, k], s.feet_pos[j, k]
-        tang = f.nearest(p0)[2]
-        tx = np.array([tang[0], tang[1], 0.0])
-        tx /= np.linalg.norm(tx)
-        ty = np.array([-tx[1], tx[0], 0.0])
-        d = p1 - p0
-        creep.setdefault(x["segment"], []).append((float(d @ tx), float(d @ ty), float(d[2])))
+        creep.setdefault(x["segment"], []).append(along_across_up(f, p0, p1 - p0))
         starts.setdefault(x["segment"], []).append(float(p0[0]))
     out = {"landing_s>=2": stats(e), "inherited": stats(inherited), "follow": stats(follow),
            "follow_horizontal": stats(follow_xy),

@@ -10,7 +10,7 @@ from nav_msgs.msg import Path
 from rclpy.serialization import serialize_message
 
 from fcp_bringup.analysis.feet import foot_events, resolve_control_dt
-from fcp_bringup.analysis.geometry import pose_errors, rotations
+from fcp_bringup.analysis.geometry import along_across_up, pose_errors, rotations
 from fcp_bringup.analysis.metrics import compute_metrics, metrics_json
 from fcp_bringup.analysis.outputs import write_outputs
 from fcp_bringup.analysis.series import SeriesBuilder
@@ -418,3 +418,15 @@ def test_stance_slip_is_the_sliding_in_the_ground_plane_and_the_pad_is_apart():
     m = compute_metrics(_one_stance_series(feet, t), {"control_dt": 0.01, "segments": 1})
     assert m["feet"]["stance_slip_max_m"] == pytest.approx(0.003, abs=1e-9)
     assert m["feet"]["stance_normal_max_m"] == pytest.approx(0.004, abs=1e-9)
+
+
+def test_a_displacement_splits_along_across_and_up_at_its_nearest_point_on_f():
+    """On f = the line y = -x (heading -45 deg), a step (0, -2, 1) cm from a point near f is sqrt 2 cm along f,
+    sqrt 2 cm to the right of it (across: negative) and 1 cm up."""
+    u = np.linspace(0.0, 2.0, 21)
+    c = 1 / np.sqrt(2)
+    f = Trajectory(2.0, np.stack([c * u, -c * u, np.zeros_like(u)], axis=1), np.tile([c, -c, 0.0], (len(u), 1)))
+    along, across, up = along_across_up(f, [0.71, -0.69, 0.3], [0.0, -0.02, 0.01])
+    assert along == pytest.approx(0.02 * c, abs=1e-12)
+    assert across == pytest.approx(-0.02 * c, abs=1e-12)
+    assert up == pytest.approx(0.01, abs=1e-15)

@@ -91,6 +91,17 @@ def resolve_schedule(series: WalkSeries, meta: Optional[dict]) -> Tuple[Optional
     return u0, du
 
 
+def along_across_up(f: Trajectory, at, d) -> Tuple[float, float, float]:
+    """(along, across, up) [m] of a displacement d (3,) at the world point `at` (3,): its components on the horizontal
+    unit tangent of f at at's nearest point, on the horizontal normal to that tangent's left, and on the vertical."""
+    tang = f.nearest(at)[2]
+    tx = np.array([tang[0], tang[1], 0.0])
+    tx /= np.linalg.norm(tx)
+    ty = np.array([-tx[1], tx[0], 0.0])
+    d = np.asarray(d, dtype=float)
+    return float(d @ tx), float(d @ ty), float(d[2])
+
+
 def lag(errors: SegmentErrors, u0: float, du: float) -> np.ndarray:
     """Per-sample lag [m] of one segment: u(s, t) - u (eq. 16 against the body's nearest-point u)."""
     return u0 + du * errors.t - errors.u
