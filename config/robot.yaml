@@ -77,9 +77,10 @@ gait:
   forward_reference: level     # eq. 27-31: the neighbour body is "held still" rolled level about its own x axis
                                # (not at its present roll): legs and joint targets describe one posture, levelled
                                # like the head's (README "Roll"); `present` is the paper's literal reading
-  stance_ramp: 0.0             # [s] a new stance foot's command goes from where the foot stands to x_4* (eq. 18) over
+  stance_ramp: 0.05            # [s] a new stance foot's command goes from where the foot stands to x_4* (eq. 18) over
                                # this time (not in the paper); 0: at once, as eq. 18 reads (README "The touch-down's
-                               # step": 0.05 s helps flat ground and stairs and harms the faces, in every run)
+                               # step": 0.05 s meets the flat goals of position mean and landing max and helps the
+                               # stairs; on the faces it gives what 0 gives, within the seeds' spread)
   head_perception: registered  # the head's stance CP frame (eq. 8-13) takes the perceived C_{i+1}, C_{i+2} shifted so
                                # that the perceived C_i meets the loaded foot on it: the plan's shape anchored on the
                                # foot (README "The head's frame"); `absolute`: the perceived CPs as seen

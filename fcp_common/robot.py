@@ -43,7 +43,7 @@ class GaitParams:
     landing_speed: float
     forward_reference: str = "level"   # eq. 27-31: the neighbour body held still rolled level / at its present posture
     head_perception: str = "registered"   # the head's stance CP frames: perceived CPs registered to its foot / as seen
-    stance_ramp: float = 0.0           # [s] a new stance foot's command reaches x_4* (eq. 18) over this time
+    stance_ramp: float = 0.05          # [s] a new stance foot's command reaches x_4* (eq. 18) over this time
 
 
 STANCE_RAMP_MAX = 1.0                  # [s] gait.stance_ramp's upper bound (a stance lasts several seconds)

@@ -174,4 +174,4 @@ def test_a_stance_ramp_out_of_range_is_refused_naming_it(tmp_path, value):
     f.write_text(yaml.safe_dump(y))
     with pytest.raises(ConfigError, match=rf"gait.stance_ramp = {value} is out of range: allowed 0 .. 1.0 s"):
         load_robot(str(f))
-    assert ROBOT.gait.stance_ramp == 0.0
+    assert ROBOT.gait.stance_ramp == 0.05
