@@ -2,11 +2,12 @@
 run's exact twin) probed tick by tick. Only this probe reads ground truth; the controllers get what they always get.
 
     PYTHONPATH=. .venv/bin/python benchmarks/touchdown_jump.py --scenario flat_curve --segments 10 [--duration T] \
-        [--out FILE.json]
+        [--bridge-param NAME=VALUE ...] [--out FILE.json]
 
 For every stance phase that began with a touch-down (mode 3 -> 4):
 - the commanded jump: how far the first stance target x_4* (eq. 18) lies from the landed foot, |x_4* - foot| in
   the plane of the body (Sigma_{B_s} x, y; the foot by the segment's own kinematics, as the controller sees it);
+  with gait.stance_ramp > 0 it is the first tick's command, the ramp's first share of that jump;
 - the foot's true move in the ground's plane over that first tick (ground truth);
 - the foot's sliding (in the ground's plane, from its touch-down point) at the end of the first tick, of the third
   and over the whole stance (the last is metrics.json's stance slip).
@@ -25,6 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import fcp_bringup.inprocess as inprocess  # noqa: E402
 from fcp_bringup.analysis.feet import stance_displacement  # noqa: E402
 from fcp_common import names  # noqa: E402
+from fcp_common.errors import ConfigError  # noqa: E402
 from fcp_common.kinematics import leg_fk  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
@@ -32,13 +34,13 @@ from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
 SIDES = names.LEGS                 # ("R", "L")
 
 
-def probe(scenario: str, segments: int, duration=None, sink=None) -> dict:
+def probe(scenario: str, segments: int, duration=None, sink=None, bridge_params=None) -> dict:
     """Run the walk; returns the summary and the stances (module docstring). sink: gets every message the walk
-    publishes (publish(topic, msg)), as TwinWalk's."""
+    publishes (publish(topic, msg)), as TwinWalk's; bridge_params: more fcp-sim-bridge parameters (TwinWalk's)."""
     plan = load_plan(scenario, segments)
     if duration is None:
         duration = plan.tail_time()
-    tw = inprocess.TwinWalk(plan, duration=duration, sink=sink)
+    tw = inprocess.TwinWalk(plan, duration=duration, sink=sink, bridge_params=bridge_params)
     w = tw.world
     terrain = plan.scenario.terrain
     open_st, done = {}, []
@@ -106,9 +108,17 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", type=int, default=10)
     ap.add_argument("--duration", type=float, default=None,
                     help="sim time [s]; default: the tail's u(S, t) reaches u_end (eq. 16), where fcp-walk's walk ends")
+    ap.add_argument("--bridge-param", action="append", metavar="NAME=VALUE",
+                    help="an fcp-sim-bridge parameter for the walk (repeatable), e.g. constraint_solver=dantzig")
     ap.add_argument("--out")
     a = ap.parse_args(argv)
-    out = probe(a.scenario, a.segments, a.duration)
+    try:
+        bridge_params = inprocess.bridge_overrides(inprocess.parse_bridge_params(a.bridge_param))
+        load_plan(a.scenario, a.segments)
+    except ConfigError as e:          # a PlanError too
+        print(f"touchdown_jump: {e}", file=sys.stderr)
+        return 2
+    out = probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)
     for k in ("stances", "commanded_jump_mm", "first_tick_mm", "first_3_ticks_mm", "slip_mm",
               "share_of_slip_in_first_tick", "share_of_slip_in_first_3_ticks", "corr_first_tick_vs_commanded"):
         print(f"{k}: {out[k]}")

@@ -23,8 +23,9 @@ import time
 from typing import Dict, Optional
 
 from fcp_common import names
+from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
-from fcp_common.ros import catalogue, cdr, walk_msgs
+from fcp_common.ros import catalogue, cdr, params, walk_msgs
 from fcp_planner.node import plan_messages
 from fcp_segment import node as segment_node
 from fcp_sim_bridge import node as bridge_node
@@ -32,6 +33,7 @@ from fcp_sim_bridge import node as bridge_node
 from .analysis.outputs import write_outputs
 from .analysis.series import SeriesBuilder, WalkSeries
 from .analysis.topics import is_metric_topic
+from .launch.params_file import MANAGED
 from .recording.bag import dds_padded
 from .recording.recorder import Recorder
 
@@ -89,21 +91,54 @@ class _NullSink:
         pass
 
 
+def bridge_overrides(given: dict) -> dict:
+    """{name: value} of fcp-sim-bridge parameters for a twin, each checked against the bridge's own table;
+    ConfigError for an unknown one, a bad value, or one that fcp-walk sets itself (launch.params_file.MANAGED)."""
+    table = {p.name: p for p in bridge_node.PARAMS}
+    out = {}
+    for name, value in given.items():
+        if name in MANAGED:
+            raise ConfigError(f"bridge parameter {name} is set by fcp-walk's options and run control, not here")
+        if name not in table:
+            raise ConfigError(f"unknown bridge parameter {name}: `fcp-sim-bridge --help` lists them")
+        out[name] = params.check_value(table[name], value)
+    return out
+
+
+
+def parse_bridge_params(items) -> dict:
+    """{name: value} of command-line items NAME=VALUE (the value read as YAML: 150 an int, dantzig a string);
+    ConfigError for an item without '='. The values are checked by bridge_overrides."""
+    import yaml
+    out = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ConfigError(f"bridge parameter {item!r}: expected NAME=VALUE")
+        out[name] = yaml.safe_load(value)
+    return out
+
+
 class TwinWalk:
     """The bridge and S segments of one fcp-walk run, in this process (module docstring).
 
     plan: fcp_planner.plan.Plan (fcp_planner.node.load_plan); the options are fcp-walk's; sink: where every
-    published message goes (publish(topic, msg)); None: nowhere."""
+    published message goes (publish(topic, msg)); None: nowhere. bridge_params: more fcp-sim-bridge parameters
+    by name (e.g. {"constraint_solver": "dantzig"}, what a --params-file would give the bridge of a distributed
+    walk), checked against the bridge's own table (ConfigError naming a bad or unknown one); fcp-walk's options
+    and the run control stay fcp-walk's."""
 
     def __init__(self, plan, intersegment: str = "active", model: str = "per_segment",
                  perception_noise: float = 0.0, duration: Optional[float] = None, sink=None,
-                 passive_stiffness: float = 0.0, passive_damping: float = 0.0, perception_seed: int = 0):
+                 passive_stiffness: float = 0.0, passive_damping: float = 0.0, perception_seed: int = 0,
+                 bridge_params: Optional[dict] = None):
         self.plan = plan
         S = self.S = plan.segments
         self.sink = sink or _NullSink()
         self.plan_m = plan_messages(plan)
         # -- the bridge, with the parameters fcp-walk gives it (launch.run.Walk.start_bridge)
         bpv = bridge_node.param_defaults()
+        bpv.update(bridge_overrides(bridge_params or {}))
         self.bridge_duration = duration if duration is not None else plan.max_sim_time()
         bpv.update(plan=True, start_gate=True, num_segments=S, model=model, lockstep=True, intersegment=intersegment,
                    control_dt=float(CONTROL_DT), duration=float(self.bridge_duration), wait_for_segments=True,
