@@ -280,7 +280,8 @@ def run_walk(args, plan) -> int:
     twin = TwinWalk(plan, intersegment=args.intersegment, model=args.model,
                     perception_noise=args.perception_noise, perception_seed=args.perception_seed,
                     duration=args.duration, sink=sink,
-                    passive_stiffness=args.passive_stiffness, passive_damping=args.passive_damping)
+                    passive_stiffness=args.passive_stiffness, passive_damping=args.passive_damping,
+                    bridge_params=getattr(args, "bridge_params", None))
     monitor = _Bodies(twin)
     u_end = plan.scenario.u_end
     lost = LOST_PITCHES * plan.robot.segment_pitch
@@ -328,8 +329,8 @@ def run_walk(args, plan) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT, "model": args.model,
             "du": float(plan.scenario.du), "scenario_file": plan.scenario.source, "ros_domain_id": None,
             "discovery": "inprocess", "perception_noise_m": args.perception_noise,
-            "perception_seed": args.perception_seed, "exit_codes": {},
-            "command": ["fcp-walk"] + sys.argv[1:]}
+            "perception_seed": args.perception_seed, "bridge_params": dict(getattr(args, "bridge_params", {})),
+            "exit_codes": {}, "command": ["fcp-walk"] + sys.argv[1:]}
     ru = resource.getrusage(resource.RUSAGE_SELF)
     timings = {"start_up_s": round(twin.wall0 - walk.wall_start, 3), "walk_s": round(wall, 3),
                "stop_children_s": 0.0, "launcher_cpu_s": round(ru.ru_utime + ru.ru_stime, 3)}

@@ -114,6 +114,21 @@ def test_perception_seed_reaches_the_bridge_in_both_runs(ros_env, tmp_path):
     assert a[seen][0] != c[seen][0]
 
 
+def test_bridge_param_reaches_the_bridge_in_both_runs(ros_env, tmp_path):
+    """S = 3 with --bridge-param constraint_solver=dantzig: the distributed walk and the twin are one walk, and it
+    is another walk than the default solver's (the parameter reached the physics of both)."""
+    dz = ["--bridge-param", "constraint_solver=dantzig"]
+    dist = walk(tmp_path, "dist_dz", ros_env, "3", "1.5", *dz)
+    twin = walk(tmp_path, "twin_dz", ros_env, "3", "1.5", *dz, "--inprocess")
+    pgs = walk(tmp_path, "twin_pgs", ros_env, "3", "1.5", "--inprocess")
+    a, b, c = messages(dist), messages(twin), messages(pgs)
+    compare(a, b, 3)
+    bodies = names.GROUND_TRUTH_BODIES
+    assert any(pose_bits(p) != pose_bits(q) for p, q in zip(a[bodies], c[bodies]))
+    for out in (dist, twin):            # the run description in the recording says which solver walked
+        assert BagReader(str(out)).fcp_meta()["bridge_params"] == {"constraint_solver": "dantzig"}
+
+
 def test_pose_bits_tell_signed_zero_and_nan():
     from geometry_msgs.msg import Pose, PoseArray
     a, b = PoseArray(), PoseArray()
@@ -129,8 +144,34 @@ def test_pose_bits_tell_signed_zero_and_nan():
     (["--segments-per-process", "0"], "--segments-per-process 0 is out of range: allowed 1 .. 40"),
     (["--transport", "udp", "--discovery", "localhost"], "--transport udp does not go with --discovery localhost"),
     (["--inprocess", "--transport", "shm"], "--transport goes with the distributed walk"),
+    (["--bridge-param", "constraint_solver"], "--bridge-param: bridge parameter 'constraint_solver': expected NAME="),
+    (["--bridge-param", "constraint_solver=nope"], r"--bridge-param: .*allowed mlcp_pgs \| si \| dantzig"),
+    (["--bridge-param", "no_such=1"], "--bridge-param: unknown bridge parameter no_such"),
+    (["--bridge-param", "duration=3"], "--bridge-param: bridge parameter duration is set by fcp-walk"),
+    (["--bridge-param", "timeout=5"], "--bridge-param timeout is set by fcp-walk while it restarts segments"),
 ])
 def test_bad_speed_options(tmp_path, argv, expect):
     from fcp_bringup.launch.options import UsageError, parse_args
     with pytest.raises(UsageError, match=expect):
         parse_args(["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)] + argv)
+
+
+def test_bridge_params_are_parsed_once_for_both_runs(tmp_path):
+    from fcp_bringup.launch.options import parse_args
+    base = ["--segments", "3", "--scenario", "straight", "--out", str(tmp_path)]
+    assert parse_args(base).bridge_params == {}
+    a = parse_args(base + ["--bridge-param", "constraint_solver=dantzig", "--bridge-param", "solver_iterations=150"])
+    assert a.bridge_params == {"constraint_solver": "dantzig", "solver_iterations": 150}
+    for extra in (["--no-restart"], ["--inprocess"]):      # nothing of fcp-walk's own sets the bridge's timeout
+        assert parse_args(base + ["--bridge-param", "timeout=5"] + extra).bridge_params == {"timeout": 5.0}
+
+
+def test_a_bridge_param_the_params_file_sets_too_is_refused(tmp_path, capsys):
+    from fcp_bringup.launch.cli import main
+    f = tmp_path / "p.yaml"
+    f.write_text("sim_bridge:\n  ros__parameters:\n    constraint_solver: si\n")
+    code = main(["--segments", "3", "--scenario", "straight", "--out", str(tmp_path / "out"), "--params-file", str(f),
+                 "--bridge-param", "constraint_solver=dantzig"])
+    assert code == 2
+    assert "--bridge-param constraint_solver is set by" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

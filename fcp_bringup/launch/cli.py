@@ -76,6 +76,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from fcp_common import names
 from fcp_common.errors import ConfigError
+from fcp_common.ros import catalogue
 from fcp_planner.node import load_plan
 
 from ..recording.bag import message_definition
@@ -119,6 +120,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         except params_file.ParamsFileError as e:
             print(f"fcp-walk: {e}", file=sys.stderr)
             return EXIT_USAGE
+    twice = [n for n in args.bridge_params if params_file.value_for(doc, catalogue.BRIDGE_NODE, n) is not None]
+    if twice:                           # rcl lets the file's node-keyed entry beat -p: it would win silently
+        print(f"fcp-walk: --bridge-param {twice[0]} is set by {args.params_file} too: give it once", file=sys.stderr)
+        return EXIT_USAGE
     # the in-process plan (progress, metadata) with the robot the planner node gets from the params file
     robot_file = params_file.value_for(doc, "planner", "robot_file", "")
     try:
@@ -281,6 +286,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             "namespace": args.namespace, "params_file": args.params_file,
             "external_segments": bool(args.external_segments),
             "passive_stiffness_nm_per_rad": args.passive_stiffness, "passive_damping_nms_per_rad": args.passive_damping,
+            "bridge_params": dict(args.bridge_params),
             "exit_codes": codes, "intruders": walk.intruders,
             "commands_fresh": fin.get("commands_fresh") if isinstance(fin.get("commands_fresh"), float) else None,
             "restart": {"enabled": walk.restart, "hang_timeout_s": HANG_TIMEOUT},

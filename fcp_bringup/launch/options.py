@@ -71,6 +71,10 @@ def _parser():
     p.add_argument("--passive-damping", type=float, default=0.0, metavar="NMS_PER_RAD",
                    help="with --intersegment passive: a damper on each passive joint, torque -c dq/dt "
                         f"(0 .. {PASSIVE_DAMPING_MAX:g} N m s/rad, default 0)")
+    p.add_argument("--bridge-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="another fcp-sim-bridge parameter for this walk, e.g. constraint_solver=dantzig or "
+                        "solver_iterations=150 (repeatable; the value read as YAML and checked against the bridge's "
+                        "own table; the same for the distributed walk and --inprocess)")
     p.add_argument("--discovery", choices=DISCOVERY, default="server",
                    help="how the processes find each other: a Fast DDS discovery server of this run on 127.0.0.1 "
                         "(default: every S up to 40 starts, runs stay apart), localhost (ROS_AUTOMATIC_DISCOVERY_"
@@ -120,6 +124,26 @@ def earlier_run(out: str) -> List[str]:
     return [f for f in RUN_FILES if os.path.exists(os.path.join(out, f))]
 
 
+def _bridge_params(args) -> dict:
+    """{name: value} of the --bridge-param items, checked against fcp-sim-bridge's parameter table (one check for
+    both runs: fcp_bringup.inprocess.bridge_overrides); UsageError names the item and what is wrong with it."""
+    if not args.bridge_param:
+        return {}
+    from fcp_common.errors import ConfigError
+
+    from ..inprocess import bridge_overrides, parse_bridge_params
+    from .params_file import RESTART_MANAGED
+    try:
+        given = bridge_overrides(parse_bridge_params(args.bridge_param))
+    except ConfigError as e:
+        raise UsageError(f"--bridge-param: {e}") from None
+    clash = sorted(set(given) & RESTART_MANAGED)
+    if clash and not args.inprocess and not args.no_restart:
+        raise UsageError(f"--bridge-param {clash[0]} is set by fcp-walk while it restarts segments: add "
+                         "--no-restart to set it")
+    return given
+
+
 def parse_args(argv: Optional[List[str]] = None):
     """Parsed and validated options (--out made absolute); UsageError names the bad option and its allowed
     values."""
@@ -164,6 +188,7 @@ def parse_args(argv: Optional[List[str]] = None):
             if given:
                 raise UsageError(f"{opt} goes with the distributed walk, not with --inprocess (one process, no "
                                  "ROS graph)")
+    args.bridge_params = _bridge_params(args)
     if not (1 <= args.segments_per_process <= names.MAX_SEGMENTS):
         raise UsageError(f"--segments-per-process {args.segments_per_process} is out of range: allowed 1 .. "
                          f"{names.MAX_SEGMENTS}")
