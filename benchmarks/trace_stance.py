@@ -65,9 +65,9 @@ def main(argv=None) -> int:
         for s in segs:
             d = out[s].diagnostics
             parts = [f"t {t:6.2f} s{s}"]
-            for side in ("R", "L"):
+            forces = tw.world.foot_contact_forces(s)             # (R, L)
+            for side, force in zip(("R", "L"), forces):
                 leg = tw.ctrl[s].legs[side]
-                force = tw.world.foot_contact_forces(s)[("R", "L").index(side)]
                 parts.append(f"{side} m{leg.mode} cp{leg.cp} reach{int(d.reachable[side])} "
                              f"x*={np.round(d.x_target[side], 3)} F {force:5.0f} N "
                              f"moved {1e3 * moved[(s, side)]:5.1f} mm")

@@ -105,7 +105,6 @@ def bridge_overrides(given: dict) -> dict:
     return out
 
 
-
 def parse_bridge_params(items) -> dict:
     """{name: value} of command-line items NAME=VALUE (the value read as YAML: 150 an int, dantzig a string);
     ConfigError for an item without '='. The values are checked by bridge_overrides."""
@@ -281,7 +280,7 @@ def run_walk(args, plan) -> int:
                     perception_noise=args.perception_noise, perception_seed=args.perception_seed,
                     duration=args.duration, sink=sink,
                     passive_stiffness=args.passive_stiffness, passive_damping=args.passive_damping,
-                    bridge_params=getattr(args, "bridge_params", None))
+                    bridge_params=args.bridge_params)
     monitor = _Bodies(twin)
     u_end = plan.scenario.u_end
     lost = LOST_PITCHES * plan.robot.segment_pitch
@@ -329,7 +328,7 @@ def run_walk(args, plan) -> int:
             "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT, "model": args.model,
             "du": float(plan.scenario.du), "scenario_file": plan.scenario.source, "ros_domain_id": None,
             "discovery": "inprocess", "perception_noise_m": args.perception_noise,
-            "perception_seed": args.perception_seed, "bridge_params": dict(getattr(args, "bridge_params", {})),
+            "perception_seed": args.perception_seed, "bridge_params": dict(args.bridge_params),
             "exit_codes": {}, "command": ["fcp-walk"] + sys.argv[1:]}
     ru = resource.getrusage(resource.RUSAGE_SELF)
     timings = {"start_up_s": round(twin.wall0 - walk.wall_start, 3), "walk_s": round(wall, 3),

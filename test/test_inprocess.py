@@ -166,12 +166,13 @@ def test_bridge_params_are_parsed_once_for_both_runs(tmp_path):
         assert parse_args(base + ["--bridge-param", "timeout=5"] + extra).bridge_params == {"timeout": 5.0}
 
 
-def test_a_bridge_param_the_params_file_sets_too_is_refused(tmp_path, capsys):
+@pytest.mark.parametrize("key, ns", [("sim_bridge", []), ("/robot_a/sim_bridge", ["--namespace", "robot_a"])])
+def test_a_bridge_param_the_params_file_sets_too_is_refused(tmp_path, capsys, key, ns):
     from fcp_bringup.launch.cli import main
     f = tmp_path / "p.yaml"
-    f.write_text("sim_bridge:\n  ros__parameters:\n    constraint_solver: si\n")
+    f.write_text(f"{key}:\n  ros__parameters:\n    constraint_solver: si\n")
     code = main(["--segments", "3", "--scenario", "straight", "--out", str(tmp_path / "out"), "--params-file", str(f),
-                 "--bridge-param", "constraint_solver=dantzig"])
+                 "--bridge-param", "constraint_solver=dantzig"] + ns)
     assert code == 2
     assert "--bridge-param constraint_solver is set by" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()

@@ -202,6 +202,18 @@ def test_shipped_params_file_is_accepted_by_every_node_and_forwarded(ros_env):
         params_file.forwarded({"seg2": {"ros__parameters": {"latency_compensaton": False}}}, path="p.yaml")
 
 
+def test_value_for_reads_what_the_node_in_its_namespace_gets():
+    """A relative key reaches the node in any namespace (fcp-walk moves it there), a fully qualified one only the
+    node of that name in that namespace; the node's own key beats /**."""
+    doc = {"/**": {"ros__parameters": {"a": 1}}, "/robot_a/planner": {"ros__parameters": {"b": 2}},
+           "/planner": {"ros__parameters": {"c": 3}}, "planner": {"ros__parameters": {"a": 4}}}
+    at = params_file.value_for
+    assert [at(doc, "planner", k) for k in "abc"] == [4, None, 3]
+    assert [at(doc, "planner", k, namespace="robot_a") for k in "abc"] == [4, 2, None]
+    assert at(doc, "sim_bridge", "a", namespace="/robot_a/") == 1
+    assert at(doc, "sim_bridge", "b", "none", namespace="robot_a") == "none" and at(None, "planner", "a") is None
+
+
 @pytest.mark.parametrize("text, expect", [
     ("/**:\n  ros__parameters:\n    a: [1, 2\n", "not valid YAML"),
     ("- 1\n- 2\n", "mapping of node names"),

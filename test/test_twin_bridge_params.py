@@ -16,7 +16,7 @@ def test_items_are_read_as_yaml_values():
 
 
 @pytest.mark.parametrize("given, named", [
-    ({"constraint_solver": "nope"}, "allowed mlcp_pgs | si | dantzig"),
+    ({"constraint_solver": "nope"}, r"allowed mlcp_pgs \| si \| dantzig"),
     ({"solver_iterations": 0}, "solver_iterations = 0 is out of range"),
     ({"solver_iterations": "many"}, "wrong type"),
     ({"no_such_parameter": 1}, "unknown bridge parameter no_such_parameter"),

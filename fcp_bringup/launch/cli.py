@@ -120,12 +120,13 @@ def main(argv: Optional[List[str]] = None) -> int:
         except params_file.ParamsFileError as e:
             print(f"fcp-walk: {e}", file=sys.stderr)
             return EXIT_USAGE
-    twice = [n for n in args.bridge_params if params_file.value_for(doc, catalogue.BRIDGE_NODE, n) is not None]
+    twice = [n for n in args.bridge_params
+             if params_file.value_for(doc, catalogue.BRIDGE_NODE, n, namespace=args.namespace) is not None]
     if twice:                           # rcl lets the file's node-keyed entry beat -p: it would win silently
         print(f"fcp-walk: --bridge-param {twice[0]} is set by {args.params_file} too: give it once", file=sys.stderr)
         return EXIT_USAGE
     # the in-process plan (progress, metadata) with the robot the planner node gets from the params file
-    robot_file = params_file.value_for(doc, "planner", "robot_file", "")
+    robot_file = params_file.value_for(doc, catalogue.PLANNER_NODE, "robot_file", "", namespace=args.namespace)
     try:
         plan = load_plan(args.scenario, args.segments, robot_file if isinstance(robot_file, str) else "")
     except ConfigError as e:             # a PlanError is a ConfigError

@@ -128,13 +128,14 @@ def forwarded(doc: Dict[str, dict], namespace: str = "/", path: str = "",
     return out, notes
 
 
-def value_for(doc: Optional[Dict[str, dict]], node: str, name: str, default=None):
-    """The value of parameter `name` the file gives node `node` in the root namespace as rcl resolves it for the
-    usual keys (/** first, then the node's own: node, /node, /**/node); `default` when none sets it."""
+def value_for(doc: Optional[Dict[str, dict]], node: str, name: str, default=None, namespace: str = "/"):
+    """The value of parameter `name` the file gives node `node` in `namespace` as rcl resolves it for the usual keys
+    of the copy that node gets (forwarded: a relative key moved into the namespace): /** first, then the node's own
+    (node, its fully qualified name, /**/node); `default` when none sets it."""
     if not doc:
         return default
     v = default
-    for key in ("/**", node, "/" + node, "/**/" + node):
+    for key in ("/**", node, names.resolve(node, namespace), "/**/" + node):
         sec = doc.get(key)
         if sec and name in sec.get("ros__parameters", {}):
             v = sec["ros__parameters"][name]

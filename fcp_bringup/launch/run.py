@@ -229,7 +229,7 @@ class Walk:
                + ros_param("perception_seed", int(a.perception_seed))
                + ros_param("passive_stiffness", float(a.passive_stiffness))
                + ros_param("passive_damping", float(a.passive_damping)))
-        for name, value in sorted(getattr(a, "bridge_params", {}).items()):      # --bridge-param
+        for name, value in sorted(a.bridge_params.items()):      # --bridge-param
             ros += ros_param(name, value)
         if self.restart:            # a segment being restarted is not a timeout: the launcher watches for hangs
             ros += ros_param("timeout", RESTART_TIMEOUT)
