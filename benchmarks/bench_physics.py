@@ -26,7 +26,7 @@ from fcp_common import names
 from fcp_common.kinematics import leg_fk, leg_ik
 from fcp_common.robot import load_robot
 from fcp_sim_bridge import urdf
-from fcp_sim_bridge.world import DEFAULT_SOLVER_ITERATIONS, World, standing_configuration
+from fcp_sim_bridge.world import CONSTRAINT_SOLVERS, DEFAULT_SOLVER_ITERATIONS, World, standing_configuration
 
 
 def _wave_commands(robot, S, j0, t):
@@ -60,8 +60,8 @@ def _planted(S, t, phase_kind):
 SETTLE_TICKS = 3      # a foot counts as standing 3 ticks after the script puts it down
 
 
-def run_phase(robot, S, model, kind, seconds, iterations):
-    with World(robot, S, model=model, solver_iterations=iterations) as w:
+def run_phase(robot, S, model, kind, seconds, iterations, constraint_solver="mlcp_pgs"):
+    with World(robot, S, model=model, solver_iterations=iterations, constraint_solver=constraint_solver) as w:
         _, j0 = standing_configuration(robot, S)
         for _ in range(12):                 # settle 0.25 s
             w.step_control_tick()
@@ -106,6 +106,8 @@ def main(argv=None) -> int:
     ap.add_argument("--phases", nargs="+", default=["stand", "wave", "yaw"], choices=["stand", "wave", "yaw"])
     ap.add_argument("--seconds", type=float, default=2.0, help="sim time per phase [s]")
     ap.add_argument("--iterations", type=int, default=DEFAULT_SOLVER_ITERATIONS, help="solver iterations")
+    ap.add_argument("--constraint-solver", default="mlcp_pgs", choices=sorted(CONSTRAINT_SOLVERS),
+                    help="pybullet constraint solver (fcp_sim_bridge.world)")
     ap.add_argument("--out", default="", help="directory for bench_physics.json")
     args = ap.parse_args(argv)
     robot = load_robot()
@@ -121,13 +123,14 @@ def main(argv=None) -> int:
                 print(f"{S:>3} {model:<12} refused: {links} links > {urdf.MAX_LINKS}", flush=True)
                 continue
             for kind in args.phases:
-                r = run_phase(robot, S, model, kind, args.seconds, args.iterations)
+                r = run_phase(robot, S, model, kind, args.seconds, args.iterations, args.constraint_solver)
                 results.append({"segments": S, "model": model, "loaded": True, "phase": kind, **r})
                 extra = f"yaw {r['yaw_reached_rad']:.3f} rad" if "yaw_reached_rad" in r else ""
                 print(f"{S:>3} {model:<12} {kind:<6} {r['ms_per_step']:>8.2f} {r['real_time_factor']:>7.2f} "
                       f"{r['constraint_pos_err_mm']:>9.3f} {r['constraint_ang_err_deg']:>9.3f} "
                       f"{r['slip_max_mm']:>8.2f}  {extra}", flush=True)
     doc = {"benchmark": "bench_physics", "physics_dt": 1.0 / 240.0, "solver_iterations": args.iterations,
+           "constraint_solver": args.constraint_solver,
            "seconds_per_phase": args.seconds, "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
                                                          "platform": platform.platform()},
            "load_average": os.getloadavg(), "results": results}

@@ -2,7 +2,7 @@
 with the metrics of each run and the issue's floors and goals, so the README's result table comes from one command:
 
     .venv/bin/python benchmarks/bench_walk.py --out runs/bench_walk [--segments 10] [--runs flat_curve:active ...]
-        [--inprocess] [--perception-noise SIGMA_M] [--seeds N ...] [--jobs J]
+        [--inprocess] [--perception-noise SIGMA_M] [--seeds N ...] [--jobs J] [--bridge-param NAME=VALUE ...]
 
 --inprocess runs each walk as `fcp-walk --inprocess`, the distributed run's exact twin in one process (same ground
 truth bit for bit, test/test_inprocess.py): one core instead of S + 2 processes. --seeds runs every setting once
@@ -95,7 +95,8 @@ def jobs_of(a) -> list:
                 + ([] if seed is None else ["--perception-seed", str(seed)])
             argv = (["--segments", str(a.segments), "--scenario", scenario, "--intersegment", mode, "--out", d,
                      "--overwrite"] + extra + noise + ([] if a.video else ["--no-video"])
-                    + (["--inprocess"] if a.inprocess else []))
+                    + (["--inprocess"] if a.inprocess else [])
+                    + [x for bp in a.bridge_param for x in ("--bridge-param", bp)])
             out.append((spec if seed is None else f"{spec}@seed{seed}", spec, d, argv))
     return out
 
@@ -116,13 +117,15 @@ def main(argv=None) -> int:
                     help="run every setting once per seed (fcp-walk --perception-seed N; with --perception-noise "
                          "each seed is another draw of the noise) and report the spread: min / median / max")
     ap.add_argument("--jobs", type=int, default=1, help="walks at a time (lockstep: the figures do not depend on it)")
+    ap.add_argument("--bridge-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="fcp-walk --bridge-param for every run (repeatable; e.g. constraint_solver=mlcp_pgs)")
     a = ap.parse_args(argv)
     if a.jobs < 1:
         ap.error(f"--jobs {a.jobs} is out of range: allowed 1 or more")
     os.makedirs(a.out, exist_ok=True)
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
     report = {"segments": a.segments, "floors": FLOORS, "goals": GOALS, "perception_noise_m": a.perception_noise,
-              "seeds": a.seeds, "runs": {}}
+              "seeds": a.seeds, "bridge_params": a.bridge_param, "runs": {}}
     jobs = jobs_of(a)
 
     def run(job):

@@ -25,6 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import fcp_bringup.inprocess as inprocess  # noqa: E402
 from fcp_bringup.analysis.feet import stance_displacement  # noqa: E402
+from fcp_bringup.launch.bridge_params import read_bridge_params  # noqa: E402
 from fcp_common import names  # noqa: E402
 from fcp_common.errors import ConfigError  # noqa: E402
 from fcp_common.kinematics import leg_fk  # noqa: E402
@@ -113,7 +114,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out")
     a = ap.parse_args(argv)
     try:
-        bridge_params = inprocess.bridge_overrides(inprocess.parse_bridge_params(a.bridge_param))
+        bridge_params = read_bridge_params(a.bridge_param)
         load_plan(a.scenario, a.segments)
     except ConfigError as e:          # a PlanError too
         print(f"touchdown_jump: {e}", file=sys.stderr)

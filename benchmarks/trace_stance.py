@@ -14,7 +14,8 @@ import sys
 import numpy as np
 
 from fcp_bringup.analysis.feet import stance_displacement
-from fcp_bringup.inprocess import TwinWalk, bridge_overrides, parse_bridge_params
+from fcp_bringup.inprocess import TwinWalk
+from fcp_bringup.launch.bridge_params import read_bridge_params
 from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 
@@ -36,7 +37,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     segs = [int(v) for v in a.seg.split(",")]
     try:
-        bridge_params = bridge_overrides(parse_bridge_params(a.bridge_param))
+        bridge_params = read_bridge_params(a.bridge_param)
         plan = load_plan(a.scenario, a.segments)
     except ConfigError as e:          # a PlanError too
         print(f"trace_stance: {e}", file=sys.stderr)

@@ -23,9 +23,8 @@ import time
 from typing import Dict, Optional
 
 from fcp_common import names
-from fcp_common.errors import ConfigError
 from fcp_common.robot import load_robot
-from fcp_common.ros import catalogue, cdr, params, walk_msgs
+from fcp_common.ros import catalogue, cdr, walk_msgs
 from fcp_planner.node import plan_messages
 from fcp_segment import node as segment_node
 from fcp_sim_bridge import node as bridge_node
@@ -33,7 +32,7 @@ from fcp_sim_bridge import node as bridge_node
 from .analysis.outputs import write_outputs
 from .analysis.series import SeriesBuilder, WalkSeries
 from .analysis.topics import is_metric_topic
-from .launch.params_file import MANAGED
+from .launch.bridge_params import bridge_overrides
 from .recording.bag import dds_padded
 from .recording.recorder import Recorder
 
@@ -89,33 +88,6 @@ class _NullSink:
 
     def publish(self, topic: str, msg) -> None:
         pass
-
-
-def bridge_overrides(given: dict) -> dict:
-    """{name: value} of fcp-sim-bridge parameters for a twin, each checked against the bridge's own table;
-    ConfigError for an unknown one, a bad value, or one that fcp-walk sets itself (launch.params_file.MANAGED)."""
-    table = {p.name: p for p in bridge_node.PARAMS}
-    out = {}
-    for name, value in given.items():
-        if name in MANAGED:
-            raise ConfigError(f"bridge parameter {name} is set by fcp-walk's options and run control, not here")
-        if name not in table:
-            raise ConfigError(f"unknown bridge parameter {name}: `fcp-sim-bridge --help` lists them")
-        out[name] = params.check_value(table[name], value)
-    return out
-
-
-def parse_bridge_params(items) -> dict:
-    """{name: value} of command-line items NAME=VALUE (the value read as YAML: 150 an int, dantzig a string);
-    ConfigError for an item without '='. The values are checked by bridge_overrides."""
-    import yaml
-    out = {}
-    for item in items or ():
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise ConfigError(f"bridge parameter {item!r}: expected NAME=VALUE")
-        out[name] = yaml.safe_load(value)
-    return out
 
 
 class TwinWalk:

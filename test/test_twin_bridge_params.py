@@ -2,7 +2,8 @@
 checked against the bridge's own table (the benchmarks' --bridge-param)."""
 import pytest
 
-from fcp_bringup.inprocess import TwinWalk, bridge_overrides, parse_bridge_params
+from fcp_bringup.inprocess import TwinWalk
+from fcp_bringup.launch.bridge_params import bridge_overrides, parse_bridge_params
 from fcp_common.errors import ConfigError
 from fcp_planner.node import load_plan
 

@@ -126,15 +126,15 @@ def earlier_run(out: str) -> List[str]:
 
 def _bridge_params(args) -> dict:
     """{name: value} of the --bridge-param items, checked against fcp-sim-bridge's parameter table (one check for
-    both runs: fcp_bringup.inprocess.bridge_overrides); UsageError names the item and what is wrong with it."""
+    both runs: fcp_bringup.launch.bridge_params); UsageError names the item and what is wrong with it."""
     if not args.bridge_param:
         return {}
     from fcp_common.errors import ConfigError
 
-    from ..inprocess import bridge_overrides, parse_bridge_params
+    from .bridge_params import read_bridge_params
     from .params_file import RESTART_MANAGED
     try:
-        given = bridge_overrides(parse_bridge_params(args.bridge_param))
+        given = read_bridge_params(args.bridge_param)
     except ConfigError as e:
         raise UsageError(f"--bridge-param: {e}") from None
     clash = sorted(set(given) & RESTART_MANAGED)
