@@ -101,7 +101,8 @@ def jobs_of(a) -> list:
     return out
 
 
-def main(argv=None) -> int:
+def parse_args(argv=None) -> argparse.Namespace:
+    """The options (argparse exits 2 naming a bad one)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/bench_walk")
     ap.add_argument("--segments", type=int, default=10)
@@ -122,6 +123,11 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.jobs < 1:
         ap.error(f"--jobs {a.jobs} is out of range: allowed 1 or more")
+    return a
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
     walk = os.path.join(os.path.dirname(sys.executable), "fcp-walk")
     report = {"segments": a.segments, "floors": FLOORS, "goals": GOALS, "perception_noise_m": a.perception_noise,

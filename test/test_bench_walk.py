@@ -14,7 +14,7 @@ def bench_walk():
 
 def test_one_run_per_seed_with_the_seed_and_the_noise(bench_walk):
     a = argparse.Namespace(runs=["stairs:passive:500:10", "flat_curve:active"], seeds=[3, 4], out="o",
-                           segments=10, perception_noise=1e-4, video=False, inprocess=True)
+                           segments=10, perception_noise=1e-4, video=False, inprocess=True, bridge_param=[])
     jobs = bench_walk.jobs_of(a)
     assert [(n, spec, d) for n, spec, d, _ in jobs] == [
         ("stairs:passive:500:10@seed3", "stairs:passive:500:10", os.path.join("o", "stairs_passive_500_10_seed3")),
@@ -29,10 +29,20 @@ def test_one_run_per_seed_with_the_seed_and_the_noise(bench_walk):
 
 def test_without_seeds_one_run_as_before(bench_walk):
     a = argparse.Namespace(runs=["stairs_faces:active"], seeds=None, out="o", segments=10, perception_noise=0.0,
-                           video=True, inprocess=False)
+                           video=True, inprocess=False, bridge_param=[])
     (name, spec, d, argv), = bench_walk.jobs_of(a)
     assert (name, spec, d) == ("stairs_faces:active", "stairs_faces:active", os.path.join("o", "stairs_faces_active"))
     assert "--perception-seed" not in argv and "--perception-noise" not in argv and "--no-video" not in argv
+    assert "--bridge-param" not in argv
+
+
+def test_bridge_params_go_to_every_run(bench_walk):
+    a = bench_walk.parse_args(["--runs", "flat_curve:active", "stairs:active", "--bridge-param",
+                                "constraint_solver=dantzig", "--bridge-param", "solver_iterations=150"])
+    for _, _, _, argv in bench_walk.jobs_of(a):
+        i = argv.index("--bridge-param")
+        assert argv[i:i + 4] == ["--bridge-param", "constraint_solver=dantzig", "--bridge-param",
+                                 "solver_iterations=150"]
 
 
 def test_the_spread_is_min_median_max_and_counts(bench_walk):
