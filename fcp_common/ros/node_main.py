@@ -11,6 +11,10 @@ import signal
 from typing import List, Optional
 
 from ..errors import ConfigError
+from . import exit_guard
+
+# longest time a node executable takes to tear down DDS after its run before it ends anyway (exit_guard)
+TEARDOWN_TIMEOUT_S = 20.0
 
 
 def destroy_on_error(init):
@@ -113,7 +117,8 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
     """The main() of every node executable: --help, refuse stray arguments, rclpy.init, build the node with
     `make_node(argv)` (a ConfigError -> logged, exit_config), drive `node.run(executor)` on an EventsExecutor
     (spin_once loop inside run; SIGINT/SIGTERM routed to node.request_stop), clean up (node.close() if it has
-    one), return the exit code."""
+    one), return the exit code. From the end of the run on, the process ends with that code within
+    TEARDOWN_TIMEOUT_S even if DDS's teardown hangs (exit_guard)."""
     import sys
 
     import rclpy
@@ -142,6 +147,7 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
         return exit_config
     node = None
     code = exit_error
+    armed = False
     try:
         try:
             _EXECUTABLE["ends_on_config_error"] = True
@@ -160,9 +166,15 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
         except ConfigError as e:
             node.get_logger().error(str(e))
             code = exit_config
+        # the run is over (its last status out and acknowledged): if tearing down DDS hangs, the process still
+        # ends, with the run's code, TEARDOWN_TIMEOUT_S from now (exit_guard)
+        exit_guard.arm(TEARDOWN_TIMEOUT_S, code)
+        armed = True
         executor.remove_node(node)
         executor.shutdown()
     finally:
+        if not armed:
+            exit_guard.arm(TEARDOWN_TIMEOUT_S, code)
         if node is not None:
             if hasattr(node, "close"):
                 node.close()
