@@ -7,9 +7,10 @@ and Fast DDS 2.14's participant destruction can hang when discovery traffic arri
 (`DomainParticipant::set_listener` waiting for a discovery callback that waits for a lock the destruction holds:
 node_main._exit_now). A clean-clone suite of 2026-12-24 saw the bridge of test_trust log its orderly end and then
 not exit for 180 s, while the scripted segments and a rogue ended around it. The hang is in C++ called from
-Python, which may keep the GIL all along, so a Python thread or signal handler cannot be relied on to end it: the deadline is a POSIX timer (timer_create,
-SIGEV_THREAD) whose C thread calls libc's `_exit(code)` itself, without Python. Just before it, faulthandler
-writes every thread's Python stack to stderr, so that a hang is seen and can be told apart.
+Python, which may keep the GIL all along, so a Python thread or signal handler cannot be relied on to end it:
+the deadline is a POSIX timer (timer_create, SIGEV_THREAD) whose C thread calls libc's `_exit(code)` itself,
+without Python. Just before it, faulthandler writes every thread's Python stack to stderr, so that a hang is
+seen and can be told apart.
 
 Linux (glibc) only, as the ROS 2 wheels this project runs on; `arm` returns False and does nothing where the
 timer cannot be made.
