@@ -76,7 +76,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from fcp_common import names
 from fcp_common.errors import ConfigError
-from fcp_common.ros import catalogue
+from fcp_common.ros import catalogue, exit_guard
+from fcp_common.ros.node_main import TEARDOWN_TIMEOUT_S
 from fcp_planner.node import load_plan
 
 from ..recording.bag import message_definition
@@ -221,11 +222,10 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
         others = graph.other_walk(monitor.node, monitor.spin)
         if others:
             ns = monitor.node.get_namespace() or "/"
-            monitor.close()
-            rclpy.shutdown()
             print(f"fcp-walk: another walk is running on ROS_DOMAIN_ID {domain}, namespace {ns}: its node(s) "
                   f"{', '.join(others)} are on the "
                   "graph; refused (use another ROS_DOMAIN_ID, or the default --discovery server)", file=sys.stderr)
+            _close_ros(EXIT_USAGE, monitor)
             return EXIT_USAGE
     _clear_earlier_outputs(args.out)
     try:
@@ -236,8 +236,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
                 view = LiveView(port=args.view, segments=plan.segments)
             except Exception as exc:  # noqa: BLE001 - e.g. the port is taken
                 print(f"fcp-walk: --view {args.view}: cannot serve: {exc}", file=sys.stderr, flush=True)
-                monitor.close()
-                rclpy.shutdown()
+                _close_ros(EXIT_FAILED, monitor)
                 return EXIT_FAILED
             view.forward(names.canonical(names.ROBOT_DESCRIPTION), "std_msgs/msg/String",
                          message_definition("std_msgs/msg/String"), latched=True)
@@ -306,12 +305,6 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
     m, series, files = finish_outputs(sink, meta, args.out, args.no_record, walk.note)
     if m is not None:
         timings["outputs_s"] = round(time.monotonic() - end_wall, 3)
-    if monitor is not None:
-        monitor.close()
-    if view is not None:
-        view.close()
-    if rclpy.ok():
-        rclpy.shutdown()
     if len(walk.signals) > 1:
         walk.note("a second signal: walk.gif and walk.mp4 skipped")
     elif not args.no_video and series is not None:
@@ -326,8 +319,25 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
     if m is not None:
         print(summary(m, out_dir, files, timings), file=sys.stderr, flush=True)
     if stop.signum is not None:
-        return EXIT_SIGNAL.get(stop.signum, EXIT_FAILED)
-    return EXIT_FAILED if stop.failed or m is None else EXIT_OK
+        code = EXIT_SIGNAL.get(stop.signum, EXIT_FAILED)
+    else:
+        code = EXIT_FAILED if stop.failed or m is None else EXIT_OK
+    # DDS last, once every output is written and the summary printed: its teardown can hang (Fast DDS 2.14,
+    # fcp_common.ros.exit_guard), and then fcp-walk still ends with the walk's code
+    _close_ros(code, monitor, view)
+    return code
+
+
+def _close_ros(code: int, monitor=None, view=None) -> None:
+    """Destroy fcp-walk's own nodes and shut rclpy down, the process ending with `code` within
+    node_main.TEARDOWN_TIMEOUT_S if that hangs (exit_guard)."""
+    exit_guard.arm(TEARDOWN_TIMEOUT_S, code)
+    if monitor is not None:
+        monitor.close()
+    if view is not None:
+        view.close()
+    if rclpy.ok():
+        rclpy.shutdown()
 
 
 if __name__ == "__main__":
