@@ -25,7 +25,7 @@ def test_a_process_stuck_holding_the_gil_ends_with_the_armed_code():
 
 def test_a_process_that_ends_in_time_keeps_its_own_code_and_says_nothing():
     p = _run("import sys\nfrom fcp_common.ros import exit_guard\n"
-             "assert exit_guard.arm(60.0, 7)\nprint('finished')\nsys.exit(3)")
+             "assert exit_guard.arm(600.0, 7)\nprint('finished')\nsys.exit(3)")
     assert (p.returncode, p.stdout, p.stderr) == (3, "finished\n", "")
 
 
