@@ -26,7 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from fcp_common import names
-from fcp_common.ros import walk_msgs
+from fcp_common.ros import node_main, walk_msgs
 from fcp_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS, SENSOR_QOS
 
 FINAL_STATES = ("done", "error", "stopped")
@@ -132,10 +132,8 @@ def main(argv=None) -> int:
         if args.log:
             with open(args.log, "w") as f:
                 json.dump({"final": node.final, "segments": {str(s): v for s, v in node.log.items()}}, f)
-        ex.shutdown()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        # DDS last, under exit_guard's deadline (node_main.close_rclpy)
+        node_main.close_rclpy(0, ex.shutdown, node.destroy_node)
     return 0
 
 

@@ -33,3 +33,24 @@ def test_a_process_that_ends_in_time_keeps_its_own_code_and_says_nothing():
 def test_bad_arguments_are_refused(seconds, code):
     with pytest.raises(ValueError, match="seconds must be > 0 and code 0 .. 255"):
         exit_guard.arm(seconds, code)
+
+
+def test_close_rclpy_ends_a_teardown_stuck_holding_the_gil_with_the_run_code():
+    # node_main.close_rclpy, the last step of fcp-walk, fcp-record, fcp-replay and the node executables: a closer
+    # stuck in C (as a hung DDS participant destruction) cannot keep the process past the deadline
+    p = _run("import rclpy\nfrom fcp_common.ros import node_main\nnode_main.TEARDOWN_TIMEOUT_S = 1.5\n"
+             "rclpy.init()\n"
+             "def stuck():\n    " + STUCK_IN_C + "\n"
+             "node_main.close_rclpy(4, stuck)\nprint('finished')")
+    assert p.returncode == 4, p.stderr
+    assert "finished" not in p.stdout
+
+
+def test_close_rclpy_runs_every_closer_and_shuts_rclpy_down_though_one_raises():
+    p = _run("import sys, rclpy\nfrom fcp_common.ros import node_main\nrclpy.init()\ncalls = []\n"
+             "def bad():\n    raise RuntimeError('boom')\n"
+             "node_main.close_rclpy(0, bad, None, lambda: calls.append('second'))\n"
+             "print(calls, rclpy.ok())\nsys.exit(3)")
+    assert p.returncode == 3, p.stderr
+    assert p.stdout == "['second'] False\n"
+    assert "boom" in p.stderr

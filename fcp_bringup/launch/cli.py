@@ -76,8 +76,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from fcp_common import names
 from fcp_common.errors import ConfigError
-from fcp_common.ros import catalogue, exit_guard
-from fcp_common.ros.node_main import TEARDOWN_TIMEOUT_S
+from fcp_common.ros import catalogue, node_main
 from fcp_planner.node import load_plan
 
 from ..recording.bag import message_definition
@@ -331,13 +330,7 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
 def _close_ros(code: int, monitor=None, view=None) -> None:
     """Destroy fcp-walk's own nodes and shut rclpy down, the process ending with `code` within
     node_main.TEARDOWN_TIMEOUT_S if that hangs (exit_guard)."""
-    exit_guard.arm(TEARDOWN_TIMEOUT_S, code)
-    if monitor is not None:
-        monitor.close()
-    if view is not None:
-        view.close()
-    if rclpy.ok():
-        rclpy.shutdown()
+    node_main.close_rclpy(code, None if monitor is None else monitor.close, None if view is None else view.close)
 
 
 if __name__ == "__main__":

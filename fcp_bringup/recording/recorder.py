@@ -50,7 +50,7 @@ import numpy as np
 import rclpy
 
 from fcp_common import names, tap_file
-from fcp_common.ros import catalogue, cdr
+from fcp_common.ros import catalogue, cdr, node_main
 
 from .. import exitcodes
 from ..analysis.geometry import pose_errors, resolve_u_end, trajectory
@@ -631,45 +631,52 @@ def main(argv: Optional[List[str]] = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     rclpy.init(args=["fcp-record"] + ros_args,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    code = exitcodes.FAILED
     try:
-        try:
-            rec = Recorder(args.out, args.topics or None, exclude=args.exclude, depth=args.depth,
-                           markers=not args.no_markers, derived_errors=not args.no_derived,
-                           flush_period=args.flush_period, overwrite=args.overwrite)
-        except (BagError, ValueError, OSError) as exc:
-            print(f"fcp-record: {exc}", file=sys.stderr)
-            return 2
-        rec.start(spin=False, executor=args.executor)
-        end = time.monotonic() + args.duration if args.duration else None
-        while not stop.is_set() and rclpy.ok() and rec.failure is None:
-            rec.spin_once(0.1)
-            if end is not None and time.monotonic() >= end:
-                break
-        meta = None
-        if args.meta:
-            try:
-                with open(args.meta, encoding="utf-8") as f:
-                    meta = json.load(f)
-            except (OSError, ValueError) as exc:
-                rec.node.get_logger().error(f"--meta {args.meta}: {exc}; storing no run description")
-        stored = rec.close(meta)
-        if args.report:
-            tmp = args.report + ".tmp"
-            try:
-                with open(tmp, "w", encoding="utf-8") as f:
-                    json.dump(stored, f, indent=2, sort_keys=True)
-                os.replace(tmp, args.report)
-            except OSError as exc:
-                print(f"fcp-record: --report {args.report}: {exc} (the bag is complete)", file=sys.stderr)
-                return exitcodes.USAGE
-        if rec.failure is not None:
-            print(f"fcp-record: recording failed: {rec.failure['error']} ({rec.path}); the complete chunks are "
-                  f"readable with fcp-metrics --recover / fcp-record --reindex", file=sys.stderr)
-            return exitcodes.FAILED
-        return exitcodes.OK
+        code = _record(args, stop)
     finally:
-        if rclpy.ok():
-            rclpy.shutdown()
+        # DDS last, once the bag and the report are closed, under exit_guard's deadline (node_main.close_rclpy)
+        node_main.close_rclpy(code)
+    return code
+
+
+def _record(args, stop: threading.Event) -> int:
+    """Record once rclpy is up, until the duration, a signal or a failure; the exit code."""
+    try:
+        rec = Recorder(args.out, args.topics or None, exclude=args.exclude, depth=args.depth,
+                       markers=not args.no_markers, derived_errors=not args.no_derived,
+                       flush_period=args.flush_period, overwrite=args.overwrite)
+    except (BagError, ValueError, OSError) as exc:
+        print(f"fcp-record: {exc}", file=sys.stderr)
+        return 2
+    rec.start(spin=False, executor=args.executor)
+    end = time.monotonic() + args.duration if args.duration else None
+    while not stop.is_set() and rclpy.ok() and rec.failure is None:
+        rec.spin_once(0.1)
+        if end is not None and time.monotonic() >= end:
+            break
+    meta = None
+    if args.meta:
+        try:
+            with open(args.meta, encoding="utf-8") as f:
+                meta = json.load(f)
+        except (OSError, ValueError) as exc:
+            rec.node.get_logger().error(f"--meta {args.meta}: {exc}; storing no run description")
+    stored = rec.close(meta)
+    if args.report:
+        tmp = args.report + ".tmp"
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(stored, f, indent=2, sort_keys=True)
+            os.replace(tmp, args.report)
+        except OSError as exc:
+            print(f"fcp-record: --report {args.report}: {exc} (the bag is complete)", file=sys.stderr)
+            return exitcodes.USAGE
+    if rec.failure is not None:
+        print(f"fcp-record: recording failed: {rec.failure['error']} ({rec.path}); the complete chunks are "
+              f"readable with fcp-metrics --recover / fcp-record --reindex", file=sys.stderr)
+        return exitcodes.FAILED
+    return exitcodes.OK
 
 
 if __name__ == "__main__":

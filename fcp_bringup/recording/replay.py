@@ -26,6 +26,7 @@ from typing import Iterable, List, Optional
 import rclpy
 
 from fcp_common import names
+from fcp_common.ros import node_main
 from fcp_common.ros.message_types import message_class
 
 from ..exitcodes import DAMAGED as EXIT_DAMAGED
@@ -372,40 +373,41 @@ def main(argv: Optional[List[str]] = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     rclpy.init(args=["fcp-replay"] + ros_args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    code = 1
     try:
-        try:
-            player = Player(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
-                            recover=args.recover, progress=not args.no_progress, view=view)
-        except (TruncatedBagError, CorruptBagError) as exc:
-            print(f"fcp-replay: {exc}", file=sys.stderr)
-            if view is not None:
-                view.close()
-            return EXIT_DAMAGED
-        except (BagError, ValueError, OSError) as exc:
-            print(f"fcp-replay: {exc}", file=sys.stderr)
-            if view is not None:
-                view.close()
-            return 2
-        if args.wait_for_subscribers > 0:
-            if not player.wait_for_subscribers(args.wait_for_subscribers, stop):
-                missing = [t for t, p in player.publishers.items() if p.get_subscription_count() == 0]
-                player.node.get_logger().warning(f"no subscriber after {args.wait_for_subscribers} s on "
-                                                 f"{len(missing)} topics (e.g. {missing[:3]}); playing anyway")
-        if args.delay > 0:
-            stop.wait(args.delay)
-        try:
-            player.run(stop)
-        except CorruptBagError as exc:          # found while reading on: what was before it has been played
-            print(f"fcp-replay: {exc}", file=sys.stderr)
-            player.close(0.0)
-            return EXIT_DAMAGED
-        player.close(0.0 if stop.is_set() else args.linger)
-        return 0
+        code = _play(args, view, stop)
     finally:
-        if view is not None:
-            view.close()
-        if rclpy.ok():
-            rclpy.shutdown()
+        # DDS last, its teardown under exit_guard's deadline (node_main.close_rclpy)
+        node_main.close_rclpy(code, None if view is None else view.close)
+    return code
+
+
+def _play(args, view, stop: threading.Event) -> int:
+    """Play the bag once rclpy is up; the exit code. main() closes the live view."""
+    try:
+        player = Player(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
+                        recover=args.recover, progress=not args.no_progress, view=view)
+    except (TruncatedBagError, CorruptBagError) as exc:
+        print(f"fcp-replay: {exc}", file=sys.stderr)
+        return EXIT_DAMAGED
+    except (BagError, ValueError, OSError) as exc:
+        print(f"fcp-replay: {exc}", file=sys.stderr)
+        return 2
+    if args.wait_for_subscribers > 0:
+        if not player.wait_for_subscribers(args.wait_for_subscribers, stop):
+            missing = [t for t, p in player.publishers.items() if p.get_subscription_count() == 0]
+            player.node.get_logger().warning(f"no subscriber after {args.wait_for_subscribers} s on "
+                                             f"{len(missing)} topics (e.g. {missing[:3]}); playing anyway")
+    if args.delay > 0:
+        stop.wait(args.delay)
+    try:
+        player.run(stop)
+    except CorruptBagError as exc:          # found while reading on: what was before it has been played
+        print(f"fcp-replay: {exc}", file=sys.stderr)
+        player.close(0.0)
+        return EXIT_DAMAGED
+    player.close(0.0 if stop.is_set() else args.linger)
+    return 0
 
 
 if __name__ == "__main__":

@@ -17,6 +17,26 @@ from . import exit_guard
 TEARDOWN_TIMEOUT_S = 20.0
 
 
+def close_rclpy(code: int, *closers) -> None:
+    """The last step of an executable that used rclpy: arm the exit deadline (the process ends with `code`
+    within TEARDOWN_TIMEOUT_S even if DDS's teardown hangs, exit_guard), call each of `closers` (None skipped;
+    one that raises is reported and the rest still run), then shut rclpy down. Call it once every output is
+    written: what runs after it may be cut short."""
+    import sys
+
+    import rclpy
+    exit_guard.arm(TEARDOWN_TIMEOUT_S, code)
+    for close in closers:
+        if close is None:
+            continue
+        try:
+            close()
+        except Exception as e:  # noqa: BLE001 - a closer's failure must not keep rclpy up
+            print(f"closing {getattr(close, '__qualname__', close)}: {e}", file=sys.stderr)
+    if rclpy.ok():
+        rclpy.shutdown()
+
+
 def destroy_on_error(init):
     """Decorator of a Node subclass's __init__: when the construction fails once rclpy has made the node (a
     ConfigError naming a parameter, a plan that cannot be made), the node is destroyed before the error goes on,
