@@ -1,0 +1,163 @@
+"""Where a follower's foot lands and what it is then sent to do: an in-process walk (fcp_bringup.inprocess.TwinWalk)
+probed at every touch-down. Only this probe reads ground truth; the controllers get what they always get.
+
+    PYTHONPATH=. .venv/bin/python benchmarks/cp_echo.py --scenario flat_curve --segments 10 [--duration T] \
+        [--bridge-param NAME=VALUE ...] [--out FILE.json]
+
+At every touch-down (mode 3 -> 4) of segment s on C_j:
+- landing against the forward foot: the landed foot against where segment s-1's foot on C_j stood last (the head:
+  against the plan's C_j), in the ground's plane; and against the plan's C_j (metrics.json's CP landing error);
+- the commanded jump: the stance target x_4* of eq. 18 minus the landed foot, in the plane of Sigma_{B_s} (the
+  whole jump, not the first share gait.stance_ramp sends at once).
+Then the echo: for two segments s, s+1 (s >= 2) that touched down on the same CP, how alike their jumps are
+(cosine, and the size of their difference against their size), and per CP the mean jump of segments 3 .. S and
+how far each of them is from it. A jump that belongs to the CP and not to the segment is the same for every
+follower landing there.
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import fcp_bringup.inprocess as inprocess  # noqa: E402
+from fcp_bringup.launch.bridge_params import read_bridge_params  # noqa: E402
+from fcp_common import names  # noqa: E402
+from fcp_common.errors import ConfigError  # noqa: E402
+from fcp_common.kinematics import leg_fk  # noqa: E402
+from fcp_planner.node import load_plan  # noqa: E402
+from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
+
+SIDES = names.LEGS                 # ("R", "L")
+ECHO_MIN_MM = 3.0                  # pairs of jumps both at least this large enter the cosine statistic
+CP_MIN_FOLLOWERS = 6               # a CP enters the per-CP statistic with at least this many of segments 3 .. S
+
+
+def _stats(v) -> dict:
+    v = np.asarray(v, dtype=float)
+    if v.size == 0:
+        return {"n": 0}
+    return {"n": int(v.size), "mean": round(float(np.mean(v)), 3), "p90": round(float(np.percentile(v, 90)), 3),
+            "max": round(float(np.max(v)), 3)}
+
+
+def probe(scenario: str, segments: int, duration=None, bridge_params=None) -> dict:
+    """Run the walk; returns the touch-downs and their statistics (module docstring)."""
+    plan = load_plan(scenario, segments)
+    if duration is None:
+        duration = plan.tail_time()
+    tw = inprocess.TwinWalk(plan, duration=duration, bridge_params=bridge_params)
+    w = tw.world
+    stood = {}                     # (s, j) -> world position of segment s's foot on C_j, its last stance tick
+    rows = []
+    for s, c in tw.ctrl.items():
+        def wrap(inp, s=s, c=c, step=c.step):
+            before = {side: c.legs[side].mode for side in SIDES}
+            out = step(inp)        # the segments answer before the tick's physics: w holds the sensed state
+            for side in SIDES:
+                leg = c.legs[side]
+                if leg.mode != STANCE:
+                    continue
+                foot_w = np.asarray(w.foot_position(s, side), dtype=float)
+                if before[side] == DESCEND:
+                    j = leg.cp
+                    cp = np.asarray(plan.cps[j - 1], dtype=float)
+                    fwd = cp if s == 1 else stood.get((s - 1, j))
+                    jump = c._last_x4[side] - leg_fk(c.robot, side, c._split(inp.q)[2][side])
+                    rows.append({"segment": s, "side": side, "cp": int(j), "tick": int(w.tick),
+                                 "landing_vs_forward_mm": None if fwd is None else
+                                 round(1e3 * float(np.linalg.norm((foot_w - fwd)[:2])), 3),
+                                 "landing_vs_plan_mm": round(1e3 * float(np.linalg.norm((foot_w - cp)[:2])), 3),
+                                 "jump_mm": [round(1e3 * float(v), 3) for v in jump[:2]]})
+                stood[(s, leg.cp)] = foot_w
+            return out
+        c.step = wrap
+    tw.start()
+    while not tw.done():
+        tw.tick()
+    tw.close()
+    return summarise(rows, segments, scenario, duration)
+
+
+def summarise(rows, segments: int, scenario: str = "", duration: float = 0.0) -> dict:
+    """The statistics of the touch-down rows of probe() (pure)."""
+    per = {}
+    for s in range(1, segments + 1):
+        r = [x for x in rows if x["segment"] == s]
+        per[str(s)] = {"landing_vs_forward_mm": _stats([x["landing_vs_forward_mm"] for x in r
+                                                         if x["landing_vs_forward_mm"] is not None]),
+                       "landing_vs_plan_mm": _stats([x["landing_vs_plan_mm"] for x in r]),
+                       "jump_mm": _stats([float(np.hypot(*x["jump_mm"])) for x in r])}
+    jump = {(x["segment"], x["cp"]): np.array(x["jump_mm"], dtype=float) for x in rows}
+    pairs = [(v, jump[(s + 1, j)]) for (s, j), v in jump.items() if s >= 2 and (s + 1, j) in jump]
+    cos, diff, size = [], [], []
+    for a, b in pairs:
+        na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+        diff.append(float(np.linalg.norm(b - a)))
+        size.append(nb)
+        if na >= ECHO_MIN_MM and nb >= ECHO_MIN_MM:
+            cos.append(float(a @ b) / (na * nb))
+    per_cp = []
+    for j in sorted({j for (_, j) in jump}):
+        v = np.array([jump[(s, j)] for s in range(3, segments + 1) if (s, j) in jump])
+        if len(v) >= CP_MIN_FOLLOWERS:
+            m = v.mean(axis=0)
+            per_cp.append({"cp": int(j), "followers": int(len(v)), "mean_jump_mm": round(float(np.linalg.norm(m)), 3),
+                           "spread_mm": round(float(np.mean(np.linalg.norm(v - m, axis=1))), 3)})
+    echo = {"pairs": len(pairs), "pairs_both_over_min": len(cos), "min_mm": ECHO_MIN_MM,
+            "cosine_median": round(float(np.median(cos)), 4) if cos else None,
+            "share_cosine_over_0_8": round(float(np.mean(np.array(cos) > 0.8)), 3) if cos else None,
+            "difference_mean_mm": round(float(np.mean(diff)), 3) if diff else None,
+            "jump_mean_mm": round(float(np.mean(size)), 3) if size else None}
+    cps = {"n": len(per_cp), "min_followers": CP_MIN_FOLLOWERS,
+           "mean_jump_median_mm": round(float(np.median([c["mean_jump_mm"] for c in per_cp])), 3) if per_cp else None,
+           "spread_median_mm": round(float(np.median([c["spread_mm"] for c in per_cp])), 3) if per_cp else None,
+           "largest": sorted(per_cp, key=lambda c: -c["mean_jump_mm"])[:8]}
+    return {"scenario": scenario, "segments": segments, "duration_s": round(float(duration), 3),
+            "touchdowns": len(rows), "per_segment": per, "echo": echo, "per_cp": cps, "rows": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="flat_curve")
+    ap.add_argument("--segments", type=int, default=10)
+    ap.add_argument("--duration", type=float, default=None,
+                    help="sim time [s]; default: the tail's u(S, t) reaches u_end (eq. 16), where fcp-walk's walk ends")
+    ap.add_argument("--bridge-param", action="append", metavar="NAME=VALUE",
+                    help="an fcp-sim-bridge parameter for the walk (repeatable), e.g. constraint_solver=dantzig")
+    ap.add_argument("--out")
+    a = ap.parse_args(argv)
+    try:
+        bridge_params = read_bridge_params(a.bridge_param)
+        load_plan(a.scenario, a.segments)
+        if a.duration is not None and not a.duration > 0:
+            raise ConfigError(f"--duration {a.duration}: must be > 0 s")
+    except ConfigError as e:          # a PlanError too
+        print(f"cp_echo: {e}", file=sys.stderr)
+        return 2
+    out = probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)
+    print(f"{out['touchdowns']} touch-downs of {a.segments} segments ({a.scenario}, {out['duration_s']} s)")
+    print("segment: landing against the forward foot | against the plan | commanded jump (mean / p90 / max, mm)")
+    for s, p in out["per_segment"].items():
+        f, pl, j = p["landing_vs_forward_mm"], p["landing_vs_plan_mm"], p["jump_mm"]
+        if not j["n"]:
+            continue
+        print(f"  {int(s):2d}: {f.get('mean', 0):6.2f} / {f.get('p90', 0):6.2f} / {f.get('max', 0):6.2f} | "
+              f"{pl['mean']:6.2f} / {pl['p90']:6.2f} / {pl['max']:6.2f} | {j['mean']:6.2f} / {j['p90']:6.2f} / "
+              f"{j['max']:6.2f}")
+    print(f"echo: {out['echo']}")
+    print(f"per CP (segments 3 .. S): {({k: v for k, v in out['per_cp'].items() if k != 'largest'})}")
+    for c in out["per_cp"]["largest"]:
+        print(f"  {c}")
+    if a.out:
+        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+        with open(a.out, "w") as f:
+            json.dump(out, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
