@@ -14,7 +14,6 @@ Then the echo: for two segments s, s+1 (s >= 2) that touched down on the same CP
 how far each of them is from it. A jump that belongs to the CP and not to the segment is the same for every
 follower landing there.
 """
-import argparse
 import json
 import os
 import sys
@@ -23,10 +22,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import walk_probe_cli  # noqa: E402
+
 import fcp_bringup.inprocess as inprocess  # noqa: E402
-from fcp_bringup.launch.bridge_params import read_bridge_params  # noqa: E402
 from fcp_common import names  # noqa: E402
-from fcp_common.errors import ConfigError  # noqa: E402
 from fcp_common.kinematics import leg_fk  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
@@ -121,22 +120,9 @@ def summarise(rows, segments: int, scenario: str = "", duration: float = 0.0) ->
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="flat_curve")
-    ap.add_argument("--segments", type=int, default=10)
-    ap.add_argument("--duration", type=float, default=None,
-                    help="sim time [s]; default: the tail's u(S, t) reaches u_end (eq. 16), where fcp-walk's walk ends")
-    ap.add_argument("--bridge-param", action="append", metavar="NAME=VALUE",
-                    help="an fcp-sim-bridge parameter for the walk (repeatable), e.g. constraint_solver=dantzig")
-    ap.add_argument("--out")
-    a = ap.parse_args(argv)
-    try:
-        bridge_params = read_bridge_params(a.bridge_param)
-        load_plan(a.scenario, a.segments)
-        if a.duration is not None and not a.duration > 0:
-            raise ConfigError(f"--duration {a.duration}: must be > 0 s")
-    except ConfigError as e:          # a PlanError too
-        print(f"cp_echo: {e}", file=sys.stderr)
+    a = walk_probe_cli.parser(__doc__.splitlines()[0]).parse_args(argv)
+    bridge_params = walk_probe_cli.checked_bridge_params(a, "cp_echo")
+    if bridge_params is None:
         return 2
     out = probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)
     print(f"{out['touchdowns']} touch-downs of {a.segments} segments ({a.scenario}, {out['duration_s']} s)")

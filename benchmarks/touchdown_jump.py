@@ -14,7 +14,6 @@ For every stance phase that began with a touch-down (mode 3 -> 4):
 Prints the summary (how much of all sliding happens in a stance's first tick and first three ticks; how closely the
 first tick's move follows the commanded jump) and the stances that slid most; --out writes it all as JSON.
 """
-import argparse
 import json
 import os
 import sys
@@ -23,11 +22,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import walk_probe_cli  # noqa: E402
+
 import fcp_bringup.inprocess as inprocess  # noqa: E402
 from fcp_bringup.analysis.feet import stance_displacement  # noqa: E402
-from fcp_bringup.launch.bridge_params import read_bridge_params  # noqa: E402
 from fcp_common import names  # noqa: E402
-from fcp_common.errors import ConfigError  # noqa: E402
 from fcp_common.kinematics import leg_fk  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
@@ -104,20 +103,9 @@ def probe(scenario: str, segments: int, duration=None, sink=None, bridge_params=
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="flat_curve")
-    ap.add_argument("--segments", type=int, default=10)
-    ap.add_argument("--duration", type=float, default=None,
-                    help="sim time [s]; default: the tail's u(S, t) reaches u_end (eq. 16), where fcp-walk's walk ends")
-    ap.add_argument("--bridge-param", action="append", metavar="NAME=VALUE",
-                    help="an fcp-sim-bridge parameter for the walk (repeatable), e.g. constraint_solver=dantzig")
-    ap.add_argument("--out")
-    a = ap.parse_args(argv)
-    try:
-        bridge_params = read_bridge_params(a.bridge_param)
-        load_plan(a.scenario, a.segments)
-    except ConfigError as e:          # a PlanError too
-        print(f"touchdown_jump: {e}", file=sys.stderr)
+    a = walk_probe_cli.parser(__doc__.splitlines()[0]).parse_args(argv)
+    bridge_params = walk_probe_cli.checked_bridge_params(a, "touchdown_jump")
+    if bridge_params is None:
         return 2
     out = probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)
     for k in ("stances", "commanded_jump_mm", "first_tick_mm", "first_3_ticks_mm", "slip_mm",
