@@ -14,7 +14,6 @@ Then the echo: for two segments s, s+1 (s >= 2) that touched down on the same CP
 how far each of them is from it. A jump that belongs to the CP and not to the segment is the same for every
 follower landing there.
 """
-import json
 import os
 import sys
 
@@ -120,11 +119,10 @@ def summarise(rows, segments: int, scenario: str = "", duration: float = 0.0) ->
 
 
 def main(argv=None) -> int:
-    a = walk_probe_cli.parser(__doc__.splitlines()[0]).parse_args(argv)
-    bridge_params = walk_probe_cli.checked_bridge_params(a, "cp_echo")
-    if bridge_params is None:
+    got = walk_probe_cli.run(argv, __doc__.splitlines()[0], "cp_echo", probe)
+    if got is None:
         return 2
-    out = probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)
+    a, out = got
     print(f"{out['touchdowns']} touch-downs of {a.segments} segments ({a.scenario}, {out['duration_s']} s)")
     print("segment: landing against the forward foot | against the plan | commanded jump (mean / p90 / max, mm)")
     for s, p in out["per_segment"].items():
@@ -138,10 +136,7 @@ def main(argv=None) -> int:
     print(f"per CP (segments 3 .. S): {({k: v for k, v in out['per_cp'].items() if k != 'largest'})}")
     for c in out["per_cp"]["largest"]:
         print(f"  {c}")
-    if a.out:
-        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-        with open(a.out, "w") as f:
-            json.dump(out, f, indent=1)
+    walk_probe_cli.write_json(a.out, out)
     return 0
 
 

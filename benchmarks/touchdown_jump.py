@@ -14,7 +14,6 @@ For every stance phase that began with a touch-down (mode 3 -> 4):
 Prints the summary (how much of all sliding happens in a stance's first tick and first three ticks; how closely the
 first tick's move follows the commanded jump) and the stances that slid most; --out writes it all as JSON.
 """
-import json
 import os
 import sys
 
@@ -103,11 +102,10 @@ def probe(scenario: str, segments: int, duration=None, sink=None, bridge_params=
 
 
 def main(argv=None) -> int:
-    a = walk_probe_cli.parser(__doc__.splitlines()[0]).parse_args(argv)
-    bridge_params = walk_probe_cli.checked_bridge_params(a, "touchdown_jump")
-    if bridge_params is None:
+    got = walk_probe_cli.run(argv, __doc__.splitlines()[0], "touchdown_jump", probe)
+    if got is None:
         return 2
-    out = probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)
+    a, out = got
     for k in ("stances", "commanded_jump_mm", "first_tick_mm", "first_3_ticks_mm", "slip_mm",
               "share_of_slip_in_first_tick", "share_of_slip_in_first_3_ticks", "corr_first_tick_vs_commanded"):
         print(f"{k}: {out[k]}")
@@ -117,10 +115,7 @@ def main(argv=None) -> int:
     print("the stances that slid most:")
     for r in out["worst"]:
         print(f"  {r}")
-    if a.out:
-        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-        with open(a.out, "w") as f:
-            json.dump(out, f, indent=1)
+    walk_probe_cli.write_json(a.out, out)
     return 0
 
 

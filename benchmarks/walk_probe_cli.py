@@ -1,6 +1,8 @@
 """The command line the in-process walk probes share (touchdown_jump.py, cp_echo.py): the walk's scenario, S,
 duration and bridge parameters, checked before the walk starts."""
 import argparse
+import json
+import os
 import sys
 from typing import Optional
 
@@ -34,3 +36,21 @@ def checked_bridge_params(a, prog: str) -> Optional[dict]:
         print(f"{prog}: {e}", file=sys.stderr)
         return None
     return bridge_params
+
+
+def write_json(path: Optional[str], out: dict) -> None:
+    """--out: the probe's whole result as JSON (its directory made); nothing without --out."""
+    if path:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+def run(argv, description: str, prog: str, probe):
+    """Parse and check the command line, then `probe(scenario, segments, duration, bridge_params=...)`:
+    (arguments, its result), or None on bad input (the message on stderr; the probe then exits with 2)."""
+    a = parser(description).parse_args(argv)
+    bridge_params = checked_bridge_params(a, prog)
+    if bridge_params is None:
+        return None
+    return a, probe(a.scenario, a.segments, a.duration, bridge_params=bridge_params)

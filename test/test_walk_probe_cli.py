@@ -26,3 +26,23 @@ def test_bad_input_is_refused_naming_it(cli, capsys, argv, message):
     a = cli.parser("probe").parse_args(argv)
     assert cli.checked_bridge_params(a, "probe") is None
     assert message in capsys.readouterr().err
+
+
+def test_write_json_makes_the_directory_and_nothing_without_out(cli, tmp_path):
+    path = tmp_path / "a" / "b.json"
+    cli.write_json(str(path), {"x": [1, 2]})
+    assert path.read_text().replace(" ", "").replace("\n", "") == '{"x":[1,2]}'
+    cli.write_json(None, {"x": 1})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]
+
+
+def test_run_calls_the_probe_with_the_checked_input_or_refuses(cli, capsys):
+    calls = []
+
+    def probe(scenario, segments, duration, bridge_params=None):
+        calls.append((scenario, segments, duration, bridge_params))
+        return {"ok": True}
+    a, out = cli.run(["--scenario", "straight", "--segments", "3"], "probe", "probe", probe)
+    assert out == {"ok": True} and calls == [("straight", 3, None, {})]
+    assert cli.run(["--segments", "41"], "probe", "probe", probe) is None
+    assert len(calls) == 1 and "allowed 3 .. 40" in capsys.readouterr().err
