@@ -21,7 +21,8 @@ def close_rclpy(code: int, *closers) -> None:
     """The last step of an executable that used rclpy: arm the exit deadline (the process ends with `code`
     within TEARDOWN_TIMEOUT_S even if DDS's teardown hangs, exit_guard), call each of `closers` (None skipped;
     one that raises is reported and the rest still run), then shut rclpy down. Call it once every output is
-    written: what runs after it may be cut short."""
+    written, and only as the last step of an executable's main: the deadline ends the whole process, so what runs
+    after it (in a test process: the rest of the tests) is cut short."""
     import sys
 
     import rclpy
