@@ -9,6 +9,9 @@ At every touch-down (mode 3 -> 4) of segment s on C_j:
   against the plan's C_j), in the ground's plane; and against the plan's C_j (metrics.json's CP landing error);
 - the commanded jump: the stance target x_4* of eq. 18 minus the landed foot, in the plane of Sigma_{B_s} (the
   whole jump, not the first share gait.stance_ramp sends at once).
+And where on f: every touch-down's kappa' (d kappa / du of f's plan-view curvature, over the pitch around the CP's
+nearest point), and for the followers (s >= 3) the correlation of the jump across the body (y of Sigma_{B_s}) with
+it, and the mean jump where |kappa'| > CHANGING (the clothoids) against elsewhere.
 Then the echo: for two segments s, s+1 (s >= 2) that touched down on the same CP, how alike their jumps are
 (cosine, and the size of their difference against their size), and per CP the mean jump of segments 3 .. S and
 how far each of them is from it. A jump that belongs to the CP and not to the segment is the same for every
@@ -32,6 +35,18 @@ from fcp_segment.gait import DESCEND, STANCE  # noqa: E402
 SIDES = names.LEGS                 # ("R", "L")
 ECHO_MIN_MM = 3.0                  # pairs of jumps both at least this large enter the cosine statistic
 CP_MIN_FOLLOWERS = 6               # a CP enters the per-CP statistic with at least this many of segments 3 .. S
+CHANGING = 0.3                     # [1/m^2] |kappa'| above this: where f's curvature changes
+
+
+def kappa_prime(traj, u: float, span: float, h: float = 0.01) -> float:
+    """d kappa / du of f's plan-view curvature at u, as the difference of kappa over `span` around u (numerical)."""
+    def heading(v):
+        t = traj.tangent(v)
+        return float(np.arctan2(t[1], t[0]))
+
+    def kappa(v):
+        return (heading(v + h) - heading(v - h)) / (2 * h)
+    return (kappa(u + 0.5 * span) - kappa(u - 0.5 * span)) / span
 
 
 def _stats(v) -> dict:
@@ -69,7 +84,9 @@ def probe(scenario: str, segments: int, duration=None, bridge_params=None) -> di
                                  "landing_vs_forward_mm": None if fwd is None else
                                  round(1e3 * float(np.linalg.norm((foot_w - fwd)[:2])), 3),
                                  "landing_vs_plan_mm": round(1e3 * float(np.linalg.norm((foot_w - cp)[:2])), 3),
-                                 "jump_mm": [round(1e3 * float(v), 3) for v in jump[:2]]})
+                                 "jump_mm": [round(1e3 * float(v), 3) for v in jump[:2]],
+                                 "kappa_prime": round(kappa_prime(plan.trajectory, plan.trajectory.nearest(cp)[0],
+                                                                  plan.robot.segment_pitch), 4)})
                 stood[(s, leg.cp)] = foot_w
             return out
         c.step = wrap
@@ -115,7 +132,26 @@ def summarise(rows, segments: int, scenario: str = "", duration: float = 0.0) ->
            "spread_median_mm": round(float(np.median([c["spread_mm"] for c in per_cp])), 3) if per_cp else None,
            "largest": sorted(per_cp, key=lambda c: -c["mean_jump_mm"])[:8]}
     return {"scenario": scenario, "segments": segments, "duration_s": round(float(duration), 3),
-            "touchdowns": len(rows), "per_segment": per, "echo": echo, "per_cp": cps, "rows": rows}
+            "touchdowns": len(rows), "per_segment": per, "echo": echo, "per_cp": cps,
+            "curvature": _curvature(rows), "rows": rows}
+
+
+def _curvature(rows) -> dict:
+    """The followers' (s >= 3) jumps against kappa' at their CPs (rows with "kappa_prime")."""
+    r = [x for x in rows if x["segment"] >= 3 and "kappa_prime" in x]
+    if len(r) < 3:
+        return {"followers": len(r)}
+    kp = np.array([x["kappa_prime"] for x in r], dtype=float)
+    across = np.array([x["jump_mm"][1] for x in r], dtype=float)
+    size = np.array([float(np.hypot(*x["jump_mm"])) for x in r])
+    changing = np.abs(kp) > CHANGING
+    corr = float(np.corrcoef(across, kp)[0, 1]) if np.std(kp) > 0 and np.std(across) > 0 else None
+    return {"followers": len(r), "changing_min": CHANGING,
+            "corr_jump_across_kappa_prime": None if corr is None else round(corr, 3),
+            "where_changing": {"n": int(changing.sum()),
+                               "jump_mean_mm": round(float(size[changing].mean()), 3) if changing.any() else None},
+            "elsewhere": {"n": int((~changing).sum()),
+                          "jump_mean_mm": round(float(size[~changing].mean()), 3) if (~changing).any() else None}}
 
 
 def main(argv=None) -> int:
@@ -134,6 +170,7 @@ def main(argv=None) -> int:
               f"{j['max']:6.2f}")
     print(f"echo: {out['echo']}")
     print(f"per CP (segments 3 .. S): {({k: v for k, v in out['per_cp'].items() if k != 'largest'})}")
+    print(f"where f's curvature changes (segments 3 .. S): {out['curvature']}")
     for c in out["per_cp"]["largest"]:
         print(f"  {c}")
     walk_probe_cli.write_json(a.out, out)

@@ -81,6 +81,9 @@ gait:
                                # this time (not in the paper); 0: at once, as eq. 18 reads (README "The touch-down's
                                # step": 0.05 s meets the flat goals of position mean and landing max and helps the
                                # stairs; on the faces it gives what 0 gives, within the seeds' spread)
+  desired_direction: chain     # eq. 19's desired direction d: f's tangent turned so that neighbouring bodies' joints
+                               # meet where f's curvature changes (fcp_segment.desired_direction; README "Bodies
+                               # that fit the chain"); `tangent`: f's tangent, as eq. 19 reads
   head_perception: registered  # the head's stance CP frame (eq. 8-13) takes the perceived C_{i+1}, C_{i+2} shifted so
                                # that the perceived C_i meets the loaded foot on it: the plan's shape anchored on the
                                # foot (README "The head's frame"); `absolute`: the perceived CPs as seen

@@ -44,11 +44,13 @@ class GaitParams:
     forward_reference: str = "level"   # eq. 27-31: the neighbour body held still rolled level / at its present posture
     head_perception: str = "registered"   # the head's stance CP frames: perceived CPs registered to its foot / as seen
     stance_ramp: float = 0.05          # [s] a new stance foot's command reaches x_4* (eq. 18) over this time
+    desired_direction: str = "chain"   # eq. 19's d: turned so that the chain's joints meet / f's tangent
 
 
 STANCE_RAMP_MAX = 1.0                  # [s] gait.stance_ramp's upper bound (a stance lasts several seconds)
 # the gait parameters that take a word, and the words allowed
-GAIT_CHOICES = {"forward_reference": ("level", "present"), "head_perception": ("registered", "absolute")}
+GAIT_CHOICES = {"forward_reference": ("level", "present"), "head_perception": ("registered", "absolute"),
+                "desired_direction": ("chain", "tangent")}
 
 
 @dataclass(frozen=True)

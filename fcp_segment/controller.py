@@ -17,6 +17,7 @@ from fcp_common.robot import Robot
 from fcp_common.trajectory import Trajectory, u_of
 from fcp_common.transforms import apply, homogeneous, invert, quat_to_matrix
 
+from .desired_direction import desired_direction
 from .gait import (
     DESCEND,
     STANCE,
@@ -449,6 +450,11 @@ class SegmentController:
                          self.legs["L"].mode, self.legs["L"].published_cp()], dtype=np.int32)
         return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, diagnostics=diag)
 
+    def _direction(self, u: float, s: int) -> np.ndarray:
+        """^G d of eq. 19 for segment s at u: f's tangent, or the direction of a chain whose joints meet
+        (gait.desired_direction, fcp_segment.desired_direction)."""
+        return desired_direction(self.robot.gait.desired_direction, self.traj, u, self.robot.segment_pitch, s, self.S)
+
     def _stance_target(self, side: str, i: int, x: Sensed, inp: SegmentInputs) -> Optional[StanceFrame]:
         """Mode 4 for the leg standing on C_i: its CP frame (eq. 8-13), the desired body in it (eq. 17-29) and the
         foot target x_4* (eq. 18); None when C_{i+1}, C_{i+2} are not known this tick."""
@@ -467,7 +473,7 @@ class SegmentController:
         R_b_c = T_b_c[:3, :3]                                             # ^{B_s}_{C_i}R
         T_c_g = self.cp_frames_inv[i - 1]                                 # ^{C_i}T_G (plan)
         p_c_bstar = T_c_g[:3, :3] @ self.traj.position(x.u) + T_c_g[:3, 3]  # eq. 17
-        d_c = T_c_g[:3, :3] @ self.traj.tangent(x.u)                      # eq. 19
+        d_c = T_c_g[:3, :3] @ self._direction(x.u, self.s)               # eq. 19
         e_G = None
         if self.intersegment == "passive":
             # the baseline of ref. [6]: the body posed along f, no consistency with the joint (fcp_segment.pure_fcp)
@@ -512,7 +518,7 @@ class SegmentController:
         if R_b_c is None:
             j, R_b_c = st.cp, st.R_b_c
         R_c_g = self.cp_frames_inv[j - 1][:3, :3]                         # ^{C_j}_G R
-        w = R_b_c @ (R_c_g @ self.traj.tangent(u1))                       # ^{B_2} e_{B_1* x}
+        w = R_b_c @ (R_c_g @ self._direction(u1, 1))                      # ^{B_2} e_{B_1* x}
         if self.robot.gait.forward_reference == "level":
             # B_2 "held still" (eq. 30) rolled level like every body (see _forward_reference): the direction seen
             # from that body, R_x(theta_tilt)^T ^{B_2}e, so that the joint target and the legs' B_2* (eq. 29 from

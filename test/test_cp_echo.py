@@ -53,3 +53,31 @@ def test_summarise_tells_jumps_of_the_segments_apart(cp_echo):
     c = out["per_cp"]["largest"][0]
     assert c["mean_jump_mm"] == pytest.approx(0.0, abs=1e-9) and c["spread_mm"] == pytest.approx(5.0)
     assert np.isclose(out["per_segment"]["3"]["jump_mm"]["mean"], 5.0)
+
+
+def test_summarise_ties_the_jumps_across_to_kappa_prime(cp_echo):
+    # followers sent across against kappa' (3 mm per 1/m^2) on the clothoids, 1 mm along f elsewhere
+    rows = []
+    for s in range(3, 9):
+        for j, kp in enumerate((0.0, 1.6, -1.6, 0.0, 0.8)):
+            r = _row(s, 10 + j, (1.0, 0.0) if kp == 0.0 else (0.0, -3.0 * kp))
+            r["kappa_prime"] = kp
+            rows.append(r)
+    c = cp_echo.summarise(rows, 8)["curvature"]
+    assert c["followers"] == 30
+    assert c["corr_jump_across_kappa_prime"] == pytest.approx(-1.0, abs=1e-3)
+    assert c["where_changing"]["n"] == 18 and c["elsewhere"]["n"] == 12
+    assert c["where_changing"]["jump_mean_mm"] == pytest.approx(3.0 * (1.6 + 1.6 + 0.8) / 3, abs=1e-3)
+    assert c["elsewhere"]["jump_mean_mm"] == pytest.approx(1.0)
+
+
+def test_kappa_prime_of_a_clothoid(cp_echo):
+    from fcp_common.trajectory import Trajectory, curvature_profile, planar_path
+    u_end, kappa = curvature_profile([{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 120,
+                                                                   "transition": 1.6}}], 0.002)
+    xy, theta = planar_path(kappa, 0.002)
+    n = len(theta)
+    f = Trajectory(u_end, np.column_stack([xy, np.zeros(n)]),
+                   np.column_stack([np.cos(theta), np.sin(theta), np.zeros(n)]))
+    assert cp_echo.kappa_prime(f, 1.8, 0.4) == pytest.approx(1.0 / (1.2 * 1.6), rel=0.02)
+    assert cp_echo.kappa_prime(f, 0.4, 0.4) == pytest.approx(0.0, abs=1e-6)

@@ -1,0 +1,132 @@
+"""fcp_segment.desired_direction: eq. 19's direction turned so that a chain of bodies on f meets at its joints.
+
+Checked against what it must achieve, not against its own formula: the joint gaps of a chain of rigid bodies
+placed with it (centres on f, the joints half a pitch from each centre), and the second-order geometry of a
+clothoid (two tangent bodies on it miss each other by L^3 kappa' / 12 across f, so every body must turn by
+L^2 kappa' / 12), on curves built by the planner's own integrator."""
+import numpy as np
+import pytest
+
+from fcp_common.trajectory import Trajectory, curvature_profile, planar_path
+from fcp_segment.desired_direction import chain_direction, desired_direction
+
+L = 0.40
+SPACING = 0.002
+
+
+def planar_f(pieces) -> Trajectory:
+    u_end, kappa = curvature_profile(pieces, SPACING)
+    xy, theta = planar_path(kappa, SPACING)
+    n = len(theta)
+    pos = np.column_stack([xy, np.zeros(n)])
+    tan = np.column_stack([np.cos(theta), np.sin(theta), np.zeros(n)])
+    return Trajectory(u_end, pos, tan)
+
+
+def heading(v) -> float:
+    return float(np.arctan2(v[1], v[0]))
+
+
+def chain_gaps(traj: Trajectory, us, dirs) -> np.ndarray:
+    """Across f: the forward body's rear joint point minus the rear body's front joint point, for bodies centred on
+    f at us (head first) with directions dirs; its component across f's tangent half way between the centres."""
+    out = []
+    for k in range(len(us) - 1):
+        gap = (traj.position(us[k]) - 0.5 * L * dirs[k]) - (traj.position(us[k + 1]) + 0.5 * L * dirs[k + 1])
+        t = traj.tangent(0.5 * (us[k] + us[k + 1]))
+        out.append(np.linalg.norm(gap - float(gap @ t) * t))
+    return np.array(out)
+
+
+# flat_curve's left bend: a 0.5 m clothoid into R = 1.2 m and out of it
+BEND = [{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 60, "transition": 0.5}}, {"straight": 1.5}]
+# a long clothoid (1.6 m: kappa' = 1 / (R * 1.6) constant over four pitches) into R = 1.2 m
+LONG = [{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 120, "transition": 1.6}}, {"straight": 1.0}]
+
+
+def test_on_a_straight_line_the_direction_is_the_tangent_bit_for_bit():
+    f = planar_f([{"straight": 3.0}])
+    for u in (-1.0, 0.3, 1.5, 2.9, 4.0):
+        for front, rear in ((True, True), (False, True), (True, False)):
+            assert np.array_equal(chain_direction(f, u, L, front, rear), f.tangent(u))
+
+
+def test_on_a_path_straight_in_plan_view_the_direction_is_the_tangent_bit_for_bit():
+    """The stairs: f climbs and descends (its slope changes) but does not bend in plan view: nothing turns, so the
+    stairs walks are those of f's tangent."""
+    n = 2001
+    x = np.linspace(0.0, 4.0, n)
+    z = 0.22 + 0.08 * np.clip((x - 1.0) / 0.4, 0.0, 1.0) ** 2 * (3 - 2 * np.clip((x - 1.0) / 0.4, 0.0, 1.0))
+    pos = np.column_stack([x, np.zeros(n), z])
+    dz = np.gradient(z, x)
+    tan = np.column_stack([np.ones(n), np.zeros(n), dz]) / np.sqrt(1 + dz ** 2)[:, None]
+    f = Trajectory(4.0, pos, tan)
+    for u in np.arange(0.6, 1.8, 0.05):
+        for s in (1, 2, 5):
+            assert np.array_equal(desired_direction("chain", f, float(u), L, s, 5), f.tangent(float(u)))
+
+
+def test_on_an_arc_the_direction_is_the_tangent():
+    """On a circle the tangent bodies' joint points miss each other along f, not across it: nothing to turn."""
+    f = planar_f([{"straight": 0.5}, {"arc": {"radius": 1.2, "angle_deg": 170, "transition": 0.0}},
+                  {"straight": 0.5}])
+    for u in (1.5, 2.0, 2.5, 3.0):                 # well inside the arc (0.5 .. 4.06 m), neighbours too
+        d = chain_direction(f, u, L, True, True)
+        assert abs(heading(d) - heading(f.tangent(u))) < 1e-4
+
+
+def test_on_a_clothoid_every_body_turns_by_l2_kappa_prime_over_12():
+    """Two bodies tangent to f at u and u + L miss each other by L^3 kappa' / 12 across f (Taylor, constant kappa');
+    turning every body by L^2 kappa' / 12, against the bend's growth, closes it."""
+    f = planar_f(LONG)
+    kp = 1.0 / (1.2 * 1.6)
+    expected = -L * L * kp / 12                    # -0.0069 rad
+    for u in (1.6, 1.8, 2.0):                      # the body and both neighbours' joints on the clothoid (1.0 .. 2.6)
+        turn = heading(chain_direction(f, u, L, True, True)) - heading(f.tangent(u))
+        assert turn == pytest.approx(expected, rel=0.05)         # the Taylor terms of next order: 3 %
+
+
+def walk_gaps(f: Trajectory, S: int, heads, mode: str) -> np.ndarray:
+    """Across-f joint gaps of S bodies on f at pitch L, head at each u of heads (all of them, one row a head u)."""
+    rows = []
+    for head_u in heads:
+        us = [head_u - k * L for k in range(S)]
+        dirs = [desired_direction(mode, f, u, L, s, S) for s, u in enumerate(us, start=1)]
+        rows.append(chain_gaps(f, us, dirs))
+    return np.array(rows)
+
+
+def test_on_a_long_clothoid_the_chain_meets_at_its_joints():
+    f = planar_f(LONG)
+    heads = np.arange(2.2, 2.61, 0.05)            # the whole 4-body chain (1.2 m) on the clothoid (1.0 .. 2.6 m)
+    tangent = walk_gaps(f, 4, heads, "tangent")
+    chain = walk_gaps(f, 4, heads, "chain")
+    assert tangent.min() == pytest.approx(L ** 3 / (1.2 * 1.6) / 12, rel=0.05)     # 2.8 mm
+    assert chain.max() < 0.05 * tangent.min()
+
+
+def test_through_flat_curves_bend_the_gaps_shrink():
+    """On flat_curve's short clothoids (1.25 pitches) a body's neighbours straddle the clothoid's ends, the
+    local rule closes the gaps in part (measured: 9.0 -> 4.6 mm at worst, 1.6 -> 0.9 mm on average over the
+    bend's walk)."""
+    f = planar_f(BEND)
+    heads = np.arange(0.9, 3.9, 0.05)              # a 10-body chain walking through the bend
+    tangent = walk_gaps(f, 10, heads, "tangent")
+    chain = walk_gaps(f, 10, heads, "chain")
+    assert tangent.max() == pytest.approx(L ** 3 / (1.2 * 0.5) / 12, rel=0.1)       # 8.9 mm
+    assert chain.max() < 0.6 * tangent.max()
+    assert chain.mean() < 0.6 * tangent.mean()
+
+
+def test_the_head_closes_its_one_joint():
+    f = planar_f(LONG)
+    u = 2.2
+    head = desired_direction("chain", f, u, L, 1, 5)
+    seg2 = desired_direction("chain", f, u - L, L, 2, 5)
+    tangent = chain_gaps(f, [u, u - L], [f.tangent(u), f.tangent(u - L)])[0]
+    assert chain_gaps(f, [u, u - L], [head, seg2])[0] < 0.05 * tangent
+
+
+def test_tangent_mode_is_eq_19_as_printed():
+    f = planar_f(BEND)
+    assert np.array_equal(desired_direction("tangent", f, 1.25, L, 3, 10), f.tangent(1.25))
