@@ -169,6 +169,7 @@ class SegmentController:
         self._last_x4 = {side: None for side in SIDES}
         self._last_cp_pos = {side: None for side in SIDES}
         self._last_joint = None
+        self._direction_cache = None       # ((u, s), ^G d) of _direction's last call
         self.missing_cp_lookups = 0
 
     # -- checkpoint: everything the controller carries from tick to tick --------------------------------------
@@ -452,8 +453,13 @@ class SegmentController:
 
     def _direction(self, u: float, s: int) -> np.ndarray:
         """^G d of eq. 19 for segment s at u: f's tangent, or the direction of a chain whose joints meet
-        (gait.desired_direction, fcp_segment.desired_direction)."""
-        return desired_direction(self.robot.gait.desired_direction, self.traj, u, self.robot.segment_pitch, s, self.S)
+        (gait.desired_direction, fcp_segment.desired_direction). Both stance legs ask for the same u in a tick:
+        the last answer is kept (about 0.1 ms a call with `chain`, nine evaluations of f)."""
+        key = (u, s)
+        if self._direction_cache is None or self._direction_cache[0] != key:
+            self._direction_cache = (key, desired_direction(self.robot.gait.desired_direction, self.traj, u,
+                                                            self.robot.segment_pitch, s, self.S))
+        return self._direction_cache[1]
 
     def _stance_target(self, side: str, i: int, x: Sensed, inp: SegmentInputs) -> Optional[StanceFrame]:
         """Mode 4 for the leg standing on C_i: its CP frame (eq. 8-13), the desired body in it (eq. 17-29) and the
