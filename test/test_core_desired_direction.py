@@ -6,21 +6,13 @@ clothoid (two tangent bodies on it miss each other by L^3 kappa' / 12 across f, 
 L^2 kappa' / 12), on curves built by the planner's own integrator."""
 import numpy as np
 import pytest
+from fixtures.planar import LONG_CLOTHOID as LONG
+from fixtures.planar import planar_f
 
-from fcp_common.trajectory import Trajectory, curvature_profile, planar_path
+from fcp_common.trajectory import Trajectory
 from fcp_segment.desired_direction import chain_direction, desired_direction
 
 L = 0.40
-SPACING = 0.002
-
-
-def planar_f(pieces) -> Trajectory:
-    u_end, kappa = curvature_profile(pieces, SPACING)
-    xy, theta = planar_path(kappa, SPACING)
-    n = len(theta)
-    pos = np.column_stack([xy, np.zeros(n)])
-    tan = np.column_stack([np.cos(theta), np.sin(theta), np.zeros(n)])
-    return Trajectory(u_end, pos, tan)
 
 
 def heading(v) -> float:
@@ -40,8 +32,6 @@ def chain_gaps(traj: Trajectory, us, dirs) -> np.ndarray:
 
 # flat_curve's left bend: a 0.5 m clothoid into R = 1.2 m and out of it
 BEND = [{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 60, "transition": 0.5}}, {"straight": 1.5}]
-# a long clothoid (1.6 m: kappa' = 1 / (R * 1.6) constant over four pitches) into R = 1.2 m
-LONG = [{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 120, "transition": 1.6}}, {"straight": 1.0}]
 
 
 def test_on_a_straight_line_the_direction_is_the_tangent_bit_for_bit():

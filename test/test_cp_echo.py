@@ -3,6 +3,7 @@ commanded jump of eq. 18; and its statistics of how alike the jumps of followers
 import numpy as np
 import pytest
 from fixtures.benchmark_module import import_benchmark
+from fixtures.planar import LONG_CLOTHOID, planar_f
 
 
 @pytest.fixture(scope="module")
@@ -72,12 +73,6 @@ def test_summarise_ties_the_jumps_across_to_kappa_prime(cp_echo):
 
 
 def test_kappa_prime_of_a_clothoid(cp_echo):
-    from fcp_common.trajectory import Trajectory, curvature_profile, planar_path
-    u_end, kappa = curvature_profile([{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 120,
-                                                                   "transition": 1.6}}], 0.002)
-    xy, theta = planar_path(kappa, 0.002)
-    n = len(theta)
-    f = Trajectory(u_end, np.column_stack([xy, np.zeros(n)]),
-                   np.column_stack([np.cos(theta), np.sin(theta), np.zeros(n)]))
+    f = planar_f(LONG_CLOTHOID)                    # kappa' = 1 / (1.2 * 1.6) on 1.0 .. 2.6 m
     assert cp_echo.kappa_prime(f, 1.8, 0.4) == pytest.approx(1.0 / (1.2 * 1.6), rel=0.02)
     assert cp_echo.kappa_prime(f, 0.4, 0.4) == pytest.approx(0.0, abs=1e-6)
