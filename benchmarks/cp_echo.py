@@ -17,6 +17,7 @@ Then the echo: for two segments s, s+1 (s >= 2) that touched down on the same CP
 how far each of them is from it. A jump that belongs to the CP and not to the segment is the same for every
 follower landing there.
 """
+import math
 import os
 import sys
 
@@ -45,7 +46,7 @@ def kappa_prime(traj, u: float, span: float, h: float = 0.01) -> float:
         return float(np.arctan2(t[1], t[0]))
 
     def kappa(v):
-        return (heading(v + h) - heading(v - h)) / (2 * h)
+        return math.remainder(heading(v + h) - heading(v - h), 2 * math.pi) / (2 * h)   # across +-pi too
     return (kappa(u + 0.5 * span) - kappa(u - 0.5 * span)) / span
 
 
