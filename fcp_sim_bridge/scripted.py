@@ -105,10 +105,11 @@ def main(argv=None) -> int:
     ap.add_argument("--hold-until-file", default="", help="answer nothing until this file exists")
     args = ap.parse_args(remove_ros_args(args=argv)[1:])
     segs = [int(a) for a in args.segments.split(",") if a.strip()]
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
-    node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period,
-                            [int(v) for v in args.gait.split(",")], args.hold_until_file)
+    with node_main.startup_deadline(1):
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        node = ScriptedSegments(segs, args.wave_joint, args.amplitude, args.period,
+                                [int(v) for v in args.gait.split(",")], args.hold_until_file)
     from rclpy.experimental import EventsExecutor
     ex = EventsExecutor()
     for sg in (signal.SIGINT, signal.SIGTERM):

@@ -54,3 +54,28 @@ def test_close_rclpy_runs_every_closer_and_shuts_rclpy_down_though_one_raises():
     assert p.returncode == 3, p.stderr
     assert p.stdout == "['second'] False\n"
     assert "boom" in p.stderr
+
+
+def test_a_start_up_stuck_holding_the_gil_ends_with_the_code_given():
+    # node_main.startup_deadline, around rclpy.init and node creation in every executable: a DDS start-up stuck in
+    # C (as a Fast DDS shared-memory port locked by a killed process) cannot hang the process
+    p = _run("from fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 1.5\n"
+             "with node_main.startup_deadline(5):\n    " + STUCK_IN_C + "\nprint('finished')")
+    assert p.returncode == 5, p.stderr
+    assert "finished" not in p.stdout
+    assert "in match" in p.stderr
+
+
+def test_a_start_up_that_ends_in_time_takes_its_deadline_back():
+    # past the block, the process lives on beyond the start-up deadline and ends with its own code, silently
+    p = _run("import sys, time\nfrom fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 1.5\n"
+             "with node_main.startup_deadline(5):\n    pass\n"
+             "time.sleep(3.0)\nprint('finished')\nsys.exit(3)")
+    assert (p.returncode, p.stdout, p.stderr) == (3, "finished\n", "")
+
+
+def test_a_start_up_that_raises_takes_its_deadline_back_too():
+    p = _run("import sys, time\nfrom fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 1.5\n"
+             "try:\n    with node_main.startup_deadline(5):\n        raise KeyError('x')\n"
+             "except KeyError:\n    pass\ntime.sleep(3.0)\nsys.exit(3)")
+    assert (p.returncode, p.stderr) == (3, "")

@@ -213,10 +213,11 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
     print(f"fcp-walk: {plan.scenario.name}, S = {plan.segments}, {args.intersegment}, "
           f"{'realtime' if args.realtime else 'lockstep'}, ROS_DOMAIN_ID {domain}, output {args.out}",
           file=sys.stderr, flush=True)
-    rclpy.init(args=["fcp-walk"], signal_handler_options=SignalHandlerOptions.NO)
     sink = monitor = view = None
     stop = None
-    monitor = Monitor(namespace=args.namespace)
+    with node_main.startup_deadline(EXIT_FAILED):
+        rclpy.init(args=["fcp-walk"], signal_handler_options=SignalHandlerOptions.NO)
+        monitor = Monitor(namespace=args.namespace)
     if args.discovery != "server":                     # a run's own discovery server keeps runs apart anyway
         others = graph.other_walk(monitor.node, monitor.spin)
         if others:

@@ -629,8 +629,9 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=["fcp-record"] + ros_args,
-               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    with node_main.startup_deadline(exitcodes.FAILED):
+        rclpy.init(args=["fcp-record"] + ros_args,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     code = exitcodes.FAILED
     try:
         code = _record(args, stop)

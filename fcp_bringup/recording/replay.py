@@ -372,7 +372,8 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=["fcp-replay"] + ros_args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    with node_main.startup_deadline(1):
+        rclpy.init(args=["fcp-replay"] + ros_args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     code = 1
     try:
         code = _play(args, view, stop)

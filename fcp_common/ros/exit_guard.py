@@ -12,6 +12,12 @@ the deadline is a POSIX timer (timer_create, SIGEV_THREAD) whose C thread calls 
 without Python. Just before it, faulthandler writes every thread's Python stack to stderr, so that a hang is
 seen and can be told apart.
 
+The same deadline guards DDS start-up (node_main.startup_deadline): a clean-clone suite of 2026-12-25 saw a
+bridge block for 6+ min inside Fast DDS's shared-memory transport while its node was created
+(`SharedMemManager::Port::regenerate_port`, waiting on a port mutex left locked in /dev/shm by a killed process),
+before any of the project's own timeouts could run. `disarm` takes back every armed deadline once the start-up is
+through.
+
 Linux (glibc) only, as the ROS 2 wheels this project runs on; `arm` returns False and does nothing where the
 timer cannot be made.
 """
@@ -70,9 +76,17 @@ def arm(seconds: float, code: int) -> bool:
     spec = _Itimerspec(it_value=_Timespec(whole, int(round((seconds - whole) * 1e9))))
     if libc.timer_settime(timer, 0, ctypes.byref(spec), None) != 0:
         return False
-    _timers.append((timer, ev))
+    _timers.append((libc, timer, ev))
     try:
         faulthandler.dump_traceback_later(max(0.001, seconds - 1.0), exit=False, file=sys.stderr)
     except (RuntimeError, ValueError, OSError):      # no usable stderr: the deadline alone
         pass
     return True
+
+
+def disarm() -> None:
+    """Take back every deadline armed so far (and its pending stack dump): the process ends by itself again."""
+    faulthandler.cancel_dump_traceback_later()
+    while _timers:
+        libc, timer, _ev = _timers.pop()
+        libc.timer_delete(timer)

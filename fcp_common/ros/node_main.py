@@ -6,6 +6,7 @@ moves the clock too, node_main adds `-r /clock:=/robot_a/clock` (clock_remap) wh
 and do not remap /clock themselves: a robot's nodes then follow its own bridge's clock, and two robots on one
 domain do not share one.
 """
+import contextlib
 import functools
 import signal
 from typing import List, Optional
@@ -15,6 +16,22 @@ from . import exit_guard
 
 # longest time a node executable takes to tear down DDS after its run before it ends anyway (exit_guard)
 TEARDOWN_TIMEOUT_S = 20.0
+# longest time rclpy.init and making an executable's nodes (DDS participant, publishers, services) may take before
+# the process ends anyway (exit_guard): normally well under a second, minutes only when DDS is stuck
+STARTUP_TIMEOUT_S = 120.0
+
+
+@contextlib.contextmanager
+def startup_deadline(code: int):
+    """DDS start-up under a deadline: if the block (rclpy.init, node creation) has not finished within
+    STARTUP_TIMEOUT_S, the process ends with `code` (after faulthandler's dump of where it was stuck: a Fast DDS
+    shared-memory port locked by a killed process shows as `regenerate_port`; `rm /dev/shm/fastrtps_*` while no
+    ROS 2 process runs clears them). The deadline is taken back when the block ends, however it ends."""
+    exit_guard.arm(STARTUP_TIMEOUT_S, code)
+    try:
+        yield
+    finally:
+        exit_guard.disarm()
 
 
 def close_rclpy(code: int, *closers) -> None:
@@ -161,18 +178,20 @@ def node_main(argv, command: str, usage_text: str, make_node, exit_config: int =
               f"--ros-args -p NAME:=VALUE\n\n{usage_text}", file=sys.stderr)
         return exit_config
     argv = clock_remap(argv)
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # noqa: BLE001 - rcl's RCLError (a bad --params-file, a malformed --ros-args rule)
-        print(f"{command}: bad --ros-args: {_rcl_text(e)}\n\n{usage_text}", file=sys.stderr)
-        return exit_config
+    with startup_deadline(exit_error):
+        try:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as e:  # noqa: BLE001 - rcl's RCLError (a bad --params-file, a malformed --ros-args rule)
+            print(f"{command}: bad --ros-args: {_rcl_text(e)}\n\n{usage_text}", file=sys.stderr)
+            return exit_config
     node = None
     code = exit_error
     armed = False
     try:
         try:
             _EXECUTABLE["ends_on_config_error"] = True
-            node = make_node(argv)
+            with startup_deadline(exit_error):
+                node = make_node(argv)
         except ConfigError as e:
             rclpy.logging.get_logger(command.replace("-", "_")).error(f"{command}: {e}")
             _exit_now(exit_config)
