@@ -84,6 +84,9 @@ gait:
   desired_direction: chain     # eq. 19's desired direction d: f's tangent turned so that neighbouring bodies' joints
                                # meet where f's curvature changes (fcp_segment.desired_direction; README "Bodies
                                # that fit the chain"); `tangent`: f's tangent, as eq. 19 reads
+  chain_turn_weight: 0.03      # `chain`: the bodies' turns solve the joints' closure in the least-squares sense with
+                               # this weight on the turns (0 < w <= 10): 0.03 leaves gaps of at most 0.9 mm on
+                               # flat_curve with turns of at most 3.5 deg; larger: smaller turns, wider gaps
   head_perception: registered  # the head's stance CP frame (eq. 8-13) takes the perceived C_{i+1}, C_{i+2} shifted so
                                # that the perceived C_i meets the loaded foot on it: the plan's shape anchored on the
                                # foot (README "The head's frame"); `absolute`: the perceived CPs as seen

@@ -45,9 +45,11 @@ class GaitParams:
     head_perception: str = "registered"   # the head's stance CP frames: perceived CPs registered to its foot / as seen
     stance_ramp: float = 0.05          # [s] a new stance foot's command reaches x_4* (eq. 18) over this time
     desired_direction: str = "chain"   # eq. 19's d: turned so that the chain's joints meet / f's tangent
+    chain_turn_weight: float = 0.03    # `chain`: the weight of the turns against the joints' gaps (least squares)
 
 
 STANCE_RAMP_MAX = 1.0                  # [s] gait.stance_ramp's upper bound (a stance lasts several seconds)
+CHAIN_TURN_WEIGHT_MAX = 10.0           # gait.chain_turn_weight's upper bound (at 10 the joints hardly close)
 # the gait parameters that take a word, and the words allowed
 GAIT_CHOICES = {"forward_reference": ("level", "present"), "head_perception": ("registered", "absolute"),
                 "desired_direction": ("chain", "tangent")}
@@ -235,6 +237,9 @@ def load_robot(path: str = None, segments: int = None) -> Robot:
     if not 0.0 <= robot.gait.stance_ramp <= STANCE_RAMP_MAX:
         raise ConfigError(f"{path}: gait.stance_ramp = {robot.gait.stance_ramp} is out of range: allowed 0 .. "
                           f"{STANCE_RAMP_MAX} s")
+    if not 0.0 < robot.gait.chain_turn_weight <= CHAIN_TURN_WEIGHT_MAX:
+        raise ConfigError(f"{path}: gait.chain_turn_weight = {robot.gait.chain_turn_weight} is out of range: allowed "
+                          f"0 < weight <= {CHAIN_TURN_WEIGHT_MAX}")
     check_segments(robot.segments)
     bad = _non_finite(robot)
     if bad:

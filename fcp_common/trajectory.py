@@ -11,6 +11,13 @@ import numpy as np
 from .transforms import apply, homogeneous, invert
 
 
+def _hermite_derivative(s, p0, m0, p1, m1, h):
+    """d/du of the cubic Hermite segment of length h from p0 to p1 (m0, m1: h times the slopes d f / du there) at
+    the fraction s of it; s a float with (3,) points, or (n, 1) with (n, 3) points."""
+    return ((6 * s * s - 6 * s) * p0 + (3 * s * s - 4 * s + 1) * m0
+            + (-6 * s * s + 6 * s) * p1 + (3 * s * s - 2 * s) * m1) / h
+
+
 class Trajectory:
     """^G f(u) (eq. 14) from uniform samples.
 
@@ -88,16 +95,29 @@ class Trajectory:
         h = self.du_grid
         k = min(int(u / h), len(self.u_grid) - 2)
         s = (u - self.u_grid[k]) / h
-        p0, p1 = self.positions[k], self.positions[k + 1]
-        m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
-        d = ((6 * s * s - 6 * s) * p0 + (3 * s * s - 4 * s + 1) * m0
-             + (-6 * s * s + 6 * s) * p1 + (3 * s * s - 2 * s) * m1) / h
-        return d
+        return _hermite_derivative(s, self.positions[k], self._deriv[k] * h, self.positions[k + 1],
+                                   self._deriv[k + 1] * h, h)
 
     def tangent(self, u) -> np.ndarray:
         """eq. 19 in the world frame: unit tangent ^G e of f at u, (3,)."""
         d = self.derivative(u)
         return d / np.linalg.norm(d)
+
+    def tangents_at(self, us) -> np.ndarray:
+        """(n, 3): tangent() at each of the n values `us` in one vectorised evaluation (equal to it to rounding)."""
+        u = np.asarray(us, dtype=float)
+        d = np.empty((len(u), 3))
+        lo, hi = u <= 0.0, u >= self.u_end
+        mid = ~(lo | hi)
+        d[lo] = self._deriv[0]
+        d[hi] = self._deriv[-1]
+        if np.any(mid):
+            h = self.du_grid
+            k = np.minimum((u[mid] / h).astype(int), len(self.u_grid) - 2)
+            s = ((u[mid] - self.u_grid[k]) / h)[:, None]
+            d[mid] = _hermite_derivative(s, self.positions[k], self._deriv[k] * h, self.positions[k + 1],
+                                         self._deriv[k + 1] * h, h)
+        return d / np.linalg.norm(d, axis=1)[:, None]
 
     # -- eq. 17 and eq. 19 in a CP frame ---------------------------------------------------------------
     def position_in(self, T_world_cp: np.ndarray, u: float) -> np.ndarray:

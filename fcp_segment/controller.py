@@ -458,7 +458,8 @@ class SegmentController:
         key = (u, s)
         if self._direction_cache is None or self._direction_cache[0] != key:
             self._direction_cache = (key, desired_direction(self.robot.gait.desired_direction, self.traj, u,
-                                                            self.robot.segment_pitch, s, self.S))
+                                                            self.robot.segment_pitch, s, self.S,
+                                                            self.robot.gait.chain_turn_weight))
         return self._direction_cache[1]
 
     def _stance_target(self, side: str, i: int, x: Sensed, inp: SegmentInputs) -> Optional[StanceFrame]:

@@ -9,22 +9,30 @@ L = 0.40 m), and at a step of the curvature (where f ends inside a bend and goes
 neighbouring segments then push the bodies towards postures the joints cannot reach together, and the new stance
 feet slide by the difference (README, "Bodies that fit the chain").
 
-`chain_direction` keeps eq. 17's centres on f and turns each body's direction so that the gaps close: a body
-turned by the small rotation w moves its front joint point by w x (L/2) t and its rear one by -w x (L/2) t, so
-that, all bodies turning alike, the gap g at a joint (the forward body's rear joint point minus the rear body's
-front joint point, across f) closes when w x t = g / L. Each body takes the mean of the gaps at the joints it
-has (one for the head and for the tail), measured between bodies tangent to f at u - L, u and u + L: a function
-of f, u and L alone, which every segment computes for itself. Only the plan-view part is closed (the gap along
-the body's horizontal y axis, by a turn about the vertical): f's bends. The vertical part (where f's slope changes
-on stairs) is left to the tangent: closed as well, the S = 10 `stairs_faces` walk fell (README, "Bodies that fit
-the chain"). On a straight line, on an arc (where the gap lies along f, not across it) and on a path straight in
-plan view (the stairs) the direction is the tangent, bit for bit on the last.
+`chain_turns` keeps eq. 17's centres on f and turns the bodies in plan view so that the gaps close: a body turned
+by the small angle a (about the vertical) moves its front joint point by a L/2 and its rear one by -a L/2 across
+f, so the gap g at the joint between body k and the body k + 1 behind it (the forward body's rear joint point
+minus the rear body's front joint point, across f) closes when a_k + a_{k+1} = 2 g / L. These are S - 1
+conditions on S turns; the turns solve them in the least-squares sense with `weight` * sum a^2 added, which picks
+the smallest turns among those that close the joints (weight -> 0) and damps the alternating turns a step of
+kappa' would otherwise set off along the whole chain (the closing of one joint undoes its neighbour's). A body's
+turn depends on the gaps along the chain, not only on its own joints': each segment solves the chain's system
+itself, from f, its own u and L alone (the bodies' u(s, t) are one pitch apart, eq. 16), over the `CHAIN_WINDOW`
+bodies on either side of its own (the influence of a gap falls by (1 + weight / 2 - sqrt(weight + weight^2 / 4))
+per body: 0.84 for weight 0.03, 0.12 over the window). Only the plan-view part is closed (the gap along the
+bodies' horizontal y axes): f's bends. The vertical part (where f's slope changes on stairs) is left to the tangent: closed as well, the
+S = 10 `stairs_faces` walk fell (README, "Bodies that fit the chain"). On a straight line, on an arc (where the
+gap lies along f, not across it) and on a path straight in plan view (the stairs) the direction is the tangent,
+bit for bit on the last.
 """
+import math
+
 import numpy as np
 
 from fcp_common.trajectory import Trajectory
 
 _TINY = 1e-12           # [m] a gap across f below this is none (a straight f stays exact)
+CHAIN_WINDOW = 12       # bodies on either side of a segment's own that its system includes (S <= 13: the whole chain)
 
 
 def joint_gap(traj: Trajectory, u_rear: float, pitch: float) -> np.ndarray:
@@ -36,33 +44,62 @@ def joint_gap(traj: Trajectory, u_rear: float, pitch: float) -> np.ndarray:
     return fwd_rear - rear_front
 
 
-def chain_direction(traj: Trajectory, u: float, pitch: float, has_front: bool, has_rear: bool) -> np.ndarray:
-    """(3,) unit: the direction of the body at u of a chain on f at spacing `pitch` (module docstring).
-    has_front: a body ahead (every segment but the head); has_rear: a body behind (every segment but the tail)."""
+def _side(t: np.ndarray) -> np.ndarray:
+    """(3,) e_z x t normalised (a body's horizontal y axis when its x axis is t), or zeros for a vertical t."""
+    x, y = float(t[0]), float(t[1])
+    n = math.hypot(x, y)
+    return np.array([-y / n, x / n, 0.0]) if n >= _TINY else np.zeros(3)
+
+
+def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray:
+    """(n,) plan-view turns [rad] of the n bodies centred on f at `us` (foremost first, one pitch apart), counted
+    about the vertical from each body's tangent, that close the joints' gaps across f (module docstring); zeros
+    (exactly) where no gap is as large as _TINY. weight > 0."""
+    n = len(us)
+    if n < 2:
+        return np.zeros(n)
+    us = np.asarray(us, dtype=float)
+    centres, tangents = traj.position(us), traj.tangents_at(us)              # (n, 3) each
+    # at each joint: the forward body's rear joint point minus the rear body's front joint point (joint_gap) ...
+    gaps = (centres[:-1] - 0.5 * pitch * tangents[:-1]) - (centres[1:] + 0.5 * pitch * tangents[1:])
+    # ... across f: along the horizontal normal of the two bodies' mean direction
+    mean = tangents[:-1] + tangents[1:]
+    norm = np.hypot(mean[:, 0], mean[:, 1])
+    g_side = (gaps[:, 1] * mean[:, 0] - gaps[:, 0] * mean[:, 1]) / np.where(norm >= _TINY, norm, 1.0)
+    g_side[(norm < _TINY) | (np.abs(g_side) < _TINY)] = 0.0
+    if not g_side.any():
+        return np.zeros(n)
+    b = 2.0 * g_side / pitch
+    # the normal equations (A^T A + weight I) a = A^T b of A a = b, A's row k having ones at k and k + 1:
+    # A^T A is tridiagonal, 1 2 ... 2 1 on its diagonal and ones beside it
+    M = np.diag(np.full(n, 2.0 + weight)) + np.eye(n, k=1) + np.eye(n, k=-1)
+    M[0, 0] = M[-1, -1] = 1.0 + weight
+    rhs = np.zeros(n)
+    rhs[:-1] += b
+    rhs[1:] += b
+    return np.linalg.solve(M, rhs)
+
+
+def chain_direction(traj: Trajectory, u: float, pitch: float, s: int, S: int, weight: float) -> np.ndarray:
+    """(3,) unit: the direction of segment s (1 = head) of S, its centre on f at u, in a chain on f at spacing
+    `pitch` whose joints meet (chain_turns over the CHAIN_WINDOW bodies either side of s)."""
+    first, last = max(1, s - CHAIN_WINDOW), min(S, s + CHAIN_WINDOW)
+    us = [u + (s - k) * pitch for k in range(first, last + 1)]
     t = traj.tangent(u)
-    gaps = []
-    if has_front:
-        gaps.append(joint_gap(traj, u, pitch))
-    if has_rear:
-        gaps.append(joint_gap(traj, u - pitch, pitch))
-    if not gaps:
+    a = chain_turns(traj, us, pitch, weight)[s - first]
+    if a == 0.0:
         return t
-    g = sum(gaps) / len(gaps)
-    side = np.array([-t[1], t[0], 0.0])                      # e_z x t: the body's y axis (no roll), horizontal
-    n = float(np.linalg.norm(side))
-    if n < _TINY:
+    side = _side(t)
+    if not side.any():
         return t                                              # f vertical: no plan-view direction
-    side = side / n
-    g_side = float(g @ side)                                  # across f in plan view: what a turn about z closes
-    if abs(g_side) < _TINY:
-        return t
-    d = t + (g_side / pitch) * side                           # w x t = g / L
+    d = t + a * side                                          # turned by a (small) about the vertical
     return d / np.linalg.norm(d)
 
 
-def desired_direction(mode: str, traj: Trajectory, u: float, pitch: float, s: int, S: int) -> np.ndarray:
+def desired_direction(mode: str, traj: Trajectory, u: float, pitch: float, s: int, S: int,
+                      weight: float) -> np.ndarray:
     """Eq. 19's desired direction of segment s (1 = head) of S at u: `tangent` (the paper's, f's tangent) or
-    `chain` (chain_direction)."""
+    `chain` (chain_direction with the turn weight `weight`, gait.chain_turn_weight)."""
     if mode == "tangent":
         return traj.tangent(u)
-    return chain_direction(traj, u, pitch, has_front=s > 1, has_rear=s < S)
+    return chain_direction(traj, u, pitch, s, S, weight)

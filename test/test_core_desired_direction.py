@@ -10,9 +10,10 @@ from fixtures.planar import LONG_CLOTHOID as LONG
 from fixtures.planar import planar_f
 
 from fcp_common.trajectory import Trajectory
-from fcp_segment.desired_direction import chain_direction, desired_direction
+from fcp_segment.desired_direction import CHAIN_WINDOW, chain_direction, chain_turns, desired_direction
 
 L = 0.40
+W = 0.03                                  # config/robot.yaml's gait.chain_turn_weight
 
 
 def heading(v) -> float:
@@ -37,8 +38,8 @@ BEND = [{"straight": 1.0}, {"arc": {"radius": 1.2, "angle_deg": 60, "transition"
 def test_on_a_straight_line_the_direction_is_the_tangent_bit_for_bit():
     f = planar_f([{"straight": 3.0}])
     for u in (-1.0, 0.3, 1.5, 2.9, 4.0):
-        for front, rear in ((True, True), (False, True), (True, False)):
-            assert np.array_equal(chain_direction(f, u, L, front, rear), f.tangent(u))
+        for s in (1, 3, 5):
+            assert np.array_equal(chain_direction(f, u, L, s, 5, W), f.tangent(u))
 
 
 def test_on_a_path_straight_in_plan_view_the_direction_is_the_tangent_bit_for_bit():
@@ -53,35 +54,39 @@ def test_on_a_path_straight_in_plan_view_the_direction_is_the_tangent_bit_for_bi
     f = Trajectory(4.0, pos, tan)
     for u in np.arange(0.6, 1.8, 0.05):
         for s in (1, 2, 5):
-            assert np.array_equal(desired_direction("chain", f, float(u), L, s, 5), f.tangent(float(u)))
+            assert np.array_equal(desired_direction("chain", f, float(u), L, s, 5, W), f.tangent(float(u)))
 
 
 def test_on_an_arc_the_direction_is_the_tangent():
     """On a circle the tangent bodies' joint points miss each other along f, not across it: nothing to turn."""
     f = planar_f([{"straight": 0.5}, {"arc": {"radius": 1.2, "angle_deg": 170, "transition": 0.0}},
                   {"straight": 0.5}])
-    for u in (1.5, 2.0, 2.5, 3.0):                 # well inside the arc (0.5 .. 4.06 m), neighbours too
-        d = chain_direction(f, u, L, True, True)
+    for u in (1.5, 2.0, 2.5, 3.0):                 # well inside the arc (0.5 .. 4.06 m), the 3-body chain too
+        d = chain_direction(f, u, L, 2, 3, W)
         assert abs(heading(d) - heading(f.tangent(u))) < 1e-4
 
 
 def test_on_a_clothoid_every_body_turns_by_l2_kappa_prime_over_12():
     """Two bodies tangent to f at u and u + L miss each other by L^3 kappa' / 12 across f (Taylor, constant kappa');
-    turning every body by L^2 kappa' / 12, against the bend's growth, closes it."""
+    turning every body by L^2 kappa' / 12, against the bend's growth, closes it. A chain of four bodies, all on the
+    clothoid: the fewest turns that close its three joints are those (with an odd number of bodies they alternate
+    about it, one more body than joints)."""
     f = planar_f(LONG)
     kp = 1.0 / (1.2 * 1.6)
     expected = -L * L * kp / 12                    # -0.0069 rad
-    for u in (1.6, 1.8, 2.0):                      # the body and both neighbours' joints on the clothoid (1.0 .. 2.6)
-        turn = heading(chain_direction(f, u, L, True, True)) - heading(f.tangent(u))
-        assert turn == pytest.approx(expected, rel=0.05)         # the Taylor terms of next order: 3 %
+    for head in (2.2, 2.4, 2.6):                   # the 4-body chain (1.2 m) on the clothoid (1.0 .. 2.6)
+        for s in range(1, 5):
+            u = head - (s - 1) * L
+            turn = heading(chain_direction(f, u, L, s, 4, W)) - heading(f.tangent(u))
+            assert turn == pytest.approx(expected, rel=0.05)         # the Taylor terms of next order: 3 %
 
 
-def walk_gaps(f: Trajectory, S: int, heads, mode: str) -> np.ndarray:
+def walk_gaps(f: Trajectory, S: int, heads, mode: str, weight: float = W) -> np.ndarray:
     """Across-f joint gaps of S bodies on f at pitch L, head at each u of heads (all of them, one row a head u)."""
     rows = []
     for head_u in heads:
         us = [head_u - k * L for k in range(S)]
-        dirs = [desired_direction(mode, f, u, L, s, S) for s, u in enumerate(us, start=1)]
+        dirs = [desired_direction(mode, f, u, L, s, S, weight) for s, u in enumerate(us, start=1)]
         rows.append(chain_gaps(f, us, dirs))
     return np.array(rows)
 
@@ -95,28 +100,57 @@ def test_on_a_long_clothoid_the_chain_meets_at_its_joints():
     assert chain.max() < 0.05 * tangent.min()
 
 
-def test_through_flat_curves_bend_the_gaps_shrink():
-    """On flat_curve's short clothoids (1.25 pitches) a body's neighbours straddle the clothoid's ends, the
-    local rule closes the gaps in part (measured: 9.0 -> 4.6 mm at worst, 1.6 -> 0.9 mm on average over the
-    bend's walk)."""
+def test_through_flat_curves_bend_the_chain_meets_at_its_joints():
+    """On flat_curve's short clothoids (1.25 pitches) the bodies straddle the steps of kappa' at the clothoids' ends:
+    the chain's least squares still closes every joint to a few tenths of a millimetre (measured: 8.9 -> 0.7 mm at
+    worst, 1.6 -> 0.2 mm on average over the bend's walk; the local rule of commit a29769a, the mean of a body's
+    two joints' gaps, left 4.6 mm)."""
     f = planar_f(BEND)
     heads = np.arange(0.9, 3.9, 0.05)              # a 10-body chain walking through the bend
     tangent = walk_gaps(f, 10, heads, "tangent")
     chain = walk_gaps(f, 10, heads, "chain")
     assert tangent.max() == pytest.approx(L ** 3 / (1.2 * 0.5) / 12, rel=0.1)       # 8.9 mm
-    assert chain.max() < 0.6 * tangent.max()
-    assert chain.mean() < 0.6 * tangent.mean()
+    assert chain.max() < 0.1 * tangent.max()
+    assert chain.mean() < 0.15 * tangent.mean()
+
+
+def test_the_weight_trades_the_turns_for_the_gaps():
+    """A larger gait.chain_turn_weight turns the bodies less and leaves wider gaps; towards 0 the joints close."""
+    f = planar_f(BEND)
+    heads = np.arange(0.9, 3.9, 0.05)
+    chains = [[h - k * L for k in range(10)] for h in heads]
+    gaps, turns = [], []
+    for w in (0.01, 0.1, 1.0):
+        gaps.append(walk_gaps(f, 10, heads, "chain", w).max())
+        turns.append(max(float(np.abs(chain_turns(f, us, L, w)).max()) for us in chains))
+    assert gaps[0] < gaps[1] < gaps[2] < walk_gaps(f, 10, heads, "tangent").max()
+    assert turns[0] > turns[1] > turns[2] > 0.0
+    assert gaps[0] < 0.5e-3                        # measured 0.26 mm
+
+
+def test_a_long_chain_solves_its_window_and_a_short_one_the_whole_chain():
+    """Every segment solves the bodies within CHAIN_WINDOW of its own: up to S = CHAIN_WINDOW + 1 that is the whole
+    chain, so each segment's direction is the one of the whole chain's solution."""
+    f = planar_f(BEND)
+    S = CHAIN_WINDOW + 1
+    head = 3.0 + 0.5 * L
+    us = [head - k * L for k in range(S)]
+    whole = chain_turns(f, us, L, W)
+    for s in range(1, S + 1):
+        d = chain_direction(f, us[s - 1], L, s, S, W)
+        t = f.tangent(us[s - 1])
+        assert heading(d) - heading(t) == pytest.approx(np.arctan(whole[s - 1]), abs=1e-12)
 
 
 def test_the_head_closes_its_one_joint():
     f = planar_f(LONG)
     u = 2.2
-    head = desired_direction("chain", f, u, L, 1, 5)
-    seg2 = desired_direction("chain", f, u - L, L, 2, 5)
+    head = desired_direction("chain", f, u, L, 1, 5, W)
+    seg2 = desired_direction("chain", f, u - L, L, 2, 5, W)
     tangent = chain_gaps(f, [u, u - L], [f.tangent(u), f.tangent(u - L)])[0]
     assert chain_gaps(f, [u, u - L], [head, seg2])[0] < 0.05 * tangent
 
 
 def test_tangent_mode_is_eq_19_as_printed():
     f = planar_f(BEND)
-    assert np.array_equal(desired_direction("tangent", f, 1.25, L, 3, 10), f.tangent(1.25))
+    assert np.array_equal(desired_direction("tangent", f, 1.25, L, 3, 10, W), f.tangent(1.25))

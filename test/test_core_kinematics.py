@@ -175,3 +175,18 @@ def test_a_stance_ramp_out_of_range_is_refused_naming_it(tmp_path, value):
     with pytest.raises(ConfigError, match=rf"gait.stance_ramp = {value} is out of range: allowed 0 .. 1.0 s"):
         load_robot(str(f))
     assert ROBOT.gait.stance_ramp == 0.05
+
+
+@pytest.mark.parametrize("value", [0.0, -0.5, 11.0])
+def test_a_chain_turn_weight_out_of_range_is_refused_naming_it(tmp_path, value):
+    import yaml
+
+    from fcp_common import paths
+    y = yaml.safe_load(open(paths.robot_yaml()))
+    y["gait"]["chain_turn_weight"] = value
+    f = tmp_path / "robot.yaml"
+    f.write_text(yaml.safe_dump(y))
+    with pytest.raises(ConfigError, match=rf"gait.chain_turn_weight = {value} is out of range: allowed "
+                                          r"0 < weight <= 10.0"):
+        load_robot(str(f))
+    assert ROBOT.gait.chain_turn_weight == 0.03

@@ -68,6 +68,18 @@ def test_tangent_is_the_finite_difference_of_the_position():
     assert np.allclose(tr.tangent(1.1), [np.cos(1.1 / R_CIRCLE), np.sin(1.1 / R_CIRCLE), 0.0], atol=1e-8)
 
 
+def test_tangents_at_many_u_are_the_finite_difference_and_the_scalar_calls():
+    for tr in (circle_trajectory(n=61), ramp_trajectory()):
+        us = np.concatenate([[-0.5, 0.0], np.linspace(0.013, tr.u_end - 0.013, 57), [tr.u_end, tr.u_end + 0.4]])
+        many = tr.tangents_at(us)
+        assert many.shape == (len(us), 3)
+        h = 1e-6
+        for k, u in enumerate(us):
+            fd = tr.position(u + h) - tr.position(u - h)
+            assert np.allclose(many[k], fd / np.linalg.norm(fd), atol=1e-6)      # 1e-7 but at the ends
+            assert np.allclose(many[k], tr.tangent(u), rtol=0.0, atol=1e-15)
+
+
 def test_linear_extension_beyond_both_ends():
     tr = circle_trajectory()
     # before 0: the lead-in, straight along the start tangent (+x)
