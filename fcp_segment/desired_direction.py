@@ -20,10 +20,10 @@ turn depends on the gaps along the chain, not only on its own joints': each segm
 itself, from f, its own u and L alone (the bodies' u(s, t) are one pitch apart, eq. 16), over the `CHAIN_WINDOW`
 bodies on either side of its own (the influence of a gap falls by (1 + weight / 2 - sqrt(weight + weight^2 / 4))
 per body: 0.84 for weight 0.03, 0.12 over the window). Only the plan-view part is closed (the gap along the
-bodies' horizontal y axes): f's bends. The vertical part (where f's slope changes on stairs) is left to the tangent: closed as well, the
-S = 10 `stairs_faces` walk fell (README, "Bodies that fit the chain"). On a straight line, on an arc (where the
-gap lies along f, not across it) and on a path straight in plan view (the stairs) the direction is the tangent,
-bit for bit on the last.
+bodies' horizontal y axes): f's bends. The vertical part (where f's slope changes on stairs) is left to the
+tangent: closed as well, the S = 10 `stairs_faces` walk fell (README, "Bodies that fit the chain"). On a straight
+line, on an arc (where the gap lies along f, not across it) and on a path straight in plan view (the stairs) the
+direction is the tangent, bit for bit on the last.
 """
 import math
 
