@@ -454,7 +454,7 @@ class SegmentController:
     def _direction(self, u: float, s: int) -> np.ndarray:
         """^G d of eq. 19 for segment s at u: f's tangent, or the direction of a chain whose joints meet
         (gait.desired_direction, fcp_segment.desired_direction). Both stance legs ask for the same u in a tick:
-        the last answer is kept (0.04-0.1 ms a call with `chain`, nine evaluations of f)."""
+        the last answer is kept (0.1-0.26 ms a call with `chain`: the chain's closure over up to 25 bodies)."""
         key = (u, s)
         if self._direction_cache is None or self._direction_cache[0] != key:
             self._direction_cache = (key, desired_direction(self.robot.gait.desired_direction, self.traj, u,
