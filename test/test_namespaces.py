@@ -136,10 +136,19 @@ n = rclpy.create_node("param_probe")
 cli = n.create_client(GetParameters, {fqn + '/get_parameters'!r})
 if not cli.wait_for_service(timeout_sec={timeout}):
     sys.exit("no service")
-fut = cli.call_async(GetParameters.Request(names={list(params)!r}))
-rclpy.spin_until_future_complete(n, fut, timeout_sec={timeout})
+# a clean-clone suite under heavy load (2026-12-25) saw one request go without a reply for 60 s (a request sent
+# before the server has matched this client's reply reader gets none): ask again every 5 s until the deadline
+import time
+deadline = time.monotonic() + {timeout}
+result = None
+while result is None and time.monotonic() < deadline:
+    fut = cli.call_async(GetParameters.Request(names={list(params)!r}))
+    rclpy.spin_until_future_complete(n, fut, timeout_sec=5.0)
+    result = fut.result()
+if result is None:
+    sys.exit("no reply")
 vals = [v.bool_value if v.type == 1 else v.integer_value if v.type == 2 else v.double_value if v.type == 3
-        else v.string_value for v in fut.result().values]
+        else v.string_value for v in result.values]
 print(json.dumps(vals))
 """
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=timeout + 30)
