@@ -35,15 +35,6 @@ _TINY = 1e-12           # [m] a gap across f below this is none (a straight f st
 CHAIN_WINDOW = 12       # bodies on either side of a segment's own that its system includes (S <= 13: the whole chain)
 
 
-def joint_gap(traj: Trajectory, u_rear: float, pitch: float) -> np.ndarray:
-    """(3,) The forward body's rear joint point minus the rear body's front joint point, for two bodies tangent to
-    f at u_rear and u_rear + pitch (their centres on f), the joints half a pitch from each centre."""
-    u_fwd = u_rear + pitch
-    rear_front = traj.position(u_rear) + 0.5 * pitch * traj.tangent(u_rear)
-    fwd_rear = traj.position(u_fwd) - 0.5 * pitch * traj.tangent(u_fwd)
-    return fwd_rear - rear_front
-
-
 def _side(t: np.ndarray) -> np.ndarray:
     """(3,) e_z x t normalised (a body's horizontal y axis when its x axis is t), or zeros for a vertical t."""
     x, y = float(t[0]), float(t[1])
@@ -60,7 +51,8 @@ def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray
         return np.zeros(n)
     us = np.asarray(us, dtype=float)
     centres, tangents = traj.position(us), traj.tangents_at(us)              # (n, 3) each
-    # at each joint: the forward body's rear joint point minus the rear body's front joint point (joint_gap) ...
+    # at each joint: the forward body's rear joint point minus the rear body's front joint point, the joints half a
+    # pitch from each centre along its tangent ...
     gaps = (centres[:-1] - 0.5 * pitch * tangents[:-1]) - (centres[1:] + 0.5 * pitch * tangents[1:])
     # ... across f: along the horizontal normal of the two bodies' mean direction
     mean = tangents[:-1] + tangents[1:]
