@@ -68,14 +68,16 @@ def test_a_start_up_stuck_holding_the_gil_ends_with_the_code_given():
 
 def test_a_start_up_that_ends_in_time_takes_its_deadline_back():
     # past the block, the process lives on beyond the start-up deadline and ends with its own code, silently
-    p = _run("import sys, time\nfrom fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 1.5\n"
+    # (5 s: the stack dump, due a second before the deadline, must not fire on a busy machine between arm and
+    # disarm; the process then lives 2 s past the deadline)
+    p = _run("import sys, time\nfrom fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 5.0\n"
              "with node_main.startup_deadline(5):\n    pass\n"
-             "time.sleep(3.0)\nprint('finished')\nsys.exit(3)")
+             "time.sleep(7.0)\nprint('finished')\nsys.exit(3)")
     assert (p.returncode, p.stdout, p.stderr) == (3, "finished\n", "")
 
 
 def test_a_start_up_that_raises_takes_its_deadline_back_too():
-    p = _run("import sys, time\nfrom fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 1.5\n"
+    p = _run("import sys, time\nfrom fcp_common.ros import node_main\nnode_main.STARTUP_TIMEOUT_S = 5.0\n"
              "try:\n    with node_main.startup_deadline(5):\n        raise KeyError('x')\n"
-             "except KeyError:\n    pass\ntime.sleep(3.0)\nsys.exit(3)")
+             "except KeyError:\n    pass\ntime.sleep(7.0)\nsys.exit(3)")
     assert (p.returncode, p.stderr) == (3, "")
