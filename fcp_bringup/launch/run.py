@@ -12,6 +12,7 @@ from typing import Dict, List, Optional
 from fcp_common import checkpoint_file, names, tap_file
 from fcp_common.ros import catalogue
 
+from . import hang
 from .children import Child, command_argv, describe_exit, node_argv, ros_param
 from .graph import GraphWatch
 from .progress import ProgressBar
@@ -326,9 +327,11 @@ class Walk:
     # -- restarts --------------------------------------------------------------------------------------------
     def supervise(self, monitor) -> None:
         """Restart every segment process that died, and kill and restart every hung one (docs/DESIGN.md, restart
-        protocol): hung = it owes the bridge's current tick and its checkpoint has not advanced for HANG_TIMEOUT s
-        (nothing but its own checkpoint counts, so repeated old commands or stamps do not hide a hang). While a
-        restarted segment has not answered a new tick, its neighbours wait for it and nobody is judged hung."""
+        protocol): hung = it owes the bridge's current tick, its checkpoint has not advanced for HANG_TIMEOUT s
+        and no neighbour's checkpoint is behind its own (fcp_bringup.launch.hang: nothing but checkpoints counts,
+        so repeated old commands or stamps do not hide a hang, and a segment waiting for a stopped neighbour is
+        not taken for hung). One is killed at a time; while a restarted segment has not answered a new tick, its
+        neighbours wait for it and nobody is judged hung."""
         now = time.monotonic()
         st = monitor.status or {}
         bridge_tick = st.get("tick") if isinstance(st.get("tick"), int) else None
@@ -351,22 +354,21 @@ class Walk:
                 self._restart(s, describe_exit(code), monitor, now)
         if self._recovering or bridge_tick is None:
             return
-        for s, c in enumerate(list(self.segments), start=1):
-            ck, since = self._ck_seen.get(s, (None, now))
-            if s not in self._checkpointed:
-                continue          # a segment command that publishes no checkpoint (FCP_WALK_SEGMENT_CMD) is not judged
-            owes = ck is None or ck < bridge_tick
-            if owes and now - since >= HANG_TIMEOUT:
-                silent = now - since
-                self.note(f"segment {s} silent: checkpoint {ck} for {silent:.2f} s, bridge at tick {bridge_tick}; "
-                          "checkpoints " + ", ".join(f"seg{n} {v[0]}" for n, v in sorted(self._ck_seen.items())))
-                c.signal(signal.SIGKILL)
-                try:
-                    c.proc.wait(timeout=10.0)
-                except Exception:  # noqa: BLE001 - reaped later by stop_children
-                    pass
-                self._restart(s, f"hung: no answer to tick {bridge_tick} for {silent:.2f} s (threshold "
-                                 f"{HANG_TIMEOUT:g} s), killed by SIGKILL", monitor, now, detected_after=silent)
+        found = hang.hung_segment(self._ck_seen, self._checkpointed, bridge_tick, now, HANG_TIMEOUT)
+        if found is None:
+            return
+        s, silent = found         # one at a time: while it recovers its neighbours wait for it, nobody is judged
+        c = self.segments[s - 1]
+        cks = ", ".join(f"seg{n} {v[0]}" for n, v in sorted(self._ck_seen.items()))
+        self.note(f"segment {s} silent: checkpoint {self._ck_seen[s][0]} for {silent:.2f} s, bridge at tick "
+                  f"{bridge_tick}; checkpoints {cks}")
+        c.signal(signal.SIGKILL)
+        try:
+            c.proc.wait(timeout=10.0)
+        except Exception:  # noqa: BLE001 - reaped later by stop_children
+            pass
+        self._restart(s, f"hung: no answer to tick {bridge_tick} for {silent:.2f} s (threshold "
+                         f"{HANG_TIMEOUT:g} s), killed by SIGKILL", monitor, now, detected_after=silent)
 
     def _restart(self, s: int, cause: str, monitor, detected: float, detected_after: Optional[float] = None) -> None:
         """Start segment s again from its latest checkpoint (written to logs/segS.checkpoint); Stop after

@@ -1,0 +1,37 @@
+"""Which segment process is hung (fcp-walk's restart protocol, docs/DESIGN.md): pure, no ROS, no clock of its own.
+
+In lockstep a segment answers tick k from the bridge's sensors of k and its neighbours' frames and gait of k - 1,
+and writes its checkpoint of k after publishing that answer. So when one segment stops, its neighbours stop too,
+one tick later: a neighbour that owes the bridge's tick and whose checkpoint is ahead of the stopped one's waits
+for frames that never come, and is as silent as the stopped one (a few milliseconds less). Judging by silence
+alone killed both whenever the launcher looked late (a loaded machine: 2.37 s instead of every 0.1 s), and the
+two restarted from checkpoints a tick apart, each waiting for a frame the other's dead process had published
+(test_restart, once, under load). A segment is therefore judged only when neither neighbour's checkpoint is
+behind its own, that is, when it has every input its neighbours can give; the stopped segment is always such a
+one (lowest checkpoint of the silent run of segments), and one is restarted at a time.
+"""
+from typing import Dict, Iterable, Optional, Tuple
+
+
+def hung_segment(ck_seen: Dict[int, Tuple[Optional[int], float]], watched: Iterable[int], bridge_tick: int,
+                 now: float, timeout: float) -> Optional[Tuple[int, float]]:
+    """(s, silent seconds) of the first segment that is hung, or None.
+
+    ck_seen: s -> (its latest checkpoint tick or None, the time it last changed); watched: the segments that
+    write checkpoints (the others are not judged); a segment is hung when it owes `bridge_tick` (checkpoint
+    None or below it), its checkpoint has not changed for `timeout` s, and no neighbour's checkpoint (s - 1,
+    s + 1, where ck_seen has them) is behind its own (a neighbour without a checkpoint yet counts as behind:
+    it has not answered tick 0)."""
+    def tick(s: int) -> int:
+        ck = ck_seen.get(s, (None, now))[0]
+        return -1 if ck is None else ck
+    watched = set(watched)
+    for s in sorted(watched):
+        ck, since = ck_seen.get(s, (None, now))
+        owes = ck is None or ck < bridge_tick
+        if not owes or now - since < timeout:
+            continue
+        if any(tick(n) < tick(s) for n in (s - 1, s + 1) if n in ck_seen):
+            continue          # waiting for a neighbour that has not answered the tick this one needs
+        return s, now - since
+    return None

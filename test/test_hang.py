@@ -1,0 +1,57 @@
+"""fcp_bringup.launch.hang: which segment fcp-walk kills as hung (pure; no processes, no clock)."""
+from fcp_bringup.launch.hang import hung_segment
+
+T = 1.8          # the threshold (run.HANG_TIMEOUT's value; the function takes it as a parameter)
+
+
+def seen(cks, since=0.0, **late):
+    """ck_seen for segments 1..len(cks): every checkpoint last changed at `since` unless given in late
+    (seg{N}=time)."""
+    return {s: (ck, late.get(f"seg{s}", since)) for s, ck in enumerate(cks, start=1)}
+
+
+def test_the_stopped_segment_not_its_waiting_neighbours():
+    # the failure seen under load: segment 2 stopped after publishing its answer of tick 226 but before its
+    # checkpoint (225); the bridge stepped to 227; segments 1 and 3 answered 226 and wait for segment 2's
+    # frames of 226; segments 4..10 answered 227. The launcher looked 2.4 s late: 1, 2 and 3 all silent > T.
+    cks = [226, 225, 226, 227, 227, 227, 227, 227, 227, 227]
+    ck = seen(cks, since=0.0, seg1=0.01, seg3=0.02)
+    assert hung_segment(ck, range(1, 11), 227, now=2.4, timeout=T) == (2, 2.4)
+    # and with segment 2 not yet over the threshold, nobody (1 and 3 are behind it in silence but wait for it)
+    ck = seen(cks, since=1.0, seg1=0.5, seg3=0.5)
+    assert hung_segment(ck, range(1, 11), 227, now=2.4, timeout=T) is None
+
+
+def test_a_silent_segment_whose_neighbours_are_not_behind_is_hung():
+    # segment 3 of 5 stopped after its checkpoint of 100: the bridge waits at 101 for it alone
+    ck = seen([101, 101, 100, 101, 101])
+    assert hung_segment(ck, range(1, 6), 101, now=T, timeout=T) == (3, T)
+    assert hung_segment(ck, range(1, 6), 101, now=T - 0.01, timeout=T) is None     # not silent long enough
+    # the head and the tail are judged like the others (one neighbour each)
+    assert hung_segment(seen([100, 101, 101]), range(1, 4), 101, now=5.0, timeout=T)[0] == 1
+    assert hung_segment(seen([101, 101, 100]), range(1, 4), 101, now=5.0, timeout=T)[0] == 3
+
+
+def test_owing_nothing_is_not_hung():
+    # every segment answered the bridge's tick: the silence is the bridge's, not a segment's
+    assert hung_segment(seen([50, 50, 50]), range(1, 4), 50, now=100.0, timeout=T) is None
+
+
+def test_one_at_a_time_lowest_first_when_neighbours_are_level():
+    # two neighbours stuck at the same tick, both with every input: both hung; the lower one is named first
+    # (the caller restarts it and judges nobody until it answered a new tick)
+    ck = seen([10, 9, 9, 10])
+    assert hung_segment(ck, range(1, 5), 10, now=3.0, timeout=T)[0] == 2
+    ck[2] = (10, 3.0)         # segment 2 recovered and answered 10: segment 3 is next (its silence is old)
+    assert hung_segment(ck, range(1, 5), 10, now=3.0, timeout=T)[0] == 3
+
+
+def test_segments_without_checkpoints():
+    # not watched (no checkpoint written, e.g. FCP_WALK_SEGMENT_CMD): never judged
+    ck = seen([None, None, None])
+    assert hung_segment(ck, [], 5, now=100.0, timeout=T) is None
+    # at the start nobody has a checkpoint: a watched segment with no checkpoint owes tick 0 and is judged
+    assert hung_segment(ck, [1, 2, 3], 0, now=100.0, timeout=T)[0] == 1
+    # a neighbour that has not answered tick 0 is behind: segment 2 waits for segment 1
+    ck = seen([None, 0, 0])
+    assert hung_segment(ck, [2, 3], 1, now=100.0, timeout=T)[0] == 3
