@@ -31,7 +31,6 @@ from fcp_bringup.analysis.geometry import along_across_up  # noqa: E402
 from fcp_bringup.inprocess import TwinWalk  # noqa: E402
 from fcp_common import names  # noqa: E402
 from fcp_common.errors import ConfigError  # noqa: E402
-from fcp_common.trajectory import u_of  # noqa: E402
 from fcp_planner.node import load_plan  # noqa: E402
 
 
@@ -97,7 +96,7 @@ def main(argv=None) -> int:
             for s in range(1, a.segments + 1):
                 c = tw.ctrl[s]
                 p = tw.world.body_pose(s)[:3, 3]
-                u = u_of(c.u0, c.du, t)
+                u = float(c.us_at(t)[s - 1])
                 lag.append(u - plan.trajectory.nearest(p)[0])
                 rise.append(float(p[2] - plan.trajectory.position(u)[2]))
             springs = tw.world.spring_anchors()

@@ -87,6 +87,11 @@ gait:
   chain_turn_weight: 0.03      # `chain`: the bodies' turns solve the joints' closure in the least-squares sense with
                                # this weight on the turns (0 < w <= 10): 0.03 leaves gaps of at most 0.9 mm on
                                # flat_curve with turns of at most 3.5 deg; larger: smaller turns, wider gaps
+  body_spacing: fit            # u(s, t) of eq. 15-16: the head on eq. 16, every body behind it moved along f so that
+                               # its front joint point meets its forward body's rear one (fcp_common.schedule;
+                               # README "Bodies spaced to fit the chain"); `arc`: eq. 16 as printed, the bodies one
+                               # pitch of arc length apart (on a bend the chain is shorter than that). Active
+                               # joints only: --intersegment passive (pure FCP, ref. [6]) uses eq. 16
   head_perception: registered  # the head's stance CP frame (eq. 8-13) takes the perceived C_{i+1}, C_{i+2} shifted so
                                # that the perceived C_i meets the loaded foot on it: the plan's shape anchored on the
                                # foot (README "The head's frame"); `absolute`: the perceived CPs as seen

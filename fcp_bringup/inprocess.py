@@ -25,6 +25,7 @@ from typing import Dict, Optional
 from fcp_common import names
 from fcp_common.robot import load_robot
 from fcp_common.ros import catalogue, cdr, walk_msgs
+from fcp_common.schedule import spacing_for
 from fcp_planner.node import plan_messages
 from fcp_segment import node as segment_node
 from fcp_sim_bridge import node as bridge_node
@@ -297,7 +298,9 @@ def run_walk(args, plan) -> int:
             "mode": "lockstep", "completed": bool(stop.completed), "reason": stop.reason,
             "u_end": float(u_end), "sim_time_s": float(sim_time), "wall_time_s": float(wall),
             "real_time_factor": (float(sim_time) / wall) if wall else None,
-            "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT, "model": args.model,
+            "segment_pitch_m": float(plan.robot.segment_pitch),
+            "body_spacing": spacing_for(plan.robot.gait.body_spacing, args.intersegment), "control_dt": CONTROL_DT,
+            "model": args.model,
             "du": float(plan.scenario.du), "scenario_file": plan.scenario.source, "ros_domain_id": None,
             "discovery": "inprocess", "perception_noise_m": args.perception_noise,
             "perception_seed": args.perception_seed, "bridge_params": dict(args.bridge_params),

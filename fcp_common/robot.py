@@ -7,6 +7,7 @@ import yaml
 
 from . import names, paths
 from .errors import ConfigError
+from .schedule import SPACINGS
 
 
 @dataclass(frozen=True)
@@ -46,13 +47,15 @@ class GaitParams:
     stance_ramp: float = 0.05          # [s] a new stance foot's command reaches x_4* (eq. 18) over this time
     desired_direction: str = "chain"   # eq. 19's d: turned so that the chain's joints meet / f's tangent
     chain_turn_weight: float = 0.03    # `chain`: the weight of the turns against the joints' gaps (least squares)
+    body_spacing: str = "fit"          # eq. 15-16's u(s, t): bodies behind the head spaced so that the joints meet
+                                       # along f / one pitch of arc length apart (eq. 16); fcp_common.schedule
 
 
 STANCE_RAMP_MAX = 1.0                  # [s] gait.stance_ramp's upper bound (a stance lasts several seconds)
 CHAIN_TURN_WEIGHT_MAX = 10.0           # gait.chain_turn_weight's upper bound (at 10 the joints hardly close)
 # the gait parameters that take a word, and the words allowed
 GAIT_CHOICES = {"forward_reference": ("level", "present"), "head_perception": ("registered", "absolute"),
-                "desired_direction": ("chain", "tangent")}
+                "desired_direction": ("chain", "tangent"), "body_spacing": SPACINGS}
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ from fcp_common import names
 from fcp_common.cp_frames import CollinearCPError, cp_frame
 from fcp_common.kinematics import in_reachable_area, intersegment_rotation, leg_fk, leg_ik, rear_to_forward
 from fcp_common.robot import Robot
-from fcp_common.trajectory import Trajectory, u_of
+from fcp_common.schedule import body_us, spacing_for
+from fcp_common.trajectory import Trajectory
 from fcp_common.transforms import apply, homogeneous, invert, quat_to_matrix
 
 from .desired_direction import desired_direction
@@ -170,6 +171,7 @@ class SegmentController:
         self._last_cp_pos = {side: None for side in SIDES}
         self._last_joint = None
         self._direction_cache = None       # ((u, s), ^G d) of _direction's last call
+        self._us_cache: Dict[float, np.ndarray] = {}    # t -> u(n, t) of every segment (us_at)
         self.missing_cp_lookups = 0
 
     # -- checkpoint: everything the controller carries from tick to tick --------------------------------------
@@ -228,9 +230,8 @@ class SegmentController:
         before sent it, B_n*(u(n, t - dt))."""
         if not self.latency_compensation or t_to == t_from:
             return np.eye(4)
-        u = self.u0_all[n - 1]
         dt = self.control_dt
-        return self.traj.body_motion(u_of(u, self.du, t_from - dt), u_of(u, self.du, t_to - dt))
+        return self.traj.body_motion(float(self.us_at(t_from - dt)[n - 1]), float(self.us_at(t_to - dt)[n - 1]))
 
     def _neighbour_transforms(self, T_self_fwd, nb: Dict[int, NeighbourMsg], t: float):
         """^{B_s}T_{B_n} for the neighbours reached through the chain of transforms (Sec. 3.1), applied to
@@ -319,7 +320,7 @@ class SegmentController:
         feet = {side: leg_fk(self.robot, side, q_legs[side]) for side in SIDES}
         T_self_fwd = rear_to_forward(self.robot, beta, gamma) if self.s >= 2 else np.eye(4)
         T_nb = self._neighbour_transforms(T_self_fwd, inp.neighbours, inp.t)
-        u = u_of(self.u0, self.du, inp.t)                              # eq. 16
+        u = float(self.us_at(inp.t)[self.s - 1])                          # eq. 15-16 (fcp_common.schedule)
         e_G = None
         if self.s == 1:
             if inp.imu_orientation is None:
@@ -451,7 +452,20 @@ class SegmentController:
                          self.legs["L"].mode, self.legs["L"].published_cp()], dtype=np.int32)
         return SegmentOutputs(q_target=q_t, frames=frames, gait=gait, diagnostics=diag)
 
-    def _direction(self, u: float, s: int) -> np.ndarray:
+    def us_at(self, t: float) -> np.ndarray:
+        """(S,) u(n, t) of every segment n at time t (eq. 15-16): gait.body_spacing, eq. 16 with passive joints
+        (pure FCP). Kept for the last few t (a tick asks for t, and for t - dt and the tick before for the
+        neighbours' motion)."""
+        us = self._us_cache.get(t)
+        if us is None:
+            us = body_us(self.traj, self.u0_all, self.du, t, self.robot.segment_pitch,
+                         spacing_for(self.robot.gait.body_spacing, self.intersegment))
+            if len(self._us_cache) >= 4:
+                del self._us_cache[min(self._us_cache)]
+            self._us_cache[t] = us
+        return us
+
+    def _direction(self, u: float, s: int, t: float) -> np.ndarray:
         """^G d of eq. 19 for segment s at u: f's tangent, or the direction of a chain whose joints meet
         (gait.desired_direction, fcp_segment.desired_direction). Both stance legs ask for the same u in a tick:
         the last answer is kept (0.1-0.26 ms a call with `chain`: the chain's closure over up to 25 bodies)."""
@@ -459,7 +473,7 @@ class SegmentController:
         if self._direction_cache is None or self._direction_cache[0] != key:
             self._direction_cache = (key, desired_direction(self.robot.gait.desired_direction, self.traj, u,
                                                             self.robot.segment_pitch, s, self.S,
-                                                            self.robot.gait.chain_turn_weight))
+                                                            self.robot.gait.chain_turn_weight, self.us_at(t)))
         return self._direction_cache[1]
 
     def _stance_target(self, side: str, i: int, x: Sensed, inp: SegmentInputs) -> Optional[StanceFrame]:
@@ -480,7 +494,7 @@ class SegmentController:
         R_b_c = T_b_c[:3, :3]                                             # ^{B_s}_{C_i}R
         T_c_g = self.cp_frames_inv[i - 1]                                 # ^{C_i}T_G (plan)
         p_c_bstar = T_c_g[:3, :3] @ self.traj.position(x.u) + T_c_g[:3, 3]  # eq. 17
-        d_c = T_c_g[:3, :3] @ self._direction(x.u, self.s)               # eq. 19
+        d_c = T_c_g[:3, :3] @ self._direction(x.u, self.s, x.t)               # eq. 19
         e_G = None
         if self.intersegment == "passive":
             # the baseline of ref. [6]: the body posed along f, no consistency with the joint (fcp_segment.pure_fcp)
@@ -520,12 +534,12 @@ class SegmentController:
         if self.s >= 3:
             _, bt, gt = st.angles
             return bt, gt
-        u1 = u_of(self.u0_head, self.du, inp.t)
+        u1 = float(self.us_at(inp.t)[0])
         j, R_b_c = self._perceived_frame(inp)
         if R_b_c is None:
             j, R_b_c = st.cp, st.R_b_c
         R_c_g = self.cp_frames_inv[j - 1][:3, :3]                         # ^{C_j}_G R
-        w = R_b_c @ (R_c_g @ self._direction(u1, 1))                      # ^{B_2} e_{B_1* x}
+        w = R_b_c @ (R_c_g @ self._direction(u1, 1, inp.t))                      # ^{B_2} e_{B_1* x}
         if self.robot.gait.forward_reference == "level":
             # B_2 "held still" (eq. 30) rolled level like every body (see _forward_reference): the direction seen
             # from that body, R_x(theta_tilt)^T ^{B_2}e, so that the joint target and the legs' B_2* (eq. 29 from

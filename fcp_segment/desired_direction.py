@@ -17,7 +17,7 @@ conditions on S turns; the turns solve them in the least-squares sense with `wei
 the smallest turns among those that close the joints (weight -> 0) and damps the alternating turns a step of
 kappa' would otherwise set off along the whole chain (the closing of one joint undoes its neighbour's). A body's
 turn depends on the gaps along the chain, not only on its own joints': each segment solves the chain's system
-itself, from f, its own u and L alone (the bodies' u(s, t) are one pitch apart, eq. 16), over the `CHAIN_WINDOW`
+itself, from f and the bodies' u(s, t) alone (fcp_common.schedule, plan data and t), over the `CHAIN_WINDOW`
 bodies on either side of its own (the influence of a gap falls by (1 + weight / 2 - sqrt(weight + weight^2 / 4))
 per body: 0.84 for weight 0.03, 0.12 over the window). Only the plan-view part is closed (the gap along the
 bodies' horizontal y axes): f's bends. The vertical part (where f's slope changes on stairs) is left to the
@@ -72,11 +72,16 @@ def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray
     return np.linalg.solve(M, rhs)
 
 
-def chain_direction(traj: Trajectory, u: float, pitch: float, s: int, S: int, weight: float) -> np.ndarray:
-    """(3,) unit: the direction of segment s (1 = head) of S, its centre on f at u, in a chain on f at spacing
-    `pitch` whose joints meet (chain_turns over the CHAIN_WINDOW bodies either side of s)."""
+def chain_direction(traj: Trajectory, u: float, pitch: float, s: int, S: int, weight: float,
+                    us_all=None) -> np.ndarray:
+    """(3,) unit: the direction of segment s (1 = head) of S, its centre on f at u, in a chain on f whose joints
+    meet (chain_turns over the CHAIN_WINDOW bodies either side of s); the bodies' centres at `us_all` ((S,),
+    u(n, t) of every segment: fcp_common.schedule), or one `pitch` apart along f when it is None."""
     first, last = max(1, s - CHAIN_WINDOW), min(S, s + CHAIN_WINDOW)
-    us = [u + (s - k) * pitch for k in range(first, last + 1)]
+    if us_all is None:
+        us = [u + (s - k) * pitch for k in range(first, last + 1)]
+    else:
+        us = np.asarray(us_all, dtype=float)[first - 1:last]
     t = traj.tangent(u)
     a = chain_turns(traj, us, pitch, weight)[s - first]
     if a == 0.0:
@@ -89,9 +94,9 @@ def chain_direction(traj: Trajectory, u: float, pitch: float, s: int, S: int, we
 
 
 def desired_direction(mode: str, traj: Trajectory, u: float, pitch: float, s: int, S: int,
-                      weight: float) -> np.ndarray:
+                      weight: float, us_all=None) -> np.ndarray:
     """Eq. 19's desired direction of segment s (1 = head) of S at u: `tangent` (the paper's, f's tangent) or
-    `chain` (chain_direction with the turn weight `weight`, gait.chain_turn_weight)."""
+    `chain` (chain_direction with the turn weight `weight`, gait.chain_turn_weight, the bodies at `us_all`)."""
     if mode == "tangent":
         return traj.tangent(u)
-    return chain_direction(traj, u, pitch, s, S, weight)
+    return chain_direction(traj, u, pitch, s, S, weight, us_all)

@@ -190,3 +190,16 @@ def test_a_chain_turn_weight_out_of_range_is_refused_naming_it(tmp_path, value):
                                           r"0 < weight <= 10.0"):
         load_robot(str(f))
     assert ROBOT.gait.chain_turn_weight == 0.03
+
+
+def test_a_bad_body_spacing_is_refused_naming_it(tmp_path):
+    import yaml
+
+    from fcp_common import paths
+    y = yaml.safe_load(open(paths.robot_yaml()))
+    y["gait"]["body_spacing"] = "chord"
+    f = tmp_path / "robot.yaml"
+    f.write_text(yaml.safe_dump(y))
+    with pytest.raises(ConfigError, match="gait.body_spacing = 'chord': allowed 'fit' or 'arc'"):
+        load_robot(str(f))
+    assert ROBOT.gait.body_spacing == "fit"

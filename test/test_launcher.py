@@ -27,9 +27,9 @@ from fcp_common.ros import catalogue
 
 HERE = Path(__file__).resolve().parent
 STUB = f"{sys.executable} {HERE / 'fixtures' / 'stub_segment.py'}"
-METRICS_KEYS = {"scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
-                "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet",
-                "rejected_messages", "intruders"}
+METRICS_KEYS = {"scenario", "segments", "intersegment", "body_spacing", "mode", "completed", "reason", "u_end",
+                "u_reached", "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m",
+                "per_segment", "feet", "rejected_messages", "intruders"}
 SEGMENT_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
                 "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m", "steps",
                 "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m",

@@ -20,9 +20,9 @@ from fcp_common.ros import plan_msgs, walk_msgs
 from fcp_common.terrain import Terrain
 from fcp_common.trajectory import Trajectory
 
-CONTRACT_KEYS = ["scenario", "segments", "intersegment", "mode", "completed", "reason", "u_end", "u_reached",
-                 "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m", "per_segment", "feet",
-                 "rejected_messages", "intruders"]
+CONTRACT_KEYS = ["scenario", "segments", "intersegment", "body_spacing", "mode", "completed", "reason", "u_end",
+                 "u_reached", "sim_time_s", "wall_time_s", "real_time_factor", "falls", "segment_pitch_m",
+                 "per_segment", "feet", "rejected_messages", "intruders"]
 BODY_KEYS = {"position_error_mean_m", "position_error_max_m", "orientation_error_mean_deg",
              "orientation_error_max_deg", "tilt_mean_deg", "tilt_max_deg", "lag_mean_m", "lag_max_m"}
 SEGMENT_FEET_KEYS = {"steps", "cp_landing_error_mean_m", "cp_landing_error_max_m", "stance_slip_max_m",

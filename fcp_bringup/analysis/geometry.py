@@ -7,14 +7,16 @@
 - *orientation error*: the angle between the body's x axis and that tangent; *tilt*: the inclination of the
   body's y axis to the horizontal plane (asin |e_y . z|).
 - A segment is *on f* while its nearest-point u is in [0, u_end].
-- *lag* (Fig. 10 invites it): u(s, t) of eq. 16 (u(s, 0) + delta_u t, where the controller wants the body) minus
-  the body's nearest-point u; positive when the body is behind its schedule.
+- *lag* (Fig. 10 invites it): u(s, t) (where the controller wants the body: eq. 16's u(s, 0) + delta_u t, or with
+  the bodies spaced to fit the chain, fcp_common.schedule, as the walk's gait.body_spacing says) minus the body's
+  nearest-point u; positive when the body is behind its schedule.
 """
 from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
 
 import numpy as np
 
+from fcp_common.schedule import body_us
 from fcp_common.trajectory import Trajectory
 from fcp_common.transforms import quats_to_matrices
 
@@ -102,9 +104,18 @@ def along_across_up(f: Trajectory, at, d) -> Tuple[float, float, float]:
     return float(d @ tx), float(d @ ty), float(d[2])
 
 
-def lag(errors: SegmentErrors, u0: float, du: float) -> np.ndarray:
-    """Per-sample lag [m] of one segment: u(s, t) - u (eq. 16 against the body's nearest-point u)."""
-    return u0 + du * errors.t - errors.u
+def scheduled_u(f: Trajectory, u0, du: float, t, pitch: Optional[float], spacing: str) -> np.ndarray:
+    """(n, S) u(s, t) of every segment at the sample times t (n,): fcp_common.schedule.body_us (`arc`: eq. 16,
+    needs no pitch)."""
+    t = np.asarray(t, dtype=float)
+    if spacing == "arc" or pitch is None:
+        return np.asarray(u0, dtype=float)[None, :] + du * t[:, None]
+    return np.array([body_us(f, u0, du, float(tk), pitch, spacing) for tk in t]).reshape(len(t), len(u0))
+
+
+def lag(errors: SegmentErrors, u_scheduled: np.ndarray) -> np.ndarray:
+    """Per-sample lag [m] of one segment: u(s, t) (its column of scheduled_u) - the body's nearest-point u."""
+    return u_scheduled - errors.u
 
 
 def body_errors(series: WalkSeries, u_end: float) -> Dict[int, SegmentErrors]:

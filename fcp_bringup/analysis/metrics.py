@@ -15,9 +15,10 @@ from typing import Optional, Tuple
 import numpy as np
 
 from fcp_common.inputs import merge_counts
+from fcp_common.schedule import SPACINGS, spacing_for
 
 from .feet import foot_events, per_segment_feet, resolve_control_dt, steps_on_faces
-from .geometry import body_errors, lag, resolve_schedule, resolve_u_end
+from .geometry import body_errors, lag, resolve_schedule, resolve_u_end, scheduled_u, trajectory
 from .series import WalkSeries
 
 FLOAT_DIGITS = 6            # metrics.json floats are rounded to 1e-6 (m, deg, s)
@@ -40,6 +41,18 @@ def _stats(values: np.ndarray) -> Tuple[Optional[float], Optional[float]]:
 
 def _segment_pitch(meta: dict) -> Optional[float]:
     return _robot_value(meta, ("segment_pitch_m", "segment_pitch"), lambda r: r.segment_pitch)
+
+
+def _body_spacing(meta: dict) -> str:
+    """u(s, t)'s spacing of the walk (fcp_common.schedule): the run description's, else config/robot.yaml's for an
+    active walk; `arc` (eq. 16) for a passive one or when neither says."""
+    if meta.get("body_spacing") in SPACINGS:
+        return meta["body_spacing"]
+    try:
+        from fcp_common.robot import load_robot
+        return spacing_for(load_robot().gait.body_spacing, meta.get("intersegment", "active"))
+    except Exception:  # noqa: BLE001 - no robot description available: the paper's eq. 16
+        return "arc"
 
 
 def _foot_radius(meta: dict) -> Optional[float]:
@@ -74,6 +87,10 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
     u0, du = resolve_schedule(series, meta)
     if u_end is not None and len(series.traj) >= 2 and len(series.body_t):
         errs = body_errors(series, u_end)
+        u_sched = None
+        if u0 is not None and du is not None and len(u0) == S:
+            u_sched = scheduled_u(trajectory(series, u_end), u0, du, series.body_t, _segment_pitch(meta),
+                                  _body_spacing(meta))
         for s in range(1, S + 1):
             e = errs.get(s)
             if e is None:
@@ -84,8 +101,8 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
             om, ox = _stats(e.orientation_deg[on])
             tm, tx = _stats(e.tilt_deg[on])
             lm_, lx_ = None, None
-            if u0 is not None and du is not None and s <= len(u0) and on.any():
-                g = lag(e, float(u0[s - 1]), du)[on]
+            if u_sched is not None and on.any():
+                g = lag(e, u_sched[:, s - 1])[on]
                 lm_, lx_ = _r(np.mean(g)), _r(g[np.argmax(np.abs(g))])
             per_segment[str(s)] = {"position_error_mean_m": pm, "position_error_max_m": px,
                                    "orientation_error_mean_deg": om, "orientation_error_max_deg": ox,
@@ -119,6 +136,7 @@ def compute_metrics(series: WalkSeries, meta: Optional[dict] = None) -> dict:
         "scenario": str(meta.get("scenario", "")),
         "segments": S,
         "intersegment": str(meta.get("intersegment", "active")),
+        "body_spacing": _body_spacing(meta),
         "mode": str(meta.get("mode", "lockstep")),
         "completed": bool(meta.get("completed", False)),
         "reason": str(meta.get("reason", "")),

@@ -77,6 +77,7 @@ from rclpy.signals import SignalHandlerOptions
 from fcp_common import names
 from fcp_common.errors import ConfigError
 from fcp_common.ros import catalogue, node_main
+from fcp_common.schedule import spacing_for
 from fcp_planner.node import load_plan
 
 from ..recording.bag import message_definition
@@ -278,7 +279,8 @@ def _run(args, plan, env, domain, forwarded=None) -> int:
             "mode": "realtime" if args.realtime else "lockstep", "completed": bool(stop.completed),
             "reason": stop.reason, "u_end": float(plan.scenario.u_end), "sim_time_s": float(sim_time),
             "wall_time_s": float(wall), "real_time_factor": (float(sim_time) / wall) if wall else None,
-            "segment_pitch_m": float(plan.robot.segment_pitch), "control_dt": CONTROL_DT,
+            "segment_pitch_m": float(plan.robot.segment_pitch),
+            "body_spacing": spacing_for(plan.robot.gait.body_spacing, args.intersegment), "control_dt": CONTROL_DT,
             "model": args.model, "du": float(plan.scenario.du), "scenario_file": plan.scenario.source,
             "ros_domain_id": domain, "discovery": args.discovery, "perception_noise_m": args.perception_noise,
             "perception_seed": args.perception_seed,
