@@ -110,8 +110,8 @@ class StanceFrame:
 @dataclass
 class Sensed:
     """One tick's own state: the intersegment angles (beta_s, gamma_s), the feet by forward kinematics in Sigma_{B_s},
-    ^{B_s}T_{B_{s-1}} through the own joint, ^{B_s}T_{B_n} of the neighbours (Sec. 3.1), u(s, t) (eq. 16) and, for
-    the head, the vertical in Sigma_{B_1} from the gyro (eq. 20)."""
+    ^{B_s}T_{B_{s-1}} through the own joint, ^{B_s}T_{B_n} of the neighbours (Sec. 3.1), u(s, t) (eq. 15-16,
+    fcp_common.schedule) and, for the head, the vertical in Sigma_{B_1} from the gyro (eq. 20)."""
     t: float
     beta: float
     gamma: float

@@ -13,7 +13,7 @@ message content (header stamps, gait ticks), never on arrival times.
   key ``falls`` = bodies that touched the ground so far (default 0);
 - ``/rejected_messages`` DiagnosticStatus: the latest counts of each node (fcp_common.ros.walk_msgs).
 - ``/plan/terrain`` String (JSON, the terrain block), ``/plan/initial_u`` (u(s, 0)), ``/plan/schedule`` ([delta_u,
-  u_end]): the terrain under the feet (steps on faces) and u(s, t) of eq. 16 (the lag).
+  u_end]): the terrain under the feet (steps on faces) and u(s, t) of eq. 15-16 (the lag, fcp_common.schedule).
 """
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
