@@ -192,8 +192,9 @@ def test_stairs_s5_walk():
     res = _walk("stairs", 5)
     check_walk(res, min_expected_total=100)
     plan, r = res["plan"], res["result"]
-    # the chain follows f over the stairs: no body farther than 2 cm from it (14.4 mm; 46.5 mm when f's slope had
-    # kinks where the climb and the descent begin and end, which bodies chained through their joints cannot follow)
+    # the chain follows f over the stairs: no body farther than 2 cm from it (13.4 mm, 14.4 mm with eq. 16's spacing;
+    # 46.5 mm when f's slope had kinks where the climb and the descent begin and end, which bodies chained through
+    # their joints cannot follow)
     assert r.body_position_error_max < 0.02, f"body off f by {1000 * r.body_position_error_max:.1f} mm"
     # it really climbed: the tail's last CPs are beyond the stairs, and feet landed on raised treads
     terrain = plan.scenario.terrain
