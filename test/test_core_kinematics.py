@@ -150,56 +150,40 @@ def test_robot_description_is_checked():
     assert ROBOT.gait.forward_reference == "level"
 
 
-def test_a_bad_forward_reference_is_refused_naming_it(tmp_path):
+def _robot_file_with(tmp_path, key: str, value) -> str:
+    """config/robot.yaml with gait.<key> set to value, written to tmp_path."""
     import yaml
 
     from fcp_common import paths
     y = yaml.safe_load(open(paths.robot_yaml()))
-    y["gait"]["forward_reference"] = "desired"
+    y["gait"][key] = value
     f = tmp_path / "robot.yaml"
     f.write_text(yaml.safe_dump(y))
+    return str(f)
+
+
+def test_a_bad_forward_reference_is_refused_naming_it(tmp_path):
     with pytest.raises(ConfigError, match="gait.forward_reference = 'desired': allowed 'level' or 'present'"):
-        load_robot(str(f))
+        load_robot(_robot_file_with(tmp_path, "forward_reference", "desired"))
     assert ROBOT.segment_mass(2) == pytest.approx(30.5)
 
 
 @pytest.mark.parametrize("value", [-0.01, 1.5])
 def test_a_stance_ramp_out_of_range_is_refused_naming_it(tmp_path, value):
-    import yaml
-
-    from fcp_common import paths
-    y = yaml.safe_load(open(paths.robot_yaml()))
-    y["gait"]["stance_ramp"] = value
-    f = tmp_path / "robot.yaml"
-    f.write_text(yaml.safe_dump(y))
     with pytest.raises(ConfigError, match=rf"gait.stance_ramp = {value} is out of range: allowed 0 .. 1.0 s"):
-        load_robot(str(f))
+        load_robot(_robot_file_with(tmp_path, "stance_ramp", value))
     assert ROBOT.gait.stance_ramp == 0.05
 
 
 @pytest.mark.parametrize("value", [0.0, -0.5, 11.0])
 def test_a_chain_turn_weight_out_of_range_is_refused_naming_it(tmp_path, value):
-    import yaml
-
-    from fcp_common import paths
-    y = yaml.safe_load(open(paths.robot_yaml()))
-    y["gait"]["chain_turn_weight"] = value
-    f = tmp_path / "robot.yaml"
-    f.write_text(yaml.safe_dump(y))
     with pytest.raises(ConfigError, match=rf"gait.chain_turn_weight = {value} is out of range: allowed "
                                           r"0 < weight <= 10.0"):
-        load_robot(str(f))
+        load_robot(_robot_file_with(tmp_path, "chain_turn_weight", value))
     assert ROBOT.gait.chain_turn_weight == 0.03
 
 
 def test_a_bad_body_spacing_is_refused_naming_it(tmp_path):
-    import yaml
-
-    from fcp_common import paths
-    y = yaml.safe_load(open(paths.robot_yaml()))
-    y["gait"]["body_spacing"] = "chord"
-    f = tmp_path / "robot.yaml"
-    f.write_text(yaml.safe_dump(y))
     with pytest.raises(ConfigError, match="gait.body_spacing = 'chord': allowed 'fit' or 'arc'"):
-        load_robot(str(f))
+        load_robot(_robot_file_with(tmp_path, "body_spacing", "chord"))
     assert ROBOT.gait.body_spacing == "fit"
