@@ -25,14 +25,22 @@ FIT_PASSES = 2          # each pass closes the gaps the one before left, to ~1/7
 _TINY = 1e-12           # [m] a gap below this is none (a straight f stays bit for bit eq. 16)
 
 
-def joint_gaps_along(traj: Trajectory, us, pitch: float) -> np.ndarray:
-    """(n - 1,) [m] at each joint of n bodies centred on f at `us` (foremost first), tangent to f: the forward body's
-    rear joint point minus the rear body's front joint point, along the two bodies' mean tangent (positive: the
-    joint points are apart, the rear body is too far back); exactly 0 where it is below _TINY."""
+def joint_gaps(traj: Trajectory, us, pitch: float):
+    """((n - 1, 3), (n - 1, 3)) for n bodies centred on f at `us` (foremost first), tangent to f, their joints half a
+    pitch from each centre along its tangent: at each joint the forward body's rear joint point minus the rear
+    body's front joint point, and the sum of the two bodies' tangents (their mean direction, not normalised).
+    The along-f part is closed here (fitted_us), the part across f by the bodies' turns
+    (fcp_segment.desired_direction.chain_turns)."""
     us = np.asarray(us, dtype=float)
     c, t = traj.position(us), traj.tangents_at(us)                  # (n, 3) each
-    gaps = (c[:-1] - 0.5 * pitch * t[:-1]) - (c[1:] + 0.5 * pitch * t[1:])
-    mean = t[:-1] + t[1:]
+    return (c[:-1] - 0.5 * pitch * t[:-1]) - (c[1:] + 0.5 * pitch * t[1:]), t[:-1] + t[1:]
+
+
+def joint_gaps_along(traj: Trajectory, us, pitch: float) -> np.ndarray:
+    """(n - 1,) [m] at each joint of n bodies centred on f at `us` (foremost first), tangent to f: joint_gaps along
+    the two bodies' mean tangent (positive: the joint points are apart, the rear body is too far back); exactly 0
+    where it is below _TINY."""
+    gaps, mean = joint_gaps(traj, us, pitch)
     norm = np.sqrt(np.einsum("ij,ij->i", mean, mean))
     g = np.einsum("ij,ij->i", gaps, mean) / np.where(norm >= _TINY, norm, 1.0)
     g[(norm < _TINY) | (np.abs(g) < _TINY)] = 0.0

@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from fcp_common.schedule import joint_gaps
 from fcp_common.trajectory import Trajectory
 
 _TINY = 1e-12           # [m] a gap across f below this is none (a straight f stays exact)
@@ -43,19 +44,15 @@ def _side(t: np.ndarray) -> np.ndarray:
 
 
 def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray:
-    """(n,) plan-view turns [rad] of the n bodies centred on f at `us` (foremost first, one pitch apart), counted
+    """(n,) plan-view turns [rad] of the n bodies centred on f at `us` (foremost first), counted
     about the vertical from each body's tangent, that close the joints' gaps across f (module docstring); zeros
     (exactly) where no gap is as large as _TINY. weight > 0."""
     n = len(us)
     if n < 2:
         return np.zeros(n)
-    us = np.asarray(us, dtype=float)
-    centres, tangents = traj.position(us), traj.tangents_at(us)              # (n, 3) each
-    # at each joint: the forward body's rear joint point minus the rear body's front joint point, the joints half a
-    # pitch from each centre along its tangent ...
-    gaps = (centres[:-1] - 0.5 * pitch * tangents[:-1]) - (centres[1:] + 0.5 * pitch * tangents[1:])
+    # at each joint: the forward body's rear joint point minus the rear body's front joint point ...
+    gaps, mean = joint_gaps(traj, us, pitch)
     # ... across f: along the horizontal normal of the two bodies' mean direction
-    mean = tangents[:-1] + tangents[1:]
     norm = np.hypot(mean[:, 0], mean[:, 1])
     g_side = (gaps[:, 1] * mean[:, 0] - gaps[:, 0] * mean[:, 1]) / np.where(norm >= _TINY, norm, 1.0)
     g_side[(norm < _TINY) | (np.abs(g_side) < _TINY)] = 0.0
