@@ -1,16 +1,17 @@
-"""fcp_segment.desired_direction: eq. 19's direction turned so that a chain of bodies on f meets at its joints.
+"""fcp_segment.desired_direction: eq. 19's direction turned (in plan view) and tilted (vertically) so that a chain of
+bodies on f meets at its joints.
 
 Checked against what it must achieve, not against its own formula: the joint gaps of a chain of rigid bodies
 placed with it (centres on f, the joints half a pitch from each centre), and the second-order geometry of a
 clothoid (two tangent bodies on it miss each other by L^3 kappa' / 12 across f, so every body must turn by
-L^2 kappa' / 12), on curves built by the planner's own integrator."""
+L^2 kappa' / 12; stood up into the x-z plane, tilt by it), on curves built by the planner's own integrator."""
 import numpy as np
 import pytest
 from fixtures.planar import LONG_CLOTHOID as LONG
-from fixtures.planar import planar_f
+from fixtures.planar import planar_f, vertical_f
 
 from fcp_common.trajectory import Trajectory
-from fcp_segment.desired_direction import CHAIN_WINDOW, chain_direction, chain_turns, desired_direction
+from fcp_segment.desired_direction import CHAIN_WINDOW, chain_direction, chain_tilts, chain_turns, desired_direction
 
 L = 0.40
 W = 0.03                                  # config/robot.yaml's gait.chain_turn_weight
@@ -22,7 +23,8 @@ def heading(v) -> float:
 
 def chain_gaps(traj: Trajectory, us, dirs) -> np.ndarray:
     """Across f: the forward body's rear joint point minus the rear body's front joint point, for bodies centred on
-    f at us (head first) with directions dirs; its component across f's tangent half way between the centres."""
+    f at us (head first) with directions dirs; the length of its part normal to f's tangent half way between the
+    centres (in plan view and vertically)."""
     out = []
     for k in range(len(us) - 1):
         gap = (traj.position(us[k]) - 0.5 * L * dirs[k]) - (traj.position(us[k + 1]) + 0.5 * L * dirs[k + 1])
@@ -42,19 +44,62 @@ def test_on_a_straight_line_the_direction_is_the_tangent_bit_for_bit():
             assert np.array_equal(chain_direction(f, u, L, s, 5, W), f.tangent(u))
 
 
-def test_on_a_path_straight_in_plan_view_the_direction_is_the_tangent_bit_for_bit():
-    """The stairs: f climbs and descends (its slope changes) but does not bend in plan view: nothing turns, so the
-    stairs walks are those of f's tangent."""
+def smooth_step_f(rise: float = 0.08, run: float = 0.4) -> Trajectory:
+    """f climbing `rise` over `run` (a smoothstep from x = 1 m) and straight in plan view: the stairs' kind of f."""
     n = 2001
     x = np.linspace(0.0, 4.0, n)
-    z = 0.22 + 0.08 * np.clip((x - 1.0) / 0.4, 0.0, 1.0) ** 2 * (3 - 2 * np.clip((x - 1.0) / 0.4, 0.0, 1.0))
+    q = np.clip((x - 1.0) / run, 0.0, 1.0)
+    z = 0.22 + rise * q ** 2 * (3 - 2 * q)
     pos = np.column_stack([x, np.zeros(n), z])
     dz = np.gradient(z, x)
     tan = np.column_stack([np.ones(n), np.zeros(n), dz]) / np.sqrt(1 + dz ** 2)[:, None]
-    f = Trajectory(4.0, pos, tan)
+    return Trajectory(4.0, pos, tan)
+
+
+def test_on_a_path_straight_in_plan_view_nothing_turns_about_the_vertical_and_the_joints_meet():
+    """The stairs: f climbs (its slope changes) but does not bend in plan view. The bodies only tilt: every
+    direction stays in f's vertical plane (y exactly 0), and the chain's joints, which f's tangents leave millimetres
+    apart where the slope changes, meet."""
+    f = smooth_step_f()
     for u in np.arange(0.6, 1.8, 0.05):
         for s in (1, 2, 5):
-            assert np.array_equal(desired_direction("chain", f, float(u), L, s, 5, W), f.tangent(float(u)))
+            assert desired_direction("chain", f, float(u), L, s, 5, W)[1] == 0.0
+    heads = np.arange(1.2, 3.2, 0.05)                 # a 5-body chain (1.6 m) walking over the climb (1.0 .. 1.4 m)
+    tangent = walk_gaps(f, 5, heads, "tangent")
+    chain = walk_gaps(f, 5, heads, "chain")
+    assert tangent.max() > 0.05                       # measured 76 mm (z'' steps 0 -> 3 /m at the climb's ends)
+    assert chain.max() < 0.1 * tangent.max()          # measured 2.1 mm
+    assert chain.mean() < 0.15 * tangent.mean()        # measured 0.6 mm (of 9.9)
+
+
+def test_on_a_vertical_clothoid_every_body_tilts_by_l2_kappa_prime_over_12():
+    """The plan-view clothoid's geometry (below) stood up into the x-z plane: the slope's rate of change kappa' takes
+    the place of the bend's, and every body of a four-body chain on it tilts, nose down against the growing climb,
+    by L^2 kappa' / 12; nothing turns about the vertical."""
+    f = vertical_f(LONG)
+    kp = 1.0 / (1.2 * 1.6)
+    expected = -L * L * kp / 12
+    for head in (2.2, 2.4, 2.6):
+        for s in range(1, 5):
+            u = head - (s - 1) * L
+            d, t = chain_direction(f, u, L, s, 4, W), f.tangent(u)
+            assert d[1] == 0.0
+            tilt = np.arctan2(d[2], d[0]) - np.arctan2(t[2], t[0])
+            assert tilt == pytest.approx(expected, rel=0.05)
+
+
+def test_on_flat_ground_nothing_tilts_exactly():
+    """On flat ground the joints' vertical gaps are exactly zero: the bodies only turn (a flat walk's directions are
+    the plan-view closure's bit for bit) and stay horizontal."""
+    f = planar_f(BEND)
+    turned = 0
+    for head in np.arange(0.9, 3.9, 0.1):
+        us = [head - k * L for k in range(10)]
+        assert not chain_tilts(f, us, L, W).any()
+        turned += int(chain_turns(f, us, L, W).any())
+        for s in (1, 4, 10):
+            assert chain_direction(f, us[s - 1], L, s, 10, W)[2] == 0.0
+    assert turned > 20                                # the bend's chains turn (30 heads)
 
 
 def test_on_an_arc_the_direction_is_the_tangent():
