@@ -81,8 +81,9 @@ gait:
                                # this time (not in the paper); 0: at once, as eq. 18 reads (README "The touch-down's
                                # step": 0.05 s meets the flat goals of position mean and landing max and helps the
                                # stairs; on the faces it gives what 0 gives, within the seeds' spread)
-  desired_direction: chain     # eq. 19's desired direction d: f's tangent turned so that neighbouring bodies' joints
-                               # meet where f's curvature changes (fcp_segment.desired_direction; README "Bodies
+  desired_direction: chain     # eq. 19's desired direction d: f's tangent turned (plan view) and tilted (vertically)
+                               # so that neighbouring bodies' joints meet where f's curvature or slope changes
+                               # (fcp_segment.desired_direction; README "Bodies
                                # that fit the chain"); `tangent`: f's tangent, as eq. 19 reads
   chain_turn_weight: 0.03      # `chain`: the bodies' turns solve the joints' closure in the least-squares sense with
                                # this weight on the turns (0 < w <= 10): 0.03 leaves gaps of at most 0.9 mm on
