@@ -18,7 +18,7 @@ and the values are eq. 16's bit for bit. `arc` is eq. 16 as printed.
 """
 import numpy as np
 
-from .trajectory import Trajectory, u_of
+from .trajectory import Trajectory
 
 SPACINGS = ("fit", "arc")
 FIT_PASSES = 2          # each pass closes the gaps the one before left, to ~1/70: a few um after two (R = 1.2 m)
@@ -32,7 +32,7 @@ def joint_gaps(traj: Trajectory, us, pitch: float):
     The along-f part is closed here (fitted_us), the part across f by the bodies' turns
     (fcp_segment.desired_direction.chain_turns)."""
     us = np.asarray(us, dtype=float)
-    c, t = traj.position(us), traj.tangents_at(us)                  # (n, 3) each
+    c, t = traj.positions_and_tangents(us)                           # (n, 3) each
     return (c[:-1] - 0.5 * pitch * t[:-1]) - (c[1:] + 0.5 * pitch * t[1:]), t[:-1] + t[1:]
 
 
@@ -65,7 +65,7 @@ def fitted_us(traj: Trajectory, us, pitch: float, passes: int = FIT_PASSES) -> n
 def body_us(traj: Trajectory, u0_all, du: float, t: float, pitch: float, spacing: str) -> np.ndarray:
     """(S,) u(s, t) of every segment s = 1..S at time t: eq. 16 (`arc`), or with the bodies behind the head spaced
     to fit the chain (`fit`, module docstring)."""
-    us = np.array([u_of(float(u0), du, t) for u0 in u0_all])
+    us = np.asarray(u0_all, dtype=float) + t * du             # eq. 16 (u_of) for every segment at once, the same bits
     if spacing == "arc":
         return us
     if spacing != "fit":

@@ -119,6 +119,42 @@ class Trajectory:
                                          self._deriv[k + 1] * h, h)
         return d / np.linalg.norm(d, axis=1)[:, None]
 
+    def positions_and_tangents(self, us):
+        """((n, 3), (n, 3)): position(us) and tangents_at(us), the same bits (the same operations on the same
+        elements), with the grid cells and their samples gathered once; the two calls where a u is exactly 0 or
+        u_end (there the two part the samples differently)."""
+        u = np.asarray(us, dtype=float)
+        if len(u) == 0 or np.any((u == 0.0) | (u == self.u_end)):
+            return self.position(u), self.tangents_at(u)
+        if u.min() > 0.0 and u.max() < self.u_end:       # all on f's samples (most of a walk): no masks
+            return self._hermite_both(u)
+        pos, d = np.empty((len(u), 3)), np.empty((len(u), 3))
+        lo, hi = u < 0.0, u > self.u_end
+        mid = ~(lo | hi)
+        if lo.any():                                       # the straight lead-in
+            pos[lo] = self.positions[0] + np.outer(u[lo], self._deriv[0])
+            d[lo] = self._deriv[0]
+        if hi.any():                                       # and lead-out
+            pos[hi] = self.positions[-1] + np.outer(u[hi] - self.u_end, self._deriv[-1])
+            d[hi] = self._deriv[-1]
+        if mid.any():
+            pos[mid], d[mid] = self._hermite_both(u[mid], unit=False)
+        return pos, d / np.linalg.norm(d, axis=1)[:, None]
+
+    def _hermite_both(self, u: np.ndarray, unit: bool = True):
+        """Positions and derivatives (unit tangents if `unit`) of f's Hermite segments at u, 0 < u < u_end: the
+        expressions of position() and tangents_at()."""
+        h = self.du_grid
+        k = np.minimum((u / h).astype(int), len(self.u_grid) - 2)
+        s = (u - self.u_grid[k]) / h
+        p0, p1 = self.positions[k], self.positions[k + 1]
+        m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
+        s2, s3 = s * s, s * s * s
+        pos = ((2 * s3 - 3 * s2 + 1)[:, None] * p0 + (s3 - 2 * s2 + s)[:, None] * m0
+               + (-2 * s3 + 3 * s2)[:, None] * p1 + (s3 - s2)[:, None] * m1)
+        d = _hermite_derivative(s[:, None], p0, m0, p1, m1, h)
+        return pos, (d / np.linalg.norm(d, axis=1)[:, None] if unit else d)
+
     # -- eq. 17 and eq. 19 in a CP frame ---------------------------------------------------------------
     def position_in(self, T_world_cp: np.ndarray, u: float) -> np.ndarray:
         """eq. 17: ^{C_i}P_{B_s*} = ^{C_i}T_G ^G f(u), (3,), with T_world_cp = ^G T_{C_i} (4, 4)."""

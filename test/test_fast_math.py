@@ -212,6 +212,21 @@ def test_trajectory_position_scalar_path_same_bits(rng):
         assert np.array_equal(tr.position(np.float64(v)), got)
 
 
+def test_trajectory_positions_and_tangents_same_bits(rng):
+    """One evaluation for the chain's joint gaps (fcp_common.schedule.joint_gaps): bit for bit position() and
+    tangents_at(), on f's samples, on the lead-in and lead-out, and at exactly 0 and u_end."""
+    u = np.linspace(0, 3, 31)
+    pos = np.column_stack([u, 0.3 * np.sin(u), 0.05 * u])
+    tan = np.column_stack([np.ones_like(u), 0.3 * np.cos(u), 0.05 * np.ones_like(u)])
+    tr = Trajectory(3.0, pos, tan)
+    cases = [rng.uniform(0.01, 2.99, 10), rng.uniform(-2, 5, 10), rng.uniform(-2, -0.1, 4),
+             np.array([0.0, 1.0, 3.0]), np.array([2.5, 3.5]), np.array([])]
+    cases += [rng.uniform(-1, 4, 25) for _ in range(N // 25)]
+    for us in cases:
+        p, t = tr.positions_and_tangents(us)
+        assert np.array_equal(p, tr.position(us).reshape(-1, 3)) and np.array_equal(t, tr.tangents_at(us))
+
+
 def test_spring_force_plain_floats(rng, robot):
     from fcp_sim_bridge.world import spring_force, spring_force_xyz
     on = 0
