@@ -192,11 +192,11 @@ def test_stairs_s5_walk():
     res = _walk("stairs", 5)
     check_walk(res, min_expected_total=100)
     plan, r = res["plan"], res["result"]
-    # the chain follows f over the stairs: no body farther than 2 cm from it (0.50 mm with the bodies tilted to close
+    # the chain follows f over the stairs: no body farther than 2 mm from it (0.50 mm with the bodies tilted to close
     # the joints' vertical gaps; 13.4 mm when the tangent kept them, 14.4 mm with eq. 16's spacing besides;
     # 46.5 mm when f's slope had kinks where the climb and the descent begin and end, which bodies chained through
     # their joints cannot follow)
-    assert r.body_position_error_max < 0.02, f"body off f by {1000 * r.body_position_error_max:.1f} mm"
+    assert r.body_position_error_max < 0.002, f"body off f by {1000 * r.body_position_error_max:.1f} mm"
     # it really climbed: the tail's last CPs are beyond the stairs, and feet landed on raised treads
     terrain = plan.scenario.terrain
     heights = [plan.cps[cp - 1][2] for lst in touchdowns(r).values() for _, cp in lst]
