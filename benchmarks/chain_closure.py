@@ -10,7 +10,6 @@ gait.chain_turn_weight, over the whole chain: what every segment computes for S 
 joint's gap between bodies tangent to f (mm: across f in plan view, and vertical; fcp_common.schedule.joint_gaps).
 """
 import argparse
-import json
 import os
 import sys
 
@@ -18,9 +17,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from fcp_common.errors import ConfigError  # noqa: E402
+import walk_probe_cli  # noqa: E402
+
 from fcp_common.schedule import body_us, joint_gaps, spacing_for  # noqa: E402
-from fcp_planner.node import load_plan  # noqa: E402
 from fcp_segment.desired_direction import chain_tilts, chain_turns  # noqa: E402
 
 
@@ -53,19 +52,16 @@ def main(argv=None) -> int:
     if any(t < 0 for t in a.at):
         print(f"chain_closure: --at = {a.at}: every time must be >= 0 s", file=sys.stderr)
         return 2
-    try:
-        plan = load_plan(a.scenario, a.segments)
-    except ConfigError as e:          # a PlanError too
-        print(f"chain_closure: {e}", file=sys.stderr)
+    plan = walk_probe_cli.checked_plan(a.scenario, a.segments, "chain_closure")
+    if plan is None:
         return 2
     rows = [closure_at(plan, t) for t in a.at]
     for r in rows:
         print(f"t = {r['t']:.1f} s")
         for key in ("u", "turn_deg", "tilt_deg", "gap_across_mm", "gap_vertical_mm"):
             print(f"  {key:16s}" + " ".join(f"{x:7.2f}" for x in r[key]))
+    walk_probe_cli.write_json(a.out, {"scenario": a.scenario, "segments": a.segments, "samples": rows})
     if a.out:
-        with open(a.out, "w") as f:
-            json.dump({"scenario": a.scenario, "segments": a.segments, "samples": rows}, f, indent=1)
         print(f"wrote {a.out}")
     return 0
 

@@ -27,11 +27,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import walk_probe_cli  # noqa: E402
+
 from fcp_bringup.analysis.geometry import along_across_up  # noqa: E402
 from fcp_bringup.inprocess import TwinWalk  # noqa: E402
 from fcp_common import names  # noqa: E402
-from fcp_common.errors import ConfigError  # noqa: E402
-from fcp_planner.node import load_plan  # noqa: E402
 
 
 def offset_from_cp(f, foot, cp) -> tuple:
@@ -74,10 +74,8 @@ def main(argv=None) -> int:
     if a.every <= 0:
         print(f"chain_lag: --every = {a.every} must be > 0", file=sys.stderr)
         return 2
-    try:
-        plan = load_plan(a.scenario, a.segments)
-    except ConfigError as e:          # a PlanError too
-        print(f"chain_lag: {e}", file=sys.stderr)
+    plan = walk_probe_cli.checked_plan(a.scenario, a.segments, "chain_lag")
+    if plan is None:
         return 2
     duration = a.duration
     if duration is None:

@@ -1,5 +1,6 @@
-"""The command line the in-process walk probes share (touchdown_jump.py, cp_echo.py): the walk's scenario, S,
-duration and bridge parameters, checked before the walk starts."""
+"""The command line the in-process walk probes share (touchdown_jump.py, cp_echo.py; chain_lag.py and
+chain_closure.py its plan check): the walk's scenario, S, duration and bridge parameters, checked before the walk
+starts."""
 import argparse
 import json
 import os
@@ -22,6 +23,16 @@ def parser(description: str) -> argparse.ArgumentParser:
                     help="an fcp-sim-bridge parameter for the walk (repeatable), e.g. constraint_solver=dantzig")
     ap.add_argument("--out")
     return ap
+
+
+def checked_plan(scenario: str, segments: int, prog: str):
+    """The plan of the scenario for S segments, or None on bad input (the message naming it on stderr; the probe
+    then exits with 2)."""
+    try:
+        return load_plan(scenario, segments)
+    except ConfigError as e:          # a PlanError too
+        print(f"{prog}: {e}", file=sys.stderr)
+        return None
 
 
 def checked_bridge_params(a, prog: str) -> Optional[dict]:
