@@ -139,7 +139,7 @@ class TwinWalk:
             self.ctrl[s], _ = segment_node.controller_from_plan(seg_robot, s, S, pv, m)
             self.dt_ns[s] = int(round(pv["control_dt"] * 1e9))
             self.joint_names[s] = names.segment_joint_names(s)
-            self.neighbours[s] = [n for n in (s - 2, s - 1, s + 1) if 1 <= n <= S]
+            self.neighbours[s] = names.frame_neighbours(s, S)
         self._prev: Dict[int, tuple] = {}          # s -> (frames, gait) decoded, of the previous tick
         self.falls = 0
         self._touching: set = set()

@@ -13,11 +13,12 @@ nothing on the network: the checkpoint only matters to the launcher that started
 
     w = CheckpointWriter(path); w.write(tick, pid, payload); w.close()
     read(path)     -> Checkpoint(tick, pid, payload) of the newest valid slot, or None
+    read_all(path) -> the valid slots, oldest first (a restart may need the older one: fcp_bringup.launch.hang)
 """
 import os
 import struct
 import zlib
-from typing import NamedTuple, Optional
+from typing import List, NamedTuple, Optional
 
 MAGIC = b"FCPK"
 SLOT = 1 << 16                          # bytes a slot; a checkpoint of S = 10 is ~3 kB
@@ -77,16 +78,21 @@ class CheckpointWriter:
             self._fd = None
 
 
-def read(path: str) -> Optional[Checkpoint]:
-    """The newest valid checkpoint in the file (the higher tick of the two slots), None if there is none or no
-    file."""
+def read_all(path: str) -> List[Checkpoint]:
+    """The valid checkpoints in the file (up to two: its slots), oldest first; [] if there is none or no file."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
-        return None
+        return []
     try:
         found = [decode(os.pread(fd, SLOT, i * SLOT)) for i in (0, 1)]
     finally:
         os.close(fd)
-    found = [c for c in found if c is not None]
-    return max(found, key=lambda c: c.tick) if found else None
+    return sorted((c for c in found if c is not None), key=lambda c: c.tick)
+
+
+def read(path: str) -> Optional[Checkpoint]:
+    """The newest valid checkpoint in the file (the higher tick of the two slots), None if there is none or no
+    file."""
+    found = read_all(path)
+    return found[-1] if found else None

@@ -98,6 +98,12 @@ def frames(s: int) -> str:
     return f"seg{s}/frames"
 
 
+def frame_neighbours(s: int, S: int) -> list:
+    """The segments whose /segN/frames segment s of S subscribes to: s - 2 and s - 1 (the chain of transforms to the
+    forward bodies, eq. 30-31) and s + 1 (the rear neighbour's joint), those that exist."""
+    return [n for n in (s - 2, s - 1, s + 1) if 1 <= n <= S]
+
+
 def body_frame(s: int) -> str:
     return f"seg{s}_body"
 

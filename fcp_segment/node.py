@@ -223,7 +223,7 @@ class SegmentNode(Node):
         self.robot = load_robot(pv["robot_file"] or None, segments=self.S)
         self.dt_ns = int(round(pv["control_dt"] * 1e9))
         self.lockstep = pv["lockstep"]
-        self.neighbours = [n for n in (self.s - 2, self.s - 1, self.s + 1) if 1 <= n <= self.S]
+        self.neighbours = names.frame_neighbours(self.s, self.S)
         self.ctrl: Optional[SegmentController] = None
         self._plan: Dict[str, object] = {}       # the latched /plan/* messages received
         self._plan_needed = self._plan_topics(pv)

@@ -1,5 +1,7 @@
-"""fcp_bringup.launch.hang: which segment fcp-walk kills as hung (pure; no processes, no clock)."""
-from fcp_bringup.launch.hang import hung_segment
+"""fcp_bringup.launch.hang: which segment fcp-walk kills as hung, and from which checkpoints dead segments restart
+(pure; no processes, no clock)."""
+from fcp_bringup.launch.hang import hung_segment, restore_ticks
+from fcp_common.names import frame_neighbours
 
 T = 1.8          # the threshold (run.HANG_TIMEOUT's value; the function takes it as a parameter)
 
@@ -55,3 +57,39 @@ def test_segments_without_checkpoints():
     # a neighbour that has not answered tick 0 is behind: segment 2 waits for segment 1
     ck = seen([None, 0, 0])
     assert hung_segment(ck, [2, 3], 1, now=100.0, timeout=T)[0] == 3
+
+
+def nb10(n):
+    return frame_neighbours(n, 10)
+
+
+def test_two_adjacent_segments_dead_a_tick_apart_restart_from_one_tick():
+    # segment 2 stopped after its checkpoint of 300, segment 3 answered 301 and waited; both killed. Segment 2 was
+    # restarted first, from 300: segment 3 must start from 300 too (its older slot), not from 301 - restored at 301
+    # it would wait for segment 2's frames of 301, and segment 2 for segment 3's of 300, which only the dead
+    # process of segment 3 had published
+    files = {2: [299, 300], 3: [300, 301]}
+    assert restore_ticks(3, files, {2: 300}, nb10) == {3: 300}
+    # the other order: segment 3 restarted first, from 301; then segment 2 dies (300): segment 3 starts again
+    assert restore_ticks(2, files, {3: 301}, nb10) == {2: 300, 3: 300}
+
+
+def test_segments_two_apart_read_each_others_frames_too():
+    # segment s reads the frames of s - 2, s - 1 and s + 1: 1 and 3 are linked, 1 and 4 are not
+    files = {1: [40, 41], 3: [39, 40], 4: [39, 40]}
+    assert restore_ticks(1, files, {3: 40}, nb10) == {1: 40}
+    assert restore_ticks(1, files, {4: 40}, nb10) == {1: 41}
+
+
+def test_alone_or_with_neighbours_at_its_tick_a_segment_restarts_from_its_newest():
+    files = {5: [99, 100], 6: [99, 100]}
+    assert restore_ticks(5, files, {}, nb10) == {5: 100}
+    assert restore_ticks(5, files, {6: 100}, nb10) == {5: 100}
+    assert restore_ticks(5, files, {9: 20}, nb10) == {5: 100}          # far away: not linked
+
+
+def test_no_common_tick_at_hand_gives_none():
+    # a recovering neighbour two ticks behind (not what lockstep produces) or one restarted from the start
+    assert restore_ticks(5, {5: [99, 100], 6: [97, 98]}, {6: 98}, nb10) is None
+    assert restore_ticks(5, {5: [99, 100], 6: []}, {6: -1}, nb10) is None
+    assert restore_ticks(5, {5: []}, {}, nb10) is None

@@ -155,6 +155,30 @@ def test_a_hung_segment_is_detected_killed_and_restarted(ros_env, tmp_path, unbr
     _assert_unchanged(unbroken, m, out)
 
 
+def test_two_adjacent_segments_killed_a_tick_apart_restart_from_one_tick(ros_env, tmp_path, unbroken):
+    """Segment 2 stopped at its checkpoint, segment 3 one tick later, both killed: restored a tick apart each would
+    wait for a frame only the other's dead process had published (fcp_bringup.launch.hang.restore_ticks); both
+    restart from segment 2's tick, and the walk is unchanged."""
+    tick = int(np.random.default_rng(5).integers(30, 300))
+    out = tmp_path / "run"
+    code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "PAIR:3")
+    assert code == 0, w.stderr
+    assert w.leftovers() == []
+    _report("SIGSTOP seg2, SIGKILL seg3 a tick later and seg2", inj, {"restarts": m["restarts"]})
+    # segment 3 answered one tick more than the stopped segment 2 (measured: always, when the machine is not so
+    # loaded that the launcher takes segment 1 for hung first; the walk must then come through all the same)
+    assert inj["pair_tick"] >= inj["tick"]
+    mine = [r for r in m["restarts"] if r["old_pid"] in (inj["pid"], inj["pair_pid"])]
+    assert sorted(r["segment"] for r in mine) == [2, 3], m["restarts"]
+    # the last restarts of the two (a segment restarted from its newest and then again from the common tick, or an
+    # extra restart under load) start from one tick: segment 2's, or the one before it with segment 1 restarted too
+    last = {r["segment"]: r for r in m["restarts"]}
+    assert last[2]["checkpoint_tick"] == last[3]["checkpoint_tick"], m["restarts"]
+    assert inj["tick"] - 1 <= last[2]["checkpoint_tick"] <= inj["tick"], m["restarts"]
+    assert all(r["recovered_after_s"] is not None for r in last.values()), m["restarts"]
+    _assert_unchanged(unbroken, m, out)
+
+
 @pytest.mark.parametrize("who", ["bridge", "planner"])
 def test_a_dead_bridge_or_planner_ends_the_walk_at_once(ros_env, walks, tmp_path, who):
     out = tmp_path / "run"
@@ -219,7 +243,8 @@ def test_without_restart_stale_commands_do_not_hide_a_hung_segment(ros_env, tmp_
 
 
 def test_a_restarted_segment_gets_a_participant_id_of_its_own(tmp_path):
-    """run.restart_env: the k-th restart's Fast DDS profile names participant id 60 + k (mod 60), never the first
+    """run.restart_env: the k-th restart's Fast DDS profile names participant id 60 + k (mod 60) (with LOCALHOST
+    discovery 31 - k, down to S + 8), never the first
     free id, which is the dead process's (its shared-memory port is a zombie the others still write into); a user's
     own profile file stands."""
     env = {"PATH": "/bin"}
@@ -230,3 +255,10 @@ def test_a_restarted_segment_gets_a_participant_id_of_its_own(tmp_path):
     assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in env
     mine = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/my/profile.xml"}
     assert run.restart_env(mine, str(tmp_path / "x.xml"), 0) is mine and not (tmp_path / "x.xml").exists()
+    # LOCALHOST discovery reaches ids 0 .. 31 only: restarted processes take 31, 30, ... (above the walk's own), so
+    # that two of them discover each other
+    local = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    assert [run.restart_participant_id(k, True, 3) for k in (0, 1, 20, 21)] == [31, 30, 11, 31]
+    run.restart_env(local, str(tmp_path / "l.xml"), 1, 10)
+    assert "<participantID>30</participantID>" in (tmp_path / "l.xml").read_text()
+    assert run.restart_participant_id(0, True, 30) == 60 and run.restart_participant_id(2, False, 3) == 62

@@ -10,7 +10,7 @@ two restarted from checkpoints a tick apart, each waiting for a frame the other'
 behind its own, that is, when it has every input its neighbours can give; the stopped segment is always such a
 one (lowest checkpoint of the silent run of segments), and one is restarted at a time.
 """
-from typing import Dict, Iterable, Optional, Tuple
+from typing import Callable, Dict, Iterable, Optional, Tuple
 
 
 def hung_segment(ck_seen: Dict[int, Tuple[Optional[int], float]], watched: Iterable[int], bridge_tick: int,
@@ -35,3 +35,33 @@ def hung_segment(ck_seen: Dict[int, Tuple[Optional[int], float]], watched: Itera
             continue          # waiting for a neighbour that has not answered the tick this one needs
         return s, now - since
     return None
+
+
+def restore_ticks(s: int, available: Dict[int, Iterable[int]], recovering: Dict[int, int],
+                  neighbours: Callable[[int], Iterable[int]]) -> Optional[Dict[int, int]]:
+    """The checkpoint ticks to (re)start from when segment s's process has died: {s: tick, and every recovering
+    segment that must start again: tick}, or None when no common tick is at hand (then s restarts from its newest
+    checkpoint, as before).
+
+    A segment restored at tick c answers c + 1 from its neighbours' frames of c. A live neighbour's come from its
+    writers' history; a neighbour whose process was restarted too (recovering: not yet answered a tick beyond the
+    one it restored, recovering[n]) publishes only from its own restore tick on, so two such segments that read each
+    other's frames must start from the same tick: two adjacent processes that died a tick apart each waited for a
+    frame only the other's dead process had published. available: n -> the ticks of n's checkpoint file (its two
+    slots); neighbours(n): the segments whose frames n reads (fcp_common.names.frame_neighbours). The common tick
+    is the lowest of s's newest and the recovering neighbours' (their dead processes' checkpoints are at most a tick
+    apart, and each file keeps the tick before its newest)."""
+    ticks = {n: set(v) for n, v in available.items()}
+    if not ticks.get(s):
+        return None
+    linked = [n for n in recovering if n != s and (n in neighbours(s) or s in neighbours(n))]
+    target = min([max(ticks[s])] + [recovering[n] for n in linked])
+    if target not in ticks[s]:
+        return None
+    out = {s: target}
+    for n in linked:
+        if recovering[n] != target:
+            if target not in ticks.get(n, ()):
+                return None
+            out[n] = target
+    return out

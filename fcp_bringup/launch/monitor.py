@@ -100,6 +100,11 @@ class Monitor:
         path = self._ck_paths.get(s)
         return checkpoint_file.read(path) if path else None
 
+    def checkpoints(self, s: int) -> List[checkpoint_file.Checkpoint]:
+        """Segment s's valid checkpoints (its file's two slots), oldest first; [] before its first."""
+        path = self._ck_paths.get(s)
+        return checkpoint_file.read_all(path) if path else []
+
     def checkpoint_source(self, s: int) -> tuple:
         """(tick, pid of the writing process) of segment s's latest checkpoint; (None, None) before its first."""
         c = self.checkpoint(s)

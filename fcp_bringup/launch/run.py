@@ -55,9 +55,21 @@ def eta_text(sim_left: float, rtf: float) -> str:
 RESTART_PARTICIPANT_IDS = range(60, 120)   # DDS participant ids of restarted segments (ports stay in the domain)
 
 
-def restart_env(env: Dict[str, str], profile_path: str, k: int) -> Dict[str, str]:
-    """The environment of the k-th restarted process (k = 0, 1, ...): a Fast DDS profile that gives it a
-    participant id of its own, RESTART_PARTICIPANT_IDS[k mod 60], instead of the first free one - the dead
+def restart_participant_id(k: int, localhost: bool, S: int) -> int:
+    """The participant id of the k-th restarted process: RESTART_PARTICIPANT_IDS[k mod 60]; with LOCALHOST
+    discovery, where rmw_fastrtps announces a participant only to ids 0 .. 31 on 127.0.0.1 (two processes both
+    above 31 never discover each other: two neighbours restarted together waited for each other until
+    plan_timeout, test_restart), the ids 31, 30, ... down to S + 8, above the first free ids the walk's own S + 4
+    processes (and a few tools) take; when S is too large for that, the 60s as well."""
+    ids = range(31, S + 7, -1) if localhost else range(0)
+    if len(ids) == 0:
+        ids = RESTART_PARTICIPANT_IDS
+    return ids[k % len(ids)]
+
+
+def restart_env(env: Dict[str, str], profile_path: str, k: int, S: int = 0) -> Dict[str, str]:
+    """The environment of the k-th restarted process (k = 0, 1, ...) of a walk of S segments: a Fast DDS profile
+    that gives it a participant id of its own (restart_participant_id) instead of the first free one - the dead
     process's. Fast DDS 2.14's shared-memory transport names a participant's port after its id; a new process with
     the dead one's id finds that port a zombie and replaces it, while the processes that were sending to the dead
     one keep writing into the port they had (eProsima/Fast-DDS #4728, #5053): the new segment then received
@@ -65,7 +77,7 @@ def restart_env(env: Dict[str, str], profile_path: str, k: int) -> Dict[str, str
     loaded machine). A user's own FASTRTPS_DEFAULT_PROFILES_FILE stands (and with it the first free id)."""
     if env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
         return env
-    pid = RESTART_PARTICIPANT_IDS[k % len(RESTART_PARTICIPANT_IDS)]
+    pid = restart_participant_id(k, env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST", S)
     with open(profile_path, "w") as f:
         f.write('<?xml version="1.0" encoding="UTF-8" ?>\n'
                 '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
@@ -335,7 +347,8 @@ class Walk:
         now = time.monotonic()
         st = monitor.status or {}
         bridge_tick = st.get("tick") if isinstance(st.get("tick"), int) else None
-        for s, c in enumerate(list(self.segments), start=1):
+        for s in range(1, len(self.segments) + 1):
+            c = self.segments[s - 1]          # the current process (a neighbour's restart may have replaced it)
             ck, pid = monitor.checkpoint_source(s)
             if self._ck_seen.get(s, (None,))[0] != ck:
                 self._ck_seen[s] = (ck, now)
@@ -362,24 +375,47 @@ class Walk:
         cks = ", ".join(f"seg{n} {v[0]}" for n, v in sorted(self._ck_seen.items()))
         self.note(f"segment {s} silent: checkpoint {self._ck_seen[s][0]} for {silent:.2f} s, bridge at tick "
                   f"{bridge_tick}; checkpoints {cks}")
+        self._kill(s)
+        self._restart(s, f"hung: no answer to tick {bridge_tick} for {silent:.2f} s (threshold "
+                         f"{HANG_TIMEOUT:g} s), killed by SIGKILL", monitor, now, detected_after=silent)
+
+    def _kill(self, s: int) -> None:
+        """SIGKILL segment s's current process (it also ends a SIGSTOPped one) and reap it."""
+        c = self.segments[s - 1]
         c.signal(signal.SIGKILL)
         try:
             c.proc.wait(timeout=10.0)
         except Exception:  # noqa: BLE001 - reaped later by stop_children
             pass
-        self._restart(s, f"hung: no answer to tick {bridge_tick} for {silent:.2f} s (threshold "
-                         f"{HANG_TIMEOUT:g} s), killed by SIGKILL", monitor, now, detected_after=silent)
 
-    def _restart(self, s: int, cause: str, monitor, detected: float, detected_after: Optional[float] = None) -> None:
-        """Start segment s again from its latest checkpoint (written to logs/segS.checkpoint); Stop after
-        MAX_RESTARTS of it."""
+    def _restart(self, s: int, cause: str, monitor, detected: float, detected_after: Optional[float] = None,
+                 at_tick: Optional[int] = None) -> None:
+        """Start segment s again from its latest checkpoint (written to logs/segS.checkpoint), or from the one of
+        `at_tick`, or from the tick it shares with recovering neighbours (hang.restore_ticks: those restart again
+        from it too); Stop after MAX_RESTARTS of it."""
         old = self.segments[s - 1]
         self._replaced.add(id(old))
         n = sum(1 for r in self.restarts if r["segment"] == s) + 1
         where = f"at sim time {self.sim_time:.2f} s"
         if n > MAX_RESTARTS:
             raise Stop(f"{old.label} {cause} {where}; not restarted again ({MAX_RESTARTS} restarts)")
-        ck = monitor.checkpoint(s)           # the process is dead (or killed): its file holds its last tick
+        cks = monitor.checkpoints(s)         # the process is dead (or killed): its file holds its last ticks
+        ck = cks[-1] if cks else None
+        if at_tick is not None:
+            ck = next((c for c in cks if c.tick == at_tick), ck)
+        elif ck is not None and self._recovering:
+            ticks = hang.restore_ticks(
+                s, {m: [c.tick for c in monitor.checkpoints(m)] for m in {s, *self._recovering}},
+                {m: ev["checkpoint_tick"] for m, ev in self._recovering.items()},
+                lambda m: names.frame_neighbours(m, self.S))
+            if ticks is not None:
+                ck = next(c for c in cks if c.tick == ticks[s])
+                for m, t in sorted(ticks.items()):
+                    if m != s:
+                        self._kill(m)
+                        self._restart(m, f"restarted again from tick {t}, the tick segment {s} restarts from "
+                                         f"(neighbours restored a tick apart wait for each other)", monitor,
+                                      detected, at_tick=t)
         ck_tick = None if ck is None else ck.tick
         ros = list(self._seg_ros[s])
         if ck is not None:
@@ -390,7 +426,8 @@ class Walk:
         c = Child(old.name, old.label, self._seg_argv(ros), os.path.join(self.log_dir, f"seg{s}.restart{n}.log"))
         self.children.append(c)
         self.segments[s - 1] = c
-        c.start(restart_env(self.env, os.path.join(self.log_dir, f"seg{s}.restart{n}.xml"), len(self.restarts)))
+        c.start(restart_env(self.env, os.path.join(self.log_dir, f"seg{s}.restart{n}.xml"), len(self.restarts),
+                            self.S))
         t_start = time.monotonic()
         ev = {"segment": s, "tick": 0 if ck_tick is None else ck_tick + 1,
               "checkpoint_tick": -1 if ck_tick is None else ck_tick, "cause": cause,
