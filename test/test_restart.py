@@ -165,9 +165,10 @@ def test_two_adjacent_segments_killed_a_tick_apart_restart_from_one_tick(ros_env
     assert code == 0, w.stderr
     assert w.leftovers() == []
     _report("SIGSTOP seg2, SIGKILL seg3 a tick later and seg2", inj, {"restarts": m["restarts"]})
-    # segment 3 answered one tick more than the stopped segment 2 (measured: always, when the machine is not so
-    # loaded that the launcher takes segment 1 for hung first; the walk must then come through all the same)
-    assert inj["pair_tick"] >= inj["tick"]
+    # segment 3 answers one tick more than the stopped segment 2 (pair_tick = tick + 1), unless the machine is so
+    # loaded that a neighbour of the stopped segment stalls and fcp-walk takes it for hung first (seen: segment 1
+    # or 3, the tick before); the walk must come through all the same
+    print(f"segment 2 stopped at {inj['tick']}, segment 3 killed at {inj['pair_tick']}")
     mine = [r for r in m["restarts"] if r["old_pid"] in (inj["pid"], inj["pair_pid"])]
     assert sorted(r["segment"] for r in mine) == [2, 3], m["restarts"]
     # the last restarts of the two (a segment restarted from its newest and then again from the common tick, or an
