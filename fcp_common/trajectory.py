@@ -11,6 +11,14 @@ import numpy as np
 from .transforms import apply, homogeneous, invert
 
 
+def _hermite_position(s, p0, m0, p1, m1):
+    """The cubic Hermite segments from p0 to p1 (m0, m1: the segment length times the slopes d f / du there) at the
+    fractions s (n,) of them, (n, 3) points: f's vectorised evaluation (position's scalar path spells it out)."""
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1)[:, None] * p0 + (s3 - 2 * s2 + s)[:, None] * m0
+            + (-2 * s3 + 3 * s2)[:, None] * p1 + (s3 - s2)[:, None] * m1)
+
+
 def _hermite_derivative(s, p0, m0, p1, m1, h):
     """d/du of the cubic Hermite segment of length h from p0 to p1 (m0, m1: h times the slopes d f / du there) at
     the fraction s of it; s a float with (3,) points, or (n, 1) with (n, 3) points."""
@@ -72,18 +80,23 @@ class Trajectory:
         lo = u < 0.0
         hi = u > self.u_end
         mid = ~(lo | hi)
+        self._straight_ends(u, lo, hi, out)
+        if np.any(mid):
+            out[mid] = _hermite_position(*self._cells(u[mid]))
+        return out[0] if scalar else out
+
+    def _cells(self, u: np.ndarray):
+        """(s, p0, m0, p1, m1) of the Hermite segment of f's grid that holds each u (0 <= u <= u_end): the fraction s
+        (n,) of it, its end samples and h times their slopes, (n, 3) each."""
+        h = self.du_grid
+        k = np.minimum((u / h).astype(int), len(self.u_grid) - 2)
+        return ((u - self.u_grid[k]) / h, self.positions[k], self._deriv[k] * h, self.positions[k + 1],
+                self._deriv[k + 1] * h)
+
+    def _straight_ends(self, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:
+        """out[lo], out[hi] = f on its straight lead-in (u < 0) and lead-out (u > u_end)."""
         out[lo] = self.positions[0] + np.outer(u[lo], self._deriv[0])
         out[hi] = self.positions[-1] + np.outer(u[hi] - self.u_end, self._deriv[-1])
-        if np.any(mid):
-            k = np.minimum((u[mid] / self.du_grid).astype(int), len(self.u_grid) - 2)
-            s = (u[mid] - self.u_grid[k]) / self.du_grid
-            h = self.du_grid
-            p0, p1 = self.positions[k], self.positions[k + 1]
-            m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
-            s2, s3 = s * s, s * s * s
-            out[mid] = ((2 * s3 - 3 * s2 + 1)[:, None] * p0 + (s3 - 2 * s2 + s)[:, None] * m0
-                        + (-2 * s3 + 3 * s2)[:, None] * p1 + (s3 - s2)[:, None] * m1)
-        return out[0] if scalar else out
 
     def derivative(self, u) -> np.ndarray:
         """d ^G f / du at u, (3,) (eq. 19 before normalisation)."""
@@ -112,11 +125,8 @@ class Trajectory:
         d[lo] = self._deriv[0]
         d[hi] = self._deriv[-1]
         if np.any(mid):
-            h = self.du_grid
-            k = np.minimum((u[mid] / h).astype(int), len(self.u_grid) - 2)
-            s = ((u[mid] - self.u_grid[k]) / h)[:, None]
-            d[mid] = _hermite_derivative(s, self.positions[k], self._deriv[k] * h, self.positions[k + 1],
-                                         self._deriv[k + 1] * h, h)
+            s, p0, m0, p1, m1 = self._cells(u[mid])
+            d[mid] = _hermite_derivative(s[:, None], p0, m0, p1, m1, self.du_grid)
         return d / np.linalg.norm(d, axis=1)[:, None]
 
     def positions_and_tangents(self, us):
@@ -127,33 +137,22 @@ class Trajectory:
         if len(u) == 0 or np.any((u == 0.0) | (u == self.u_end)):
             return self.position(u), self.tangents_at(u)
         if u.min() > 0.0 and u.max() < self.u_end:       # all on f's samples (most of a walk): no masks
-            return self._hermite_both(u)
+            return self._both_on_samples(u, unit=True)
         pos, d = np.empty((len(u), 3)), np.empty((len(u), 3))
         lo, hi = u < 0.0, u > self.u_end
         mid = ~(lo | hi)
-        if lo.any():                                       # the straight lead-in
-            pos[lo] = self.positions[0] + np.outer(u[lo], self._deriv[0])
-            d[lo] = self._deriv[0]
-        if hi.any():                                       # and lead-out
-            pos[hi] = self.positions[-1] + np.outer(u[hi] - self.u_end, self._deriv[-1])
-            d[hi] = self._deriv[-1]
+        self._straight_ends(u, lo, hi, pos)
+        d[lo] = self._deriv[0]
+        d[hi] = self._deriv[-1]
         if mid.any():
-            pos[mid], d[mid] = self._hermite_both(u[mid], unit=False)
+            pos[mid], d[mid] = self._both_on_samples(u[mid], unit=False)
         return pos, d / np.linalg.norm(d, axis=1)[:, None]
 
-    def _hermite_both(self, u: np.ndarray, unit: bool = True):
-        """Positions and derivatives (unit tangents if `unit`) of f's Hermite segments at u, 0 < u < u_end: the
-        expressions of position() and tangents_at()."""
-        h = self.du_grid
-        k = np.minimum((u / h).astype(int), len(self.u_grid) - 2)
-        s = (u - self.u_grid[k]) / h
-        p0, p1 = self.positions[k], self.positions[k + 1]
-        m0, m1 = self._deriv[k] * h, self._deriv[k + 1] * h
-        s2, s3 = s * s, s * s * s
-        pos = ((2 * s3 - 3 * s2 + 1)[:, None] * p0 + (s3 - 2 * s2 + s)[:, None] * m0
-               + (-2 * s3 + 3 * s2)[:, None] * p1 + (s3 - s2)[:, None] * m1)
-        d = _hermite_derivative(s[:, None], p0, m0, p1, m1, h)
-        return pos, (d / np.linalg.norm(d, axis=1)[:, None] if unit else d)
+    def _both_on_samples(self, u: np.ndarray, unit: bool):
+        """Positions and derivatives (unit tangents if `unit`) at u, 0 < u < u_end, from one _cells gathering."""
+        s, p0, m0, p1, m1 = self._cells(u)
+        d = _hermite_derivative(s[:, None], p0, m0, p1, m1, self.du_grid)
+        return _hermite_position(s, p0, m0, p1, m1), (d / np.linalg.norm(d, axis=1)[:, None] if unit else d)
 
     # -- eq. 17 and eq. 19 in a CP frame ---------------------------------------------------------------
     def position_in(self, T_world_cp: np.ndarray, u: float) -> np.ndarray:
