@@ -7,7 +7,8 @@ close, along a scenario's schedule: the plan only, no walk, no physics.
 At each sim time --at: every body's u(s, t) (fcp_common.schedule, the config's gait.body_spacing), its plan-view
 turn and its tilt (degrees, head first; fcp_segment.desired_direction.chain_turns / chain_tilts with the config's
 gait.chain_turn_weight, over the whole chain: what every segment computes for S <= CHAIN_WINDOW + 1), and each
-joint's gap between bodies tangent to f (mm: across f in plan view, and vertical; fcp_common.schedule.joint_gaps).
+joint's gap between bodies tangent to f (mm: across f in plan view, and along the bodies' vertical normal: the
+components the turns and the tilts close, fcp_segment.desired_direction.gaps_across / gaps_up).
 """
 import argparse
 import os
@@ -20,7 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import walk_probe_cli  # noqa: E402
 
 from fcp_common.schedule import body_us, joint_gaps, spacing_for  # noqa: E402
-from fcp_segment.desired_direction import chain_tilts, chain_turns  # noqa: E402
+from fcp_segment.desired_direction import chain_tilts, chain_turns, gaps_across, gaps_up  # noqa: E402
 
 
 def closure_at(plan, t: float) -> dict:
@@ -29,17 +30,14 @@ def closure_at(plan, t: float) -> dict:
     L = plan.robot.segment_pitch
     us = body_us(plan.trajectory, plan.u0, plan.scenario.du, t, L, spacing_for(g.body_spacing, "active"))
     gaps, mean = joint_gaps(plan.trajectory, us, L)
-    m = mean / np.linalg.norm(mean, axis=1)[:, None]
-    side = np.column_stack([-m[:, 1], m[:, 0], np.zeros(len(m))])
-    side /= np.linalg.norm(side, axis=1)[:, None]
     turns = np.degrees(chain_turns(plan.trajectory, us, L, g.chain_turn_weight))
     tilts = np.degrees(chain_tilts(plan.trajectory, us, L, g.chain_turn_weight))
 
     def rounded(xs, digits=3):
         return [round(float(x), digits) for x in xs]
     return {"t": t, "u": rounded(us, 4), "turn_deg": rounded(turns), "tilt_deg": rounded(tilts),
-            "gap_across_mm": rounded(1e3 * np.einsum("ij,ij->i", gaps, side)),
-            "gap_vertical_mm": rounded(1e3 * gaps[:, 2])}
+            "gap_across_mm": rounded(1e3 * gaps_across(gaps, mean)),
+            "gap_vertical_mm": rounded(1e3 * gaps_up(gaps, mean))}
 
 
 def main(argv=None) -> int:

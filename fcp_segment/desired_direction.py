@@ -66,7 +66,7 @@ def _closing(g: np.ndarray, pitch: float, weight: float) -> np.ndarray:
     return np.linalg.solve(M, rhs)
 
 
-def _gaps_across(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
+def gaps_across(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
     """(n - 1,) joint_gaps across f: along the horizontal normal of the two bodies' mean direction (0 below _TINY)."""
     norm = np.hypot(mean[:, 0], mean[:, 1])
     g = (gaps[:, 1] * mean[:, 0] - gaps[:, 0] * mean[:, 1]) / np.where(norm >= _TINY, norm, 1.0)
@@ -74,7 +74,7 @@ def _gaps_across(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
     return g
 
 
-def _gaps_up(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
+def gaps_up(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
     """(n - 1,) joint_gaps along the vertical normal of the two bodies' mean direction m, (e_z - m_z m) / |...|
     (0 below _TINY, and where m is vertical)."""
     m = mean / np.linalg.norm(mean, axis=1)[:, None]
@@ -91,7 +91,7 @@ def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray
     (exactly) where no gap is as large as _TINY. weight > 0."""
     if len(us) < 2:
         return np.zeros(len(us))
-    return _closing(_gaps_across(*joint_gaps(traj, us, pitch)), pitch, weight)
+    return _closing(gaps_across(*joint_gaps(traj, us, pitch)), pitch, weight)
 
 
 def chain_tilts(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray:
@@ -100,7 +100,7 @@ def chain_tilts(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray
     (exactly) on flat ground and wherever no gap is as large as _TINY. weight > 0."""
     if len(us) < 2:
         return np.zeros(len(us))
-    return _closing(_gaps_up(*joint_gaps(traj, us, pitch)), pitch, weight)
+    return _closing(gaps_up(*joint_gaps(traj, us, pitch)), pitch, weight)
 
 
 def chain_direction(traj: Trajectory, u: float, pitch: float, s: int, S: int, weight: float,
@@ -117,8 +117,8 @@ def chain_direction(traj: Trajectory, u: float, pitch: float, s: int, S: int, we
     if len(us) < 2:
         return t
     gaps, mean = joint_gaps(traj, us, pitch)
-    a = _closing(_gaps_across(gaps, mean), pitch, weight)[s - first]
-    v = _closing(_gaps_up(gaps, mean), pitch, weight)[s - first]
+    a = _closing(gaps_across(gaps, mean), pitch, weight)[s - first]
+    v = _closing(gaps_up(gaps, mean), pitch, weight)[s - first]
     if a == 0.0 and v == 0.0:
         return t
     side = _side(t)
