@@ -124,6 +124,8 @@ class TwinWalk:
         bridge_plan = {t: self.plan_m[t] for t in bridge_node.PLAN_INPUTS}
         self.world, self.cp_frames, self.anchors, self.perception = bridge_node.world_from_plan(
             robot, S, bpv, bridge_plan, bpv["physics_dt"], self.substeps)
+        self.end_watch = bridge_node.end_watch_from_plan(bridge_plan)
+        self.completed = False      # the tail reached u_end on the last tick (the bridge's rule, fcp_common.walk_end)
         self.bpv = bpv
         self.allowed = {s: set(names.segment_joint_names(s)) for s in range(1, S + 1)}
         self.gait_names = {s: names.gait_names(s) for s in range(1, S + 1)}
@@ -161,11 +163,11 @@ class TwinWalk:
         wall = time.monotonic() - self.wall0 if self.wall0 is not None else 0.0
         return bridge_node.status_msg(state, self.world.tick, self.control_dt, wall, self.S, self.bpv["model"],
                                       True, self.falls, self._touching, error,
-                                      springs=self.world.spring_count())
+                                      springs=self.world.spring_count(), completed=self.completed)
 
     def done(self) -> bool:
-        """The bridge's --duration reached."""
-        return self.duration_ticks is not None and self.world.tick >= self.duration_ticks
+        """The walk is over, as the bridge would end it: completed on the last tick, or its duration reached."""
+        return self.completed or (self.duration_ticks is not None and self.world.tick >= self.duration_ticks)
 
     def tick(self) -> None:
         """One lockstep tick: sensors of tick k out, every segment's answer, commands and gait applied, physics."""
@@ -174,6 +176,7 @@ class TwinWalk:
         sensors = list(bridge_node.sensor_messages(w, self.perception, self.S, self.control_dt_ns))
         for topic, msg in sensors:
             self.publish(topic, msg)
+        self.completed = self.end_watch.reached(bridge_node.tail_position(w))      # SimBridge.publish_sensors
         self.publish(names.BRIDGE_STATUS, self.status("running"))
         got = dict(sensors)
         bodies = got[names.GROUND_TRUTH_BODIES]
@@ -267,6 +270,8 @@ def run_walk(args, plan) -> int:
             walk.check_signal()
             if twin.done():
                 state = "done"
+                if twin.completed:
+                    raise Stop("completed", completed=True, failed=False)
                 if args.duration is not None:
                     raise Stop("duration", failed=False)
                 raise Stop(f"max_sim_time = {twin.bridge_duration:.1f} s of sim time reached before the tail "
@@ -277,8 +282,6 @@ def run_walk(args, plan) -> int:
             if walk.off_f > lost:
                 raise Stop(f"the robot left f: head or tail {walk.off_f:.2f} m from it (> {LOST_PITCHES} segment "
                            f"pitches) at sim time {walk.sim_time:.1f} s")
-            if walk.u_tail >= u_end:
-                raise Stop("completed", completed=True, failed=False)
             now = time.monotonic()
             if now - last_draw > 0.1:
                 walk.progress()

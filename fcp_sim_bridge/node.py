@@ -31,8 +31,12 @@ Real time (lockstep:=false): step on the wall clock, with the latest command of 
 `wait_for_segments` the clock starts only once every segment has answered tick 0's sensors (published once,
 reliable: a segment whose end of the match is discovered late still gets them), so that every segment hears the
 bridge before the walk runs (within `startup_timeout`). Until a segment's first command, its joints hold the
-initial posture. Exit codes: 0 done / stopped by SIGINT or
-SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1 anything else.
+initial posture.
+The end: a walk on a plan is complete at the first tick whose ground truth has the tail's nearest point on f
+(/plan/trajectory) at or beyond u_end (/plan/schedule) (fcp_common.walk_end); that tick is stepped, then the bridge
+ends by itself, state "done" with completed true (`duration`, if it comes first, ends it with completed false).
+Exit codes: 0 done / stopped by SIGINT or SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1
+anything else.
 """
 import math
 import os
@@ -58,6 +62,8 @@ from fcp_common.ros.params import Param
 from fcp_common.ros.qos import GROUND_TRUTH_QOS, LATCHED_QOS, LOCKSTEP_QOS, LOCKSTEP_READER_QOS
 from fcp_common.ros.rejections import RejectionReporter
 from fcp_common.ros.tap import open_tap, tapped
+from fcp_common.trajectory import Trajectory
+from fcp_common.walk_end import TailWatch
 
 from . import urdf
 from .anchors import GaitAnchors
@@ -101,7 +107,8 @@ PARAMS = (
     Param("timeout", float, 10.0, "a segment silent for this long [s, wall] after its first command stops the run "
           "(exit 3); before it, startup_timeout", (0.01, 3600.0)),
     Param("startup_timeout", float, 120.0, "longest wait for the segments before tick 0 [s, wall]", (0.1, 3600.0)),
-    Param("duration", float, 0.0, "stop (exit 0) after this much sim time [s]; 0 = run until stopped",
+    Param("duration", float, 0.0, "stop (exit 0) after this much sim time [s]; 0 = run until stopped or, on a plan, "
+          "completed (the tail at u_end)",
           (0.0, 1e7)),
     Param("virtual_spring", bool, True, "the anti-slip virtual spring of Sec. 4.1 on stance feet"),
     Param("perception_noise", float, 0.0, "Gaussian noise [m] on each coordinate of a CP that segments 1 and 2 "
@@ -129,7 +136,7 @@ def usage() -> str:
 
 # what the bridge takes from the planner (latched)
 PLAN_INPUTS = (names.PLAN_TERRAIN, names.PLAN_CONTACT_POINTS, names.PLAN_INITIAL_BODIES, names.PLAN_INITIAL_JOINTS,
-               names.PLAN_INITIAL_CPS)
+               names.PLAN_INITIAL_CPS, names.PLAN_TRAJECTORY, names.PLAN_SCHEDULE)
 
 
 # --- the bridge's logic as pure functions (the node and the in-process twin, fcp_bringup.inprocess, both call
@@ -200,6 +207,21 @@ def world_from_plan(robot, S: int, pv: dict, m: Optional[dict], physics_dt: floa
                                       pv["perception_noise"], pv["perception_seed"])
         anchors.listeners.append(lambda s, gait: perception.head_gait(gait) if s == 1 else None)
     return world, cp_frames, anchors, perception
+
+
+def end_watch_from_plan(m: Optional[dict]) -> Optional[TailWatch]:
+    """The watch that ends a completed walk (fcp_common.walk_end) on f and u_end of the latched plan messages `m`;
+    None without a plan (nothing to complete)."""
+    if m is None:
+        return None
+    pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
+    _, u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
+    return TailWatch(Trajectory(u_end, pos, tan), u_end)
+
+
+def tail_position(w: World) -> np.ndarray:
+    """The tail body's position (3,) of the world's current tick, as /ground_truth/bodies carries it."""
+    return w.body_positions_quaternions()[0][-1]
 
 
 def sensor_messages(w: World, perception, S: int, control_dt_ns: int):
@@ -282,6 +304,8 @@ class SimBridge(Node):
         self._stop_signal: Optional[int] = None
         self._wall0 = None
         self._wall_end = None          # monotonic time the walk ended (_finish): the final status's wall_time
+        self.end_watch: Optional[TailWatch] = None
+        self.completed = False         # the tail reached u_end (fcp_common.walk_end): the walk ends after this tick
         self._pending: Dict[int, Dict[int, tuple]] = {s: {} for s in range(1, self.S + 1)}     # (targets, gait)
         self._latest: Dict[int, Tuple[int, Dict[str, float]]] = {}
         self._held_tick: Dict[int, int] = {}       # the newest command tick taken per segment
@@ -319,8 +343,10 @@ class SimBridge(Node):
     def _build_world(self) -> None:
         """The World on the plan's terrain, in the plan's initial configuration (or standing on flat ground)."""
         pv = self.params
+        m = self._plan_msgs if pv["plan"] else None
         self.world, self.cp_frames, self.anchors, self.perception = world_from_plan(
-            self.robot, self.S, pv, self._plan_msgs if pv["plan"] else None, self.physics_dt, self.substeps)
+            self.robot, self.S, pv, m, self.physics_dt, self.substeps)
+        self.end_watch = end_watch_from_plan(m)
         self._limits = {s: {n: self.world.joint_limits(n) for n in self._seg_names[s]}
                         for s in range(1, self.S + 1)}
         self._publish_taken()
@@ -449,6 +475,8 @@ class SimBridge(Node):
         pubs = self._sensor_pubs
         for topic, msg in sensor_messages(self.world, self.perception, self.S, self.control_dt_ns):
             pubs[topic].publish(msg)
+        # this tick's tail at u_end: the walk is complete, it ends once this tick is stepped (fcp_common.walk_end)
+        self.completed = self.end_watch is not None and self.end_watch.reached(tail_position(self.world))
 
     def publish_status(self, **extra) -> None:
         tick = self.world.tick if self.world is not None else 0
@@ -458,7 +486,7 @@ class SimBridge(Node):
             extra.setdefault("commands_fresh", self._rt_fresh / self._rt_ticks)
         self.pub_status.publish(status_msg(self.state, tick, self.control_dt, wall, self.S, self.params["model"],
                                            self.lockstep, self.falls, self._touching, self.error, springs=springs,
-                                           **extra))
+                                           completed=self.completed, **extra))
 
     # -- the loop --------------------------------------------------------------------------------------------
     def request_stop(self, signum: int) -> None:
@@ -600,7 +628,7 @@ class SimBridge(Node):
             self.state = "running"
             self._wall0 = time.monotonic()
             while self._stop_signal is None:
-                if duration_ticks is not None and w.tick >= duration_ticks:
+                if self.completed or (duration_ticks is not None and w.tick >= duration_ticks):
                     return self._finish("done", EXIT_OK)
                 if published != w.tick:
                     self.publish_sensors()
@@ -672,8 +700,8 @@ class SimBridge(Node):
         # when the parent that started this process is gone: its readers died with it)
         if os.getppid() == self._ppid:
             self.pub_status.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT))
-        how = {"done": "duration reached", "stopped": "stopped" + (f" by signal {self._stop_signal}"
-                                                                    if self._stop_signal else ""),
+        done = "completed (the tail at u_end)" if self.completed else "duration reached"
+        how = {"done": done, "stopped": "stopped" + (f" by signal {self._stop_signal}" if self._stop_signal else ""),
                "error": "error"}[state]
         tick = self.world.tick if self.world is not None else 0
         self.get_logger().info(

@@ -91,6 +91,28 @@ def test_inprocess_equals_distributed_tick_for_tick(ros_env, tmp_path, S, durati
           f"{md['per_segment']['1']['position_error_mean_m'] * 1e3:.3f} mm in both")
 
 
+def test_a_completed_walk_ends_on_the_same_tick_in_both(ros_env, tmp_path):
+    """S = 3 `straight` to the end (no --duration): the bridge ends the walk at the tick the tail reaches u_end
+    (fcp_common.walk_end), the twin on the same tick; the recordings and every metric are the same, the sim time
+    and the u reached included."""
+    out = {}
+    for name, extra in (("dist", ()), ("twin", ("--inprocess",))):
+        out[name] = tmp_path / name
+        r = subprocess.run([sys.executable, "-m", "fcp_bringup.launch.cli", "--segments", "3", "--scenario",
+                            "straight", "--out", str(out[name]), "--no-video", *extra],
+                           env=ros_env, capture_output=True, text=True, timeout=WALK_TIMEOUT)
+        assert r.returncode == 0, r.stderr[-3000:]
+    ticks = compare(messages(out["dist"]), messages(out["twin"]), 3)
+    md, mt = metrics_of(out["dist"]), metrics_of(out["twin"])
+    assert md == mt
+    assert md["completed"] and md["reason"] == "completed"
+    assert md["u_reached"]["tail"] >= md["u_end"]
+    # the last tick recorded is the one whose tail reached u_end; it was stepped: sim time one tick more
+    assert md["sim_time_s"] == pytest.approx(ticks * names.CONTROL_DT, abs=1e-6)
+    print(f"completed at tick {ticks - 1} in both: tail u {md['u_reached']['tail']:.6f} m, sim time "
+          f"{md['sim_time_s']} s")
+
+
 def test_segments_per_process_changes_nothing(ros_env, tmp_path):
     """S = 5 with 2 segment nodes per process (processes of 2, 2, 1 segments): the same walk as the twin."""
     grouped = walk(tmp_path, "k2", ros_env, "5", "2", "--segments-per-process", "2")

@@ -40,7 +40,9 @@ What it does, in order:
    fcp-walk is killed), its output in DIR/logs/NAME.log.
 7. Runs with a progress bar on stderr (u of head and tail: nearest point of f to /ground_truth/bodies; sim time;
    real-time factor) until
-     - the tail's u(S, t) from ground truth reaches u_end            -> completed, reason "completed";
+     - the bridge ends the walk complete (status "done", completed: the tail's nearest-point u on f in the ground
+       truth of a tick reached u_end, fcp_common.walk_end; the twin keeps the same rule, so both end on one tick)
+                                                                      -> completed, reason "completed";
      - the bridge ends its --duration (status "done")                 -> reason "duration" (not a failure);
      - the bridge ends the plan's max_sim_time without completion    -> failure;
      - head or tail more than LOST_PITCHES segment pitches from f     -> failure, "the robot left f" (fallen);

@@ -9,7 +9,7 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from fcp_common import checkpoint_file, names, tap_file
+from fcp_common import checkpoint_file, names, tap_file, walk_end
 from fcp_common.ros import catalogue
 
 from . import hang
@@ -455,9 +455,9 @@ class Walk:
             return
         traj = self.plan.trajectory
         self.sim_time = max(self.sim_time, t)
-        head = traj.nearest(pos[0], u_guess=self.u_head, window=0.5) if self.u_head is not None \
+        head = traj.nearest(pos[0], u_guess=self.u_head, window=walk_end.WINDOW) if self.u_head is not None \
             else traj.nearest(pos[0])
-        tail = traj.nearest(pos[-1], u_guess=self.u_tail, window=0.5) if self.u_tail is not None \
+        tail = traj.nearest(pos[-1], u_guess=self.u_tail, window=walk_end.WINDOW) if self.u_tail is not None \
             else traj.nearest(pos[-1])
         self.u_head, self.u_tail = head[0], tail[0]
         self.off_f = max(head[3], tail[3])          # [m] the farther of head and tail from f
@@ -571,9 +571,6 @@ class Walk:
             if self.u_tail is not None and self.off_f > lost:
                 raise Stop(f"the robot left f: head or tail {self.off_f:.2f} m from it (> {LOST_PITCHES} segment "
                             f"pitches) at sim time {self.sim_time:.1f} s")
-            if self.u_tail is not None and self.u_tail >= u_end:
-                self.progress(force=True)
-                return Stop("completed", completed=True, failed=False)
             if st.get("state") == "error":
                 raise Stop(f"bridge: {st.get('error')}")
             code = self.bridge.poll()
@@ -586,7 +583,8 @@ class Walk:
                 fin = monitor.final_status or {}
                 if fin.get("state") == "done" and code in (0, None):
                     self.update_u(monitor)
-                    if self.u_tail is not None and self.u_tail >= u_end:
+                    if fin.get("completed") is True:      # the bridge ends a completed walk (fcp_common.walk_end)
+                        self.progress(force=True)
                         return Stop("completed", completed=True, failed=False)
                     if self.args.duration is not None:
                         return Stop("duration", failed=False)
