@@ -1,6 +1,6 @@
 """fcp_bringup.launch.hang: which segment fcp-walk kills as hung, and from which checkpoints dead segments restart
 (pure; no processes, no clock)."""
-from fcp_bringup.launch.hang import hung_segment, restore_ticks
+from fcp_bringup.launch.hang import hung_segment, judged_view, restore_ticks
 from fcp_common.names import frame_neighbours
 
 T = 1.8          # the threshold (run.HANG_TIMEOUT's value; the function takes it as a parameter)
@@ -93,3 +93,24 @@ def test_no_common_tick_at_hand_gives_none():
     assert restore_ticks(5, {5: [99, 100], 6: [97, 98]}, {6: 98}, nb10) is None
     assert restore_ticks(5, {5: [99, 100], 6: []}, {6: -1}, nb10) is None
     assert restore_ticks(5, {5: []}, {}, nb10) is None
+
+
+def test_while_a_restarted_segment_recovers_nobody_is_judged_until_its_recovery_times_out():
+    # segment 2 frozen (SIGSTOP) at its checkpoint of 100; its neighbour 3 stalled, was taken for hung and restarted
+    # at t = 1 s from its checkpoint of 99; its new process cannot discover the frozen one and never recovers
+    ck = seen([101, 100, 99, 101, 101], since=0.0, seg3=1.0)
+    recovering = {3: 1.0}
+    R = 10.0                                       # run.RECOVERY_TIMEOUT's value
+    assert judged_view(ck, range(1, 6), recovering, now=5.0, recovery_timeout=R) is None     # 4 s: it may recover
+    # judging every segment as if nobody recovered would kill the recovering one again, not the frozen one
+    assert hung_segment(ck, range(1, 6), 101, now=11.5, timeout=T) == (3, 10.5)
+    view = judged_view(ck, range(1, 6), recovering, now=11.5, recovery_timeout=R)
+    assert 3 not in view[0] and view[1] == {1, 2, 4, 5}
+    assert hung_segment(*view, 101, now=11.5, timeout=T) == (2, 11.5)    # the frozen one, not the recovering one
+    # and once it is found, the two restart from one tick (the frozen one's 100 is not in 3's file: 3's older slot)
+    assert restore_ticks(2, {2: [99, 100], 3: [98, 99]}, {3: 99}, lambda n: frame_neighbours(n, 5)) == {2: 99}
+
+
+def test_nobody_recovering_judges_everyone():
+    ck = seen([101, 100, 101])
+    assert judged_view(ck, [1, 2, 3], {}, now=3.0, recovery_timeout=10.0) == (ck, {1, 2, 3})

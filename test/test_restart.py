@@ -180,6 +180,29 @@ def test_two_adjacent_segments_killed_a_tick_apart_restart_from_one_tick(ros_env
     _assert_unchanged(unbroken, m, out)
 
 
+def test_a_segment_that_stays_frozen_beside_a_restarted_neighbour_is_found(ros_env, tmp_path, unbroken):
+    """Segment 2 frozen (SIGSTOP) at its checkpoint, segment 3 killed a tick later: 3's new process cannot discover
+    the frozen 2 and never recovers by itself (what a loaded machine makes of a neighbour of a stopped segment taken
+    for hung first). After run.RECOVERY_TIMEOUT the others are judged again: 2 is found hung, killed and restarted
+    with 3 from one tick (fcp_bringup.launch.hang.judged_view, restore_ticks), and the walk is unchanged."""
+    tick = int(np.random.default_rng(6).integers(30, 300))
+    out = tmp_path / "run"
+    code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "STOPKILL:3")
+    assert code == 0, w.stderr
+    assert w.leftovers() == []
+    _report("SIGSTOP seg2 (left frozen), SIGKILL seg3 a tick later", inj, {"restarts": m["restarts"]})
+    first = {r["old_pid"]: r for r in m["restarts"]}
+    assert inj["pair_pid"] in first and inj["pid"] in first, m["restarts"]
+    hung = first[inj["pid"]]
+    assert hung["segment"] == 2 and hung["cause"].startswith("hung: no answer to tick"), hung
+    # the frozen segment was judged only once the recovery of its neighbour had timed out
+    assert hung["detected_after_s"] >= run.RECOVERY_TIMEOUT, m["restarts"]
+    last = {r["segment"]: r for r in m["restarts"]}
+    assert last[2]["checkpoint_tick"] == last[3]["checkpoint_tick"], m["restarts"]
+    assert all(r["recovered_after_s"] is not None for r in last.values()), m["restarts"]
+    _assert_unchanged(unbroken, m, out)
+
+
 @pytest.mark.parametrize("who", ["bridge", "planner"])
 def test_a_dead_bridge_or_planner_ends_the_walk_at_once(ros_env, walks, tmp_path, who):
     out = tmp_path / "run"

@@ -9,6 +9,13 @@ two restarted from checkpoints a tick apart, each waiting for a frame the other'
 (test_restart, once, under load). A segment is therefore judged only when neither neighbour's checkpoint is
 behind its own, that is, when it has every input its neighbours can give; the stopped segment is always such a
 one (lowest checkpoint of the silent run of segments), and one is restarted at a time.
+
+While a restarted segment recovers, its neighbours wait for it and are not judged (judged_view). But a recovering
+process can itself wait for something: a neighbour that is stopped (SIGSTOP, or a process frozen otherwise) cannot
+be discovered by a new process, which then never gets its frames. That happens when, on a loaded machine, a
+neighbour of the stopped segment stalls first and is taken for hung and restarted. So once a recovery has taken
+longer than the recovery timeout, the other segments are judged again, the recovering ones left out: the stopped
+one is found, and restore_ticks restarts it with its recovering neighbours from one tick.
 """
 from typing import Callable, Dict, Iterable, Optional, Tuple
 
@@ -35,6 +42,20 @@ def hung_segment(ck_seen: Dict[int, Tuple[Optional[int], float]], watched: Itera
             continue          # waiting for a neighbour that has not answered the tick this one needs
         return s, now - since
     return None
+
+
+def judged_view(ck_seen: Dict[int, Tuple[Optional[int], float]], watched: Iterable[int],
+                recovering_since: Dict[int, float], now: float, recovery_timeout: float):
+    """(ck_seen, watched) for hung_segment while segments recover (module docstring), or None when nobody is to be
+    judged: some are recovering, and none for recovery_timeout s yet. recovering_since: s -> when its restart was
+    detected. Once one has recovered for longer, the recovering segments are neither judged nor counted as a
+    neighbour behind."""
+    if not recovering_since:
+        return ck_seen, set(watched)
+    if all(now - t < recovery_timeout for t in recovering_since.values()):
+        return None
+    return ({n: v for n, v in ck_seen.items() if n not in recovering_since},
+            set(watched) - set(recovering_since))
 
 
 def restore_ticks(s: int, available: Dict[int, Iterable[int]], recovering: Dict[int, int],

@@ -27,6 +27,8 @@ SEGMENT_CMD_ENV = "FCP_WALK_SEGMENT_CMD"
 EXTERNAL_TIMEOUT = 3600.0       # [s wall] --external-segments: how long to wait for the segments started by hand
 HANG_TIMEOUT = 1.8              # [s wall] a segment that owes the bridge's tick and whose checkpoint has not advanced
                                 # for this long is hung: killed (SIGKILL) and restarted
+RECOVERY_TIMEOUT = 10.0         # [s wall] a restarted segment silent this long waits for a frozen neighbour: the
+                                # others are judged again (hang.judged_view; a recovery takes 2-4 s here)
 RESTART_GRACE = 60.0            # [s wall] after a restart, the segment's second publishers are its two processes
 MAX_RESTARTS = 5                # restarts of one segment before the walk is given up
 RESTART_TIMEOUT = STARTUP_TIMEOUT   # [s wall] the bridge's timeout and the segments' neighbour_timeout when
@@ -343,7 +345,8 @@ class Walk:
         and no neighbour's checkpoint is behind its own (fcp_bringup.launch.hang: nothing but checkpoints counts,
         so repeated old commands or stamps do not hide a hang, and a segment waiting for a stopped neighbour is
         not taken for hung). One is killed at a time; while a restarted segment has not answered a new tick, its
-        neighbours wait for it and nobody is judged hung."""
+        neighbours wait for it and nobody is judged hung, for RECOVERY_TIMEOUT s; then the others are (a frozen
+        neighbour keeps the new process from recovering: hang.judged_view)."""
         now = time.monotonic()
         st = monitor.status or {}
         bridge_tick = st.get("tick") if isinstance(st.get("tick"), int) else None
@@ -365,12 +368,16 @@ class Walk:
             code = c.poll()
             if code is not None:
                 self._restart(s, describe_exit(code), monitor, now)
-        if self._recovering or bridge_tick is None:
+        if bridge_tick is None:
             return
-        found = hang.hung_segment(self._ck_seen, self._checkpointed, bridge_tick, now, HANG_TIMEOUT)
+        view = hang.judged_view(self._ck_seen, self._checkpointed,
+                                {m: ev["_detected"] for m, ev in self._recovering.items()}, now, RECOVERY_TIMEOUT)
+        if view is None:
+            return
+        found = hang.hung_segment(*view, bridge_tick, now, HANG_TIMEOUT)
         if found is None:
             return
-        s, silent = found         # one at a time: while it recovers its neighbours wait for it, nobody is judged
+        s, silent = found         # one at a time: while it recovers its neighbours wait for it (hang.judged_view)
         c = self.segments[s - 1]
         cks = ", ".join(f"seg{n} {v[0]}" for n, v in sorted(self._ck_seen.items()))
         self.note(f"segment {s} silent: checkpoint {self._ck_seen[s][0]} for {silent:.2f} s, bridge at tick "
