@@ -176,7 +176,7 @@ class TwinWalk:
         sensors = list(bridge_node.sensor_messages(w, self.perception, self.S, self.control_dt_ns))
         for topic, msg in sensors:
             self.publish(topic, msg)
-        self.completed = self.end_watch.reached(bridge_node.tail_position(w))      # SimBridge.publish_sensors
+        self.completed = self.end_watch.reached(bridge_node.tail_position(w), k * self.control_dt)   # publish_sensors
         self.publish(names.BRIDGE_STATUS, self.status("running"))
         got = dict(sensors)
         bodies = got[names.GROUND_TRUTH_BODIES]

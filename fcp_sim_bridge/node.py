@@ -33,7 +33,8 @@ reliable: a segment whose end of the match is discovered late still gets them), 
 bridge before the walk runs (within `startup_timeout`). Until a segment's first command, its joints hold the
 initial posture.
 The end: a walk on a plan is complete at the first tick whose ground truth has the tail's nearest point on f
-(/plan/trajectory) at or beyond u_end (/plan/schedule) (fcp_common.walk_end); that tick is stepped, then the bridge
+(/plan/trajectory) at or beyond u_end (/plan/schedule; watched from when /plan/initial_u and eq. 16 schedule the
+tail near it) (fcp_common.walk_end); that tick is stepped, then the bridge
 ends by itself, state "done" with completed true (`duration`, if it comes first, ends it with completed false).
 Exit codes: 0 done / stopped by SIGINT or SIGTERM, 2 bad parameter or configuration, 3 a segment timed out, 1
 anything else.
@@ -136,7 +137,7 @@ def usage() -> str:
 
 # what the bridge takes from the planner (latched)
 PLAN_INPUTS = (names.PLAN_TERRAIN, names.PLAN_CONTACT_POINTS, names.PLAN_INITIAL_BODIES, names.PLAN_INITIAL_JOINTS,
-               names.PLAN_INITIAL_CPS, names.PLAN_TRAJECTORY, names.PLAN_SCHEDULE)
+               names.PLAN_INITIAL_CPS, names.PLAN_TRAJECTORY, names.PLAN_SCHEDULE, names.PLAN_INITIAL_U)
 
 
 # --- the bridge's logic as pure functions (the node and the in-process twin, fcp_bringup.inprocess, both call
@@ -215,8 +216,9 @@ def end_watch_from_plan(m: Optional[dict]) -> Optional[TailWatch]:
     if m is None:
         return None
     pos, tan = plan_msgs.trajectory_from_msg(m[names.PLAN_TRAJECTORY])
-    _, u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
-    return TailWatch(Trajectory(u_end, pos, tan), u_end)
+    du, u_end = plan_msgs.schedule_from_msg(m[names.PLAN_SCHEDULE])
+    u0 = plan_msgs.initial_u_from_msg(m[names.PLAN_INITIAL_U])
+    return TailWatch(Trajectory(u_end, pos, tan), u_end, float(u0[-1]), du)
 
 
 def tail_position(w: World) -> np.ndarray:
@@ -476,7 +478,9 @@ class SimBridge(Node):
         for topic, msg in sensor_messages(self.world, self.perception, self.S, self.control_dt_ns):
             pubs[topic].publish(msg)
         # this tick's tail at u_end: the walk is complete, it ends once this tick is stepped (fcp_common.walk_end)
-        self.completed = self.end_watch is not None and self.end_watch.reached(tail_position(self.world))
+        w = self.world
+        self.completed = (self.end_watch is not None
+                          and self.end_watch.reached(tail_position(w), w.tick * self.control_dt))
 
     def publish_status(self, **extra) -> None:
         tick = self.world.tick if self.world is not None else 0

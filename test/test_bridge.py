@@ -376,8 +376,8 @@ BAD = [
     (["-p", "use_sim_time:=true"], "use_sim_time = true is not allowed"),
     (["-p", "num_segment:=5"], "unknown parameter(s) num_segment"),
     (["-p", "plan_timeout:=0.5"], "no plan: /plan/terrain, /plan/contact_points, /plan/initial_bodies, "
-                                  "/plan/initial_joints, /plan/initial_cps, /plan/trajectory, /plan/schedule not "
-                                  "received within plan_timeout = 0.5 s"),
+                                  "/plan/initial_joints, /plan/initial_cps, /plan/trajectory, /plan/schedule, "
+                                  "/plan/initial_u not received within plan_timeout = 0.5 s"),
     (["-p", "model:=single", "-p", "num_segments:=20"], "model 'single' at S = 20"),
     (["-p", "intersegment:=passive", "-p", "passive_stiffness:=-5.0"],
      "parameter passive_stiffness = -5.0 is out of range: allowed 0.0 .. 5000.0"),
