@@ -22,7 +22,8 @@ from .trajectory import Trajectory
 
 SPACINGS = ("fit", "arc")
 FIT_PASSES = 2          # each pass closes the gaps the one before left, to ~1/70: a few um after two (R = 1.2 m)
-_TINY = 1e-12           # [m] a gap below this is none (a straight f stays bit for bit eq. 16)
+GAP_TINY = 1e-12        # [m] a joint gap below this is none (a straight f stays bit for bit eq. 16, and exact
+                        # in fcp_segment.desired_direction)
 
 
 def joint_gaps(traj: Trajectory, us, pitch: float):
@@ -39,11 +40,11 @@ def joint_gaps(traj: Trajectory, us, pitch: float):
 def joint_gaps_along(traj: Trajectory, us, pitch: float) -> np.ndarray:
     """(n - 1,) [m] at each joint of n bodies centred on f at `us` (foremost first), tangent to f: joint_gaps along
     the two bodies' mean tangent (positive: the joint points are apart, the rear body is too far back); exactly 0
-    where it is below _TINY."""
+    where it is below GAP_TINY."""
     gaps, mean = joint_gaps(traj, us, pitch)
     norm = np.sqrt(np.einsum("ij,ij->i", mean, mean))
-    g = np.einsum("ij,ij->i", gaps, mean) / np.where(norm >= _TINY, norm, 1.0)
-    g[(norm < _TINY) | (np.abs(g) < _TINY)] = 0.0
+    g = np.einsum("ij,ij->i", gaps, mean) / np.where(norm >= GAP_TINY, norm, 1.0)
+    g[(norm < GAP_TINY) | (np.abs(g) < GAP_TINY)] = 0.0
     return g
 
 

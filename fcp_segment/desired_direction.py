@@ -34,10 +34,9 @@ import math
 
 import numpy as np
 
-from fcp_common.schedule import joint_gaps
+from fcp_common.schedule import GAP_TINY, joint_gaps
 from fcp_common.trajectory import Trajectory
 
-_TINY = 1e-12           # [m] a gap across f below this is none (a straight f stays exact)
 CHAIN_WINDOW = 12       # bodies on either side of a segment's own that its system includes (S <= 13: the whole chain)
 
 
@@ -45,7 +44,7 @@ def _side(t: np.ndarray) -> np.ndarray:
     """(3,) e_z x t normalised (a body's horizontal y axis when its x axis is t), or zeros for a vertical t."""
     x, y = float(t[0]), float(t[1])
     n = math.hypot(x, y)
-    return np.array([-y / n, x / n, 0.0]) if n >= _TINY else np.zeros(3)
+    return np.array([-y / n, x / n, 0.0]) if n >= GAP_TINY else np.zeros(3)
 
 
 def _closing(g: np.ndarray, pitch: float, weight: float) -> np.ndarray:
@@ -67,28 +66,29 @@ def _closing(g: np.ndarray, pitch: float, weight: float) -> np.ndarray:
 
 
 def gaps_across(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
-    """(n - 1,) joint_gaps across f: along the horizontal normal of the two bodies' mean direction (0 below _TINY)."""
+    """(n - 1,) joint_gaps across f: along the horizontal normal of the two bodies' mean direction (0 below
+    GAP_TINY)."""
     norm = np.hypot(mean[:, 0], mean[:, 1])
-    g = (gaps[:, 1] * mean[:, 0] - gaps[:, 0] * mean[:, 1]) / np.where(norm >= _TINY, norm, 1.0)
-    g[(norm < _TINY) | (np.abs(g) < _TINY)] = 0.0
+    g = (gaps[:, 1] * mean[:, 0] - gaps[:, 0] * mean[:, 1]) / np.where(norm >= GAP_TINY, norm, 1.0)
+    g[(norm < GAP_TINY) | (np.abs(g) < GAP_TINY)] = 0.0
     return g
 
 
 def gaps_up(gaps: np.ndarray, mean: np.ndarray) -> np.ndarray:
     """(n - 1,) joint_gaps along the vertical normal of the two bodies' mean direction m, (e_z - m_z m) / |...|
-    (0 below _TINY, and where m is vertical)."""
+    (0 below GAP_TINY, and where m is vertical)."""
     m = mean / np.linalg.norm(mean, axis=1)[:, None]
     horizontal = np.hypot(m[:, 0], m[:, 1])                  # |e_z - m_z m|
     up_dot = gaps[:, 2] - m[:, 2] * np.einsum("ij,ij->i", gaps, m)
-    g = up_dot / np.where(horizontal >= _TINY, horizontal, 1.0)
-    g[(horizontal < _TINY) | (np.abs(g) < _TINY)] = 0.0
+    g = up_dot / np.where(horizontal >= GAP_TINY, horizontal, 1.0)
+    g[(horizontal < GAP_TINY) | (np.abs(g) < GAP_TINY)] = 0.0
     return g
 
 
 def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray:
     """(n,) plan-view turns [rad] of the n bodies centred on f at `us` (foremost first), counted
     about the vertical from each body's tangent, that close the joints' gaps across f (module docstring); zeros
-    (exactly) where no gap is as large as _TINY. weight > 0."""
+    (exactly) where no gap is as large as GAP_TINY. weight > 0."""
     if len(us) < 2:
         return np.zeros(len(us))
     return _closing(gaps_across(*joint_gaps(traj, us, pitch)), pitch, weight)
@@ -97,7 +97,7 @@ def chain_turns(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray
 def chain_tilts(traj: Trajectory, us, pitch: float, weight: float) -> np.ndarray:
     """(n,) tilts [rad] of the n bodies centred on f at `us` (foremost first), counted about each body's horizontal
     y axis from its tangent (positive: nose up), that close the joints' vertical gaps (module docstring); zeros
-    (exactly) on flat ground and wherever no gap is as large as _TINY. weight > 0."""
+    (exactly) on flat ground and wherever no gap is as large as GAP_TINY. weight > 0."""
     if len(us) < 2:
         return np.zeros(len(us))
     return _closing(gaps_up(*joint_gaps(traj, us, pitch)), pitch, weight)
