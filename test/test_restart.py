@@ -81,6 +81,17 @@ def _faulty_walk(env, out, seg, tick, sig, junk=False):
     return code, w, json.loads(lines[0]), json.loads((out / "metrics.json").read_text())
 
 
+def _walk_through(env, tmp_path, seg, seed, sig, junk=False):
+    """A faulty walk (the fault at a tick drawn with `seed`) that must come through: exit 0, nothing left running.
+    Returns (walk, injector's report, metrics, output directory)."""
+    tick = int(np.random.default_rng(seed).integers(30, 300))
+    out = tmp_path / "run"
+    code, w, inj, m = _faulty_walk(env, out, seg, tick, sig, junk=junk)
+    assert code == 0, w.stderr
+    assert w.leftovers() == []
+    return w, inj, m, out
+
+
 def _assert_unchanged(unbroken, m, out):
     """metrics.json and the recorded ground truth of the faulty run equal the unbroken run's."""
     m0, series0 = unbroken
@@ -118,11 +129,7 @@ def _report(kind, inj, r):
 
 @pytest.mark.parametrize("seg,seed", [(2, 1), (3, 2)], ids=["middle", "tail"])
 def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_path, unbroken, seg, seed):
-    tick = int(np.random.default_rng(seed).integers(30, 300))
-    out = tmp_path / "run"
-    code, w, inj, m = _faulty_walk(ros_env, out, seg, tick, "KILL")
-    assert code == 0, w.stderr
-    assert w.leftovers() == []
+    w, inj, m, out = _walk_through(ros_env, tmp_path, seg, seed, "KILL")
     assert m["reason"] == "duration" and m["restart"] == {"enabled": True, "hang_timeout_s": run.HANG_TIMEOUT}
     r = _injected_restart(m, inj)
     _report(f"SIGKILL seg{seg}", inj, r)
@@ -142,11 +149,7 @@ def test_a_killed_segment_is_restarted_and_the_walk_is_unchanged(ros_env, tmp_pa
 
 @pytest.mark.parametrize("junk", [False, True], ids=["sigstop", "sigstop_and_stale_commands"])
 def test_a_hung_segment_is_detected_killed_and_restarted(ros_env, tmp_path, unbroken, junk):
-    tick = int(np.random.default_rng(3 + junk).integers(30, 300))
-    out = tmp_path / "run"
-    code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "STOP", junk=junk)
-    assert code == 0, w.stderr
-    assert w.leftovers() == []
+    w, inj, m, out = _walk_through(ros_env, tmp_path, 2, 3 + junk, "STOP", junk=junk)
     r = _injected_restart(m, inj)
     _report("SIGSTOP seg2" + (" + stale commands" if junk else ""), inj, r)
     assert r["segment"] == 2 and r["old_pid"] == inj["pid"] and r["cause"].startswith("hung: no answer to tick")
@@ -159,11 +162,7 @@ def test_two_adjacent_segments_killed_a_tick_apart_restart_from_one_tick(ros_env
     """Segment 2 stopped at its checkpoint, segment 3 one tick later, both killed: restored a tick apart each would
     wait for a frame only the other's dead process had published (fcp_bringup.launch.hang.restore_ticks); both
     restart from segment 2's tick, and the walk is unchanged."""
-    tick = int(np.random.default_rng(5).integers(30, 300))
-    out = tmp_path / "run"
-    code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "PAIR:3")
-    assert code == 0, w.stderr
-    assert w.leftovers() == []
+    w, inj, m, out = _walk_through(ros_env, tmp_path, 2, 5, "PAIR:3")
     _report("SIGSTOP seg2, SIGKILL seg3 a tick later and seg2", inj, {"restarts": m["restarts"]})
     # segment 3 answers one tick more than the stopped segment 2 (pair_tick = tick + 1), unless the machine is so
     # loaded that a neighbour of the stopped segment stalls and fcp-walk takes it for hung first (seen: segment 1
@@ -185,11 +184,7 @@ def test_a_segment_that_stays_frozen_beside_a_restarted_neighbour_is_found(ros_e
     the frozen 2 and never recovers by itself (what a loaded machine makes of a neighbour of a stopped segment taken
     for hung first). After run.RECOVERY_TIMEOUT the others are judged again: 2 is found hung, killed and restarted
     with 3 from one tick (fcp_bringup.launch.hang.judged_view, restore_ticks), and the walk is unchanged."""
-    tick = int(np.random.default_rng(6).integers(30, 300))
-    out = tmp_path / "run"
-    code, w, inj, m = _faulty_walk(ros_env, out, 2, tick, "STOPKILL:3")
-    assert code == 0, w.stderr
-    assert w.leftovers() == []
+    w, inj, m, out = _walk_through(ros_env, tmp_path, 2, 6, "STOPKILL:3")
     _report("SIGSTOP seg2 (left frozen), SIGKILL seg3 a tick later", inj, {"restarts": m["restarts"]})
     first = {r["old_pid"]: r for r in m["restarts"]}
     assert inj["pair_pid"] in first and inj["pid"] in first, m["restarts"]
