@@ -126,3 +126,41 @@ def test_a_failed_write_leaves_no_trace_but_a_gap_in_the_numbers(tmp_path, monke
     assert w.failures == 2
     assert w.write("seg4/frames", _data(3), 3) == 4
     assert [(r.seq, r.data) for r in tf.TapReader(path).poll()] == [(1, _data(0)), (4, _data(3))]
+
+
+class _FakePublisher:
+    """What fcp_common.ros.tap uses of an rclpy publisher, counting what it is asked to send to DDS."""
+
+    def __init__(self, qos, readers: int):
+        self.qos_profile = qos
+        self.readers = readers
+        self.sent = []
+
+    def get_subscription_count(self) -> int:
+        return self.readers
+
+    def publish(self, msg) -> None:
+        self.sent.append(msg)
+
+
+def test_a_volatile_tapped_topic_goes_to_dds_only_while_a_reader_is_matched(tmp_path):
+    from std_msgs.msg import String
+
+    from fcp_common.ros.qos import GROUND_TRUTH_QOS, LATCHED_QOS
+    from fcp_common.ros.tap import tapped
+    path = str(tmp_path / tf.file_name("sim_bridge"))
+    w = tf.TapWriter(path)
+    gt = _FakePublisher(GROUND_TRUTH_QOS, readers=0)
+    latched = _FakePublisher(LATCHED_QOS, readers=0)
+    pub_gt, pub_latched = tapped(gt, "ground_truth/bodies", w), tapped(latched, "diagnostics", w)
+    pub_gt.publish(String(data="a"))
+    pub_latched.publish(String(data="b"))
+    assert gt.sent == []                          # volatile, nobody matched: a later reader could not get it anyway
+    assert [m.data for m in latched.sent] == ["b"]   # transient local: kept for readers that match later
+    gt.readers = 1
+    pub_gt.publish(String(data="c"))
+    assert [m.data for m in gt.sent] == ["c"]
+    # the tap has every message either way (the recorder reads it)
+    assert [(r.topic, r.seq) for r in tf.TapReader(path).poll()] == [("ground_truth/bodies", 1), ("diagnostics", 1),
+                                                                      ("ground_truth/bodies", 2)]
+    w.close()

@@ -13,6 +13,7 @@ import os
 import time
 from typing import Optional
 
+from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import serialize_message
 
 from .. import tap_file
@@ -34,17 +35,25 @@ def open_tap(node, directory: str, param: str = "tap_dir") -> Optional[tap_file.
 class TappedPublisher:
     """A publisher (rclpy) whose every message is also appended to a tap (module docstring). A failed tap write
     (disk full) does not stop the publisher: it is logged through `logger` (an rclpy logger; the first failure and
-    every 1000th) and the tap's sequence numbers show the lost message to the recorder (fcp_common.tap_file)."""
-    __slots__ = ("_pub", "_topic", "_tap", "_logger")
+    every 1000th) and the tap's sequence numbers show the lost message to the recorder (fcp_common.tap_file).
 
-    def __init__(self, pub, topic: str, tap: tap_file.TapWriter, logger=None):
+    A volatile topic's message goes to DDS only while a reader is matched (`only_to_readers`): a volatile writer
+    keeps nothing for readers that match later, so nobody misses it, and the conversion and write cost the bridge
+    ~25-90 us a PoseArray of ground truth on its serial path, which in a recorded walk (the recorder and the monitor
+    read the tap) nobody subscribes to."""
+    __slots__ = ("_pub", "_topic", "_tap", "_logger", "_only_to_readers")
+
+    def __init__(self, pub, topic: str, tap: tap_file.TapWriter, logger=None, only_to_readers: bool = False):
         self._pub = pub
         self._topic = topic
         self._tap = tap
         self._logger = logger
+        self._only_to_readers = only_to_readers
 
     def publish(self, msg) -> None:
-        self._pub.publish(msg)            # DDS serializes the message itself: the bytes on the wire are its own
+        # DDS serializes the message itself: the bytes on the wire are its own
+        if not self._only_to_readers or self._pub.get_subscription_count() > 0:
+            self._pub.publish(msg)
         data = msg if isinstance(msg, bytes) else serialize_message(msg)
         try:
             self._tap.write(self._topic, data, time.time_ns())
@@ -58,5 +67,9 @@ class TappedPublisher:
 
 
 def tapped(pub, topic: str, tap: Optional[tap_file.TapWriter], logger=None):
-    """`pub` itself without a tap, else a TappedPublisher of `topic` (its relative name, fcp_common.names)."""
-    return pub if tap is None else TappedPublisher(pub, topic, tap, logger)
+    """`pub` itself without a tap, else a TappedPublisher of `topic` (its relative name, fcp_common.names), to DDS
+    only while a reader is matched when its durability is volatile."""
+    if tap is None:
+        return pub
+    volatile = pub.qos_profile.durability == DurabilityPolicy.VOLATILE
+    return TappedPublisher(pub, topic, tap, logger, only_to_readers=volatile)
