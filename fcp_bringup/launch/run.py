@@ -378,7 +378,6 @@ class Walk:
         if found is None:
             return
         s, silent = found         # one at a time: while it recovers its neighbours wait for it (hang.judged_view)
-        c = self.segments[s - 1]
         cks = ", ".join(f"seg{n} {v[0]}" for n, v in sorted(self._ck_seen.items()))
         self.note(f"segment {s} silent: checkpoint {self._ck_seen[s][0]} for {silent:.2f} s, bridge at tick "
                   f"{bridge_tick}; checkpoints {cks}")
