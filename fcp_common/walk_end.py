@@ -20,6 +20,14 @@ from .trajectory import Trajectory
 WINDOW = 0.5                # [m] of u: the local search's half width, and how near u_end the schedule starts the watch
 
 
+def follow(f: Trajectory, p, u_last: Optional[float]):
+    """Trajectory.nearest of a body at p (3,) followed along f tick by tick: searched within WINDOW of its last u,
+    over all of f the first time (u_last None). Returns nearest's (u, point, tangent, distance)."""
+    if u_last is None:
+        return f.nearest(p)
+    return f.nearest(p, u_guess=u_last, window=WINDOW)
+
+
 class TailWatch:
     """Watches the tail, tick by tick: reached(p, t) is True from the first tick whose tail position p has its
     nearest-point u on f (Trajectory.nearest, lead-in and lead-out included) >= u_end, once the schedule has the
@@ -41,5 +49,5 @@ class TailWatch:
             guess = u_sched
         else:
             guess = self.u
-        self.u = self.f.nearest(np.asarray(tail_position, dtype=float), u_guess=guess, window=WINDOW)[0]
+        self.u = follow(self.f, np.asarray(tail_position, dtype=float), guess)[0]
         return self.u >= self.u_end

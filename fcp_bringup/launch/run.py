@@ -461,10 +461,8 @@ class Walk:
             return
         traj = self.plan.trajectory
         self.sim_time = max(self.sim_time, t)
-        head = traj.nearest(pos[0], u_guess=self.u_head, window=walk_end.WINDOW) if self.u_head is not None \
-            else traj.nearest(pos[0])
-        tail = traj.nearest(pos[-1], u_guess=self.u_tail, window=walk_end.WINDOW) if self.u_tail is not None \
-            else traj.nearest(pos[-1])
+        head = walk_end.follow(traj, pos[0], self.u_head)
+        tail = walk_end.follow(traj, pos[-1], self.u_tail)
         self.u_head, self.u_tail = head[0], tail[0]
         self.off_f = max(head[3], tail[3])          # [m] the farther of head and tail from f
 
