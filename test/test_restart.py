@@ -180,12 +180,12 @@ def test_two_adjacent_segments_killed_a_tick_apart_restart_from_one_tick(ros_env
 
 
 def test_a_segment_that_stays_frozen_beside_a_restarted_neighbour_is_found(ros_env, tmp_path, unbroken):
-    """Segment 2 frozen (SIGSTOP) at its checkpoint, segment 3 killed a tick later: 3's new process cannot discover
+    """Segment 2 frozen (SIGSTOP) at its checkpoint, segment 3 killed at once: 3's new process cannot discover
     the frozen 2 and never recovers by itself (what a loaded machine makes of a neighbour of a stopped segment taken
     for hung first). After run.RECOVERY_TIMEOUT the others are judged again: 2 is found hung, killed and restarted
     with 3 from one tick (fcp_bringup.launch.hang.judged_view, restore_ticks), and the walk is unchanged."""
     w, inj, m, out = _walk_through(ros_env, tmp_path, 2, 6, "STOPKILL:3")
-    _report("SIGSTOP seg2 (left frozen), SIGKILL seg3 a tick later", inj, {"restarts": m["restarts"]})
+    _report("SIGSTOP seg2 (left frozen), SIGKILL seg3", inj, {"restarts": m["restarts"]})
     first = {r["old_pid"]: r for r in m["restarts"]}
     assert inj["pair_pid"] in first and inj["pid"] in first, m["restarts"]
     hung = first[inj["pid"]]
